@@ -1,0 +1,65 @@
+/* Render options: the command line of rt-cli.md and extensions.md section 7.
+ * Parsed by the library so that rt and rtcl (Python) accept the very same
+ * options and defaults. */
+#ifndef RT_OPTIONS_H
+#define RT_OPTIONS_H
+
+#include <stddef.h>
+
+typedef enum rt_accel { RT_ACCEL_NONE = 0, RT_ACCEL_BBOX, RT_ACCEL_OCTREE } rt_accel;
+typedef enum rt_sampler { RT_SAMPLER_RANDOM = 0, RT_SAMPLER_STRATIFIED } rt_sampler;
+
+typedef struct rt_options {
+    int interactive;          /* no -I first */
+    int help;                 /* -H / --help */
+    int list_devices;         /* --list-devices */
+    const char *source;       /* -s */
+    const char *dest;         /* -d */
+    int width, height;        /* -z, 300 300 */
+    int depth;                /* -r, 0 */
+    double contribution;      /* -c, 0 */
+    int jitter;               /* -j, 0 */
+    int shadow_rays;          /* -h, 0 */
+    int blur_rays;            /* -f, 1 */
+    double fisheye;           /* -e degrees, 0 */
+    int bump;                 /* -b */
+    int quiet;                /* -Q */
+    int color_shadows;        /* -k */
+    int no_progressive;       /* -p */
+    double light_radius;      /* --light-radius, 0.1 */
+    unsigned seed;            /* --seed, 0 */
+    const char *device;       /* --device */
+    int stats;                /* --stats */
+    rt_sampler sampler;       /* --sampler */
+    rt_accel accel;           /* --accel */
+    int octree_depth;         /* --octree-depth */
+    int octree_leaf;          /* --octree-leaf */
+    int generic_kernel;       /* --kernel generic */
+    int double_precision;     /* --precision double */
+    int partial;              /* --partial */
+} rt_options;
+
+/* Limits of extensions.md 8.6 */
+#define RT_MAX_SIDE 16384
+#define RT_MAX_PIXELS (1 << 28)
+#define RT_MAX_SAMPLES 4096
+#define RT_MAX_DEPTH 64
+
+void rt_options_default(rt_options *o);
+
+/* Parses argv[0..argc) (argv[0] is the first option, not the program name).
+ * Returns 0, or 2 with a message in err (usage error). `-I` / `--noninteractive`
+ * count only as the first argument, as in the original. Checks value ranges
+ * but not the presence of -s/-d (see rt_options_check_batch). */
+int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err, size_t errlen);
+
+/* Batch mode needs -s and -d. Returns 0 or 2 with a message. */
+int rt_options_check_batch(const rt_options *o, char *err, size_t errlen);
+
+/* The usage text (rt --help). */
+const char *rt_usage(void);
+
+/* The option block printed before a render (unless -Q). */
+void rt_options_describe(const rt_options *o, char *buf, size_t n);
+
+#endif

@@ -1,0 +1,64 @@
+/* librt's public interface: a render session from command-line options to
+ * an image. Used by the rt binary and, through ctypes, by rtcl (Python),
+ * so both run the same parser, packer, feature analysis and kernels. */
+#ifndef RT_API_H
+#define RT_API_H
+
+#include <signal.h>
+#include <stddef.h>
+
+#include "api/options.h"
+
+typedef struct rt_session rt_session;
+
+typedef struct rt_render_stats {
+    double rays, shadow_rays, camera_rays;
+    double node_visits, prim_tests;
+    unsigned max_node_visits, max_prim_tests;
+    double stack_overflows, loop_limits;
+    double render_seconds, build_seconds;
+    int build_cached;
+    int launches;
+    int interrupted;
+} rt_render_stats;
+
+/* Called between launches: pixels done of total, elapsed seconds, rays so far. */
+typedef void (*rt_progress_fn)(void *user, long done, long total, double elapsed, double rays);
+
+/* Parses the options (argv without the program name), loads and links the
+ * scene, packs it and builds the acceleration structure. No OpenCL yet.
+ * Returns 0, or 2 (usage or scene error) with the session holding the
+ * diagnostics when *out is non-NULL, or a message in err. */
+int rt_session_open(rt_session **out, int argc, const char *const *argv, char *err, size_t errlen);
+void rt_session_close(rt_session *s);
+
+const rt_options *rt_session_options(const rt_session *s);
+int rt_session_ndiag(const rt_session *s);
+const char *rt_session_diag(const rt_session *s, int i);
+
+/* Kernel -D defines for this scene and options, and the full build options. */
+const char *rt_session_defines(const rt_session *s);
+const char *rt_session_build_options(const rt_session *s);
+const char *rt_session_kernel_dir(void);
+
+/* Space-separated names of the kernel's buffer arguments, in order; each is
+ * available from rt_session_buffer. The kernel's remaining arguments are
+ * (int first_pixel, int npixels, float4 *out, uint *stats). */
+const char *rt_session_kernel_buffers(void);
+int rt_session_buffer(const rt_session *s, const char *name, const void **data, size_t *bytes);
+
+/* Renders into rgb (width*height*3 floats, row 0 on top) on the device chosen
+ * by --device. `stop`, if non-NULL, is polled between launches (Ctrl-C).
+ * Returns 0, or 1 with a message (device or render error). */
+int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *user,
+                      volatile sig_atomic_t *stop, rt_render_stats *stats, char *err, size_t errlen);
+
+/* Renders and writes the destination (-d); convenience for Python. */
+int rt_session_render_to_file(rt_session *s, const char *path, char *err, size_t errlen);
+
+void rt_session_image_size(const rt_session *s, int *w, int *h);
+
+/* Pixels per launch used by rt_session_render; 0 = adaptive (the default). */
+void rt_session_set_tile(rt_session *s, int pixels);
+
+#endif

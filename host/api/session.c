@@ -1,0 +1,299 @@
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "accel/accel.h"
+#include "api/rt.h"
+#include "cl/cl.h"
+#include "image/image.h"
+#include "pack/features.h"
+#include "pack/pack.h"
+#include "scene/scene.h"
+
+/* A launch covers at most this many pixels; the adaptive tile aims at
+ * about RT_TARGET_LAUNCH_S seconds per launch, so progress stays live and
+ * no kernel runs long enough to trip a GPU watchdog. */
+#define RT_MAX_TILE (1 << 18)
+#define RT_FIRST_TILE 4096
+#define RT_TARGET_LAUNCH_S 0.25
+#define RT_LOCAL_SIZE 64
+
+struct rt_session {
+    char **argv;
+    int argc;
+    rt_options opts;
+    rt_diag diag;
+    rt_scene *scene;
+    rt_packed packed;
+    rt_accel_tree accel;
+    rt_frame frame;
+    char defines[2048];
+    char build_options[4096];
+    int tile;
+};
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+int rt_session_open(rt_session **out, int argc, const char *const *argv, char *err, size_t errlen)
+{
+    *out = NULL;
+    err[0] = 0;
+    rt_session *s = calloc(1, sizeof *s);
+    if (!s) {
+        snprintf(err, errlen, "out of memory");
+        return 2;
+    }
+    rt_diag_init(&s->diag);
+    s->argv = calloc((size_t)argc + 1, sizeof *s->argv);
+    for (int i = 0; i < argc && s->argv; i++) s->argv[i] = strdup(argv[i]);
+    s->argc = argc;
+    rt_options_default(&s->opts);
+    if (!s->argv || rt_options_parse(&s->opts, argc, (const char *const *)s->argv, err, errlen)) {
+        rt_session_close(s);
+        return 2;
+    }
+    if (!s->opts.source) {
+        snprintf(err, errlen, "no scene given (-s SOURCE)");
+        rt_session_close(s);
+        return 2;
+    }
+    *out = s;
+    rt_load_opts lo = {.max_include_depth = 32};
+    if (rt_scene_load(s->opts.source, &lo, &s->diag, &s->scene)) return 2;
+    rt_pack_opts po = {.light_radius = s->opts.light_radius};
+    if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
+    if (rt_accel_build(s->packed.bounds, s->packed.nprims, &s->packed.scene_bounds, s->opts.accel,
+                       s->opts.octree_depth, s->opts.octree_leaf, &s->accel)) {
+        rt_diag_error(&s->diag, NULL, 0, 0, "out of memory building the acceleration structure");
+        return 2;
+    }
+    rt_warn_unrendered(&s->packed, s->scene, &s->opts, &s->diag);
+    if (rt_kernel_defines(&s->packed, s->scene, &s->opts, s->defines, sizeof s->defines)) {
+        rt_diag_error(&s->diag, NULL, 0, 0, "kernel defines too long");
+        return 2;
+    }
+    rt_cl_build_options(s->defines, s->build_options, sizeof s->build_options);
+    rt_make_frame(s->scene, &s->packed, &s->opts, s->accel.nnodes, &s->frame);
+    return 0;
+}
+
+void rt_session_close(rt_session *s)
+{
+    if (!s) return;
+    if (s->scene) rt_scene_free(s->scene);
+    rt_packed_free(&s->packed);
+    rt_accel_free(&s->accel);
+    rt_diag_free(&s->diag);
+    if (s->argv)
+        for (int i = 0; i < s->argc; i++) free(s->argv[i]);
+    free(s->argv);
+    free(s);
+}
+
+const rt_options *rt_session_options(const rt_session *s) { return &s->opts; }
+int rt_session_ndiag(const rt_session *s) { return s->diag.nmsgs; }
+const char *rt_session_diag(const rt_session *s, int i) { return i >= 0 && i < s->diag.nmsgs ? s->diag.msgs[i] : NULL; }
+const char *rt_session_defines(const rt_session *s) { return s->defines; }
+const char *rt_session_build_options(const rt_session *s) { return s->build_options; }
+const char *rt_session_kernel_dir(void) { return rt_kernel_dir(); }
+void rt_session_set_tile(rt_session *s, int pixels) { s->tile = pixels; }
+
+const char *rt_session_kernel_buffers(void) { return "prims xforms materials lights nodes leaf_prims frame"; }
+
+int rt_session_buffer(const rt_session *s, const char *name, const void **data, size_t *bytes)
+{
+    const rt_packed *p = &s->packed;
+#define B(n, ptr, count, type)                                                                                   \
+    if (strcmp(name, n) == 0) {                                                                                  \
+        *data = ptr;                                                                                             \
+        *bytes = sizeof(type) * (size_t)((count) > 0 ? (count) : 1);                                           \
+        return 0;                                                                                                \
+    }
+    B("prims", p->prims, p->nprims, rt_prim)
+    B("xforms", p->xforms, p->nxforms, rt_xform)
+    B("materials", p->materials, p->nmaterials, rt_dev_material)
+    B("lights", p->lights, p->nlights, rt_dev_light)
+    B("nodes", s->accel.nodes, s->accel.nnodes, rt_node)
+    B("leaf_prims", s->accel.leaf_prims, s->accel.nleaf_prims, int)
+    B("frame", &s->frame, 1, rt_frame)
+    B("bounds", p->bounds, p->nprims, rt_bounds)
+#undef B
+    return -1;
+}
+
+typedef struct launch_state {
+    cl_mem bufs[7];
+    cl_mem out, stats;
+    float *host_out;
+    cl_uint *host_stats;
+} launch_state;
+
+static void release(launch_state *L)
+{
+    for (int i = 0; i < 7; i++)
+        if (L->bufs[i]) clReleaseMemObject(L->bufs[i]);
+    if (L->out) clReleaseMemObject(L->out);
+    if (L->stats) clReleaseMemObject(L->stats);
+    free(L->host_out);
+    free(L->host_stats);
+}
+
+#define CL_CHECK(call, what)                                                                                     \
+    do {                                                                                                         \
+        cl_int e_ = (call);                                                                                      \
+        if (e_ != CL_SUCCESS) {                                                                                  \
+            snprintf(err, errlen, "%s failed: %s", what, rt_cl_error_name(e_));                                 \
+            goto fail;                                                                                           \
+        }                                                                                                        \
+    } while (0)
+
+int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *user, volatile sig_atomic_t *stop,
+                      rt_render_stats *stats, char *err, size_t errlen)
+{
+    rt_render_stats local;
+    if (!stats) stats = &local;
+    memset(stats, 0, sizeof *stats);
+    rt_cl cl;
+    if (rt_cl_open(&cl, s->opts.device, err, errlen)) return 1;
+    rt_cl_program prog;
+    if (rt_cl_build(&cl, s->defines, &prog, err, errlen)) {
+        rt_cl_close(&cl);
+        return 1;
+    }
+    stats->build_seconds = prog.build_seconds;
+    stats->build_cached = prog.cached;
+
+    launch_state L;
+    memset(&L, 0, sizeof L);
+    long total = (long)s->opts.width * s->opts.height;
+    int cap = (int)(total < RT_MAX_TILE ? total : RT_MAX_TILE);
+    cap = (cap + RT_LOCAL_SIZE - 1) / RT_LOCAL_SIZE * RT_LOCAL_SIZE;
+    cl_int e;
+    static const char *names[7] = {"prims", "xforms", "materials", "lights", "nodes", "leaf_prims", "frame"};
+    size_t total_bytes = 0;
+    for (int i = 0; i < 7; i++) {
+        const void *data;
+        size_t bytes;
+        rt_session_buffer(s, names[i], &data, &bytes);
+        total_bytes += bytes;
+        if (bytes > cl.max_alloc) {
+            snprintf(err, errlen, "scene buffer '%s' needs %zu bytes, more than the device's largest allocation (%llu)",
+                     names[i], bytes, (unsigned long long)cl.max_alloc);
+            goto fail;
+        }
+        L.bufs[i] = clCreateBuffer(cl.ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, bytes, (void *)data, &e);
+        CL_CHECK(e, "clCreateBuffer (scene)");
+    }
+    if (total_bytes > cl.global_mem) {
+        snprintf(err, errlen, "the scene needs %zu bytes, more than the device's memory (%llu)", total_bytes,
+                 (unsigned long long)cl.global_mem);
+        goto fail;
+    }
+    L.out = clCreateBuffer(cl.ctx, CL_MEM_WRITE_ONLY, sizeof(cl_float4) * (size_t)cap, NULL, &e);
+    CL_CHECK(e, "clCreateBuffer (image)");
+    L.stats = clCreateBuffer(cl.ctx, CL_MEM_WRITE_ONLY, sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)cap, NULL, &e);
+    CL_CHECK(e, "clCreateBuffer (stats)");
+    L.host_out = malloc(sizeof(float) * 4 * (size_t)cap);
+    L.host_stats = malloc(sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)cap);
+    if (!L.host_out || !L.host_stats) {
+        snprintf(err, errlen, "out of memory");
+        goto fail;
+    }
+    for (int i = 0; i < 7; i++) CL_CHECK(clSetKernelArg(prog.kernel, (cl_uint)i, sizeof(cl_mem), &L.bufs[i]), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(prog.kernel, 9, sizeof(cl_mem), &L.out), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(prog.kernel, 10, sizeof(cl_mem), &L.stats), "clSetKernelArg");
+
+    double t0 = now();
+    long done = 0;
+    int tile = s->tile > 0 ? s->tile : (RT_FIRST_TILE < cap ? RT_FIRST_TILE : cap);
+    while (done < total) {
+        if (stop && *stop) {
+            stats->interrupted = 1;
+            break;
+        }
+        int n = (int)(total - done < tile ? total - done : tile);
+        if (n > cap) n = cap;
+        cl_int first = (cl_int)done, count = n;
+        CL_CHECK(clSetKernelArg(prog.kernel, 7, sizeof first, &first), "clSetKernelArg");
+        CL_CHECK(clSetKernelArg(prog.kernel, 8, sizeof count, &count), "clSetKernelArg");
+        size_t local = RT_LOCAL_SIZE;
+        size_t global = ((size_t)n + local - 1) / local * local;
+        double l0 = now();
+        CL_CHECK(clEnqueueNDRangeKernel(cl.queue, prog.kernel, 1, NULL, &global, &local, 0, NULL, NULL),
+                 "clEnqueueNDRangeKernel (rt_render)");
+        CL_CHECK(clEnqueueReadBuffer(cl.queue, L.out, CL_TRUE, 0, sizeof(float) * 4 * (size_t)n, L.host_out, 0, NULL,
+                                     NULL),
+                 "clEnqueueReadBuffer (image)");
+        CL_CHECK(clEnqueueReadBuffer(cl.queue, L.stats, CL_TRUE, 0, sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)n,
+                                     L.host_stats, 0, NULL, NULL),
+                 "clEnqueueReadBuffer (stats)");
+        double dt = now() - l0;
+        for (int i = 0; i < n; i++) {
+            float *dst = rgb + 3 * (size_t)(done + i);
+            dst[0] = L.host_out[4 * i], dst[1] = L.host_out[4 * i + 1], dst[2] = L.host_out[4 * i + 2];
+            const cl_uint *r = L.host_stats + (size_t)i * RT_STATS_PER_PIXEL;
+            stats->rays += r[RT_STAT_RAYS];
+            stats->shadow_rays += r[RT_STAT_SHADOW_RAYS];
+            stats->node_visits += r[RT_STAT_NODE_VISITS];
+            stats->prim_tests += r[RT_STAT_PRIM_TESTS];
+            if (r[RT_STAT_MAX_NODE_VISITS] > stats->max_node_visits) stats->max_node_visits = r[RT_STAT_MAX_NODE_VISITS];
+            if (r[RT_STAT_MAX_PRIM_TESTS] > stats->max_prim_tests) stats->max_prim_tests = r[RT_STAT_MAX_PRIM_TESTS];
+            stats->stack_overflows += r[RT_STAT_STACK_OVERFLOW];
+            stats->loop_limits += r[RT_STAT_LOOP_LIMIT];
+        }
+        done += n;
+        stats->launches++;
+        if (s->tile <= 0 && dt > 0) {
+            /* aim the next launch at the target duration, growing at most 4x */
+            double want = (double)n * RT_TARGET_LAUNCH_S / dt;
+            if (want > 4.0 * n) want = 4.0 * n;
+            if (want < RT_LOCAL_SIZE) want = RT_LOCAL_SIZE;
+            tile = (int)(want > cap ? cap : want);
+            tile = (tile + RT_LOCAL_SIZE - 1) / RT_LOCAL_SIZE * RT_LOCAL_SIZE;
+        }
+        if (progress) progress(user, done, total, now() - t0, stats->rays);
+    }
+    stats->render_seconds = now() - t0;
+    int jit = s->opts.jitter > 1 ? s->opts.jitter : 1;
+    int blur = (s->frame.aperture > 0 && s->opts.blur_rays > 1) ? s->opts.blur_rays : 1;
+    stats->camera_rays = (double)done * jit * blur;
+    if (done < total) /* interrupted: the rest stays black */
+        memset(rgb + 3 * (size_t)done, 0, sizeof(float) * 3 * (size_t)(total - done));
+    release(&L);
+    rt_cl_program_release(&prog);
+    rt_cl_close(&cl);
+    return 0;
+fail:
+    release(&L);
+    rt_cl_program_release(&prog);
+    rt_cl_close(&cl);
+    return 1;
+}
+
+int rt_session_render_to_file(rt_session *s, const char *path, char *err, size_t errlen)
+{
+    size_t n = (size_t)s->opts.width * (size_t)s->opts.height * 3;
+    float *rgb = malloc(sizeof(float) * n);
+    if (!rgb) {
+        snprintf(err, errlen, "out of memory for a %d x %d image", s->opts.width, s->opts.height);
+        return 1;
+    }
+    int r = rt_session_render(s, rgb, NULL, NULL, NULL, NULL, err, errlen);
+    if (!r && rt_image_write(path, s->opts.width, s->opts.height, rgb, err, errlen)) r = 1;
+    free(rgb);
+    return r;
+}
+
+void rt_session_image_size(const rt_session *s, int *w, int *h)
+{
+    *w = s->opts.width;
+    *h = s->opts.height;
+}

@@ -1,0 +1,168 @@
+/* rt: batch renders (-I), help, device listing; the interactive preview
+ * lives in host/view. Exit codes (extensions.md 8.6): 0 done; 1 device,
+ * render or output-write error; 2 usage, scene or input-file error. */
+#define _POSIX_C_SOURCE 200809L
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "api/rt.h"
+#include "cl/cl.h"
+#include "image/image.h"
+
+#ifdef RT_HAVE_VIEW
+int rt_view_main(const rt_options *opts, int argc, const char *const *argv);
+#endif
+
+static volatile sig_atomic_t g_stop = 0;
+
+static void on_sigint(int sig)
+{
+    (void)sig;
+    if (g_stop) _exit(1); /* a second Ctrl-C: leave now (temp files are unlinked by the writer only) */
+    g_stop = 1;
+}
+
+typedef struct progress_state {
+    int tty;
+    int last_pct;
+} progress_state;
+
+static void fmt_time(double s, char *buf, size_t n)
+{
+    if (s < 0 || s > 1e7) {
+        snprintf(buf, n, "--:--");
+        return;
+    }
+    int t = (int)(s + 0.5);
+    if (t >= 3600)
+        snprintf(buf, n, "%d:%02d:%02d", t / 3600, t / 60 % 60, t % 60);
+    else
+        snprintf(buf, n, "%02d:%02d", t / 60, t % 60);
+}
+
+static void on_progress(void *user, long done, long total, double elapsed, double rays)
+{
+    progress_state *p = user;
+    int pct = (int)(100.0 * (double)done / (double)total);
+    if (!p->tty && pct < 100 && pct - p->last_pct < 10) return; /* logs get a line per 10% */
+    p->last_pct = pct;
+    char el[32], eta[32];
+    fmt_time(elapsed, el, sizeof el);
+    fmt_time(done > 0 ? elapsed * (double)(total - done) / (double)done : -1, eta, sizeof eta);
+    int width = 30, fill = (int)((double)width * (double)done / (double)total);
+    char bar[64];
+    for (int i = 0; i < width; i++) bar[i] = i < fill ? '#' : '.';
+    bar[width] = 0;
+    double rate = elapsed > 0 ? rays / elapsed : 0;
+    fprintf(stderr, "%s[%s] %3d%%  %.2f Mrays/s  elapsed %s  eta %s%s", p->tty ? "\r" : "", bar, pct, rate / 1e6, el,
+            eta, p->tty ? (done == total ? "\n" : "") : "\n");
+    fflush(stderr);
+}
+
+static void print_stats(const rt_render_stats *st, const rt_session *s)
+{
+    double traced = st->rays > 0 ? st->rays : 1;
+    fprintf(stderr,
+            "stats: rays cast %.0f (camera %.0f, shadow %.0f, secondary %.0f)\n"
+            "stats: render %.3f s, %.3f Mrays/s, %d launches\n"
+            "stats: node visits per ray %.2f mean, %u max; primitive tests per ray %.2f mean, %u max\n"
+            "stats: traversal stack overflows %.0f, loop bounds reached %.0f\n"
+            "stats: kernel build %.3f s (%s), defines: %s\n",
+            st->rays, st->camera_rays, st->shadow_rays, st->rays - st->camera_rays - st->shadow_rays,
+            st->render_seconds, st->render_seconds > 0 ? st->rays / st->render_seconds / 1e6 : 0, st->launches,
+            st->node_visits / traced, st->max_node_visits, st->prim_tests / traced, st->max_prim_tests,
+            st->stack_overflows, st->loop_limits, st->build_seconds, st->build_cached ? "cached" : "cold",
+            rt_session_defines(s));
+}
+
+int main(int argc, char **argv)
+{
+    const char *const *args = (const char *const *)argv + 1;
+    int nargs = argc - 1;
+    rt_options o;
+    rt_options_default(&o);
+    char err[8192];
+    if (rt_options_parse(&o, nargs, args, err, sizeof err)) {
+        fprintf(stderr, "rt: error: %s\n\n%s", err, rt_usage());
+        return 2;
+    }
+    if (o.help) {
+        fputs(rt_usage(), stdout);
+        return 0;
+    }
+    if (o.list_devices) return rt_cl_list_devices(stdout) ? 1 : 0;
+    if (o.interactive) {
+#ifdef RT_HAVE_VIEW
+        return rt_view_main(&o, nargs, args);
+#else
+        fprintf(stderr, "rt: error: interactive mode is not built yet; use rt -I -s SCENE -d IMAGE\n");
+        return 2;
+#endif
+    }
+    if (rt_options_check_batch(&o, err, sizeof err)) {
+        fprintf(stderr, "rt: error: %s\n\n%s", err, rt_usage());
+        return 2;
+    }
+    if (rt_image_format_from_path(o.dest) == RT_FMT_UNKNOWN) {
+        fprintf(stderr, "rt: error: unsupported image type '%s' (use .bmp, .ppm, .png or .pfm)\n", o.dest);
+        return 2;
+    }
+
+    rt_session *s = NULL;
+    int r = rt_session_open(&s, nargs, args, err, sizeof err);
+    if (s)
+        for (int i = 0; i < rt_session_ndiag(s); i++) fprintf(stderr, "%s\n", rt_session_diag(s, i));
+    else if (r)
+        fprintf(stderr, "rt: error: %s\n", err);
+    if (r) {
+        rt_session_close(s);
+        return 2;
+    }
+    if (!o.quiet) {
+        char block[2048];
+        rt_options_describe(&o, block, sizeof block);
+        fputs(block, stderr);
+    }
+
+    size_t n = (size_t)o.width * (size_t)o.height * 3;
+    float *rgb = malloc(sizeof(float) * n);
+    if (!rgb) {
+        fprintf(stderr, "rt: error: out of memory for a %d x %d image\n", o.width, o.height);
+        rt_session_close(s);
+        return 1;
+    }
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_sigint;
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+
+    progress_state ps = {.tty = isatty(2), .last_pct = -100};
+    rt_render_stats st;
+    r = rt_session_render(s, rgb, o.quiet ? NULL : on_progress, &ps, &g_stop, &st, err, sizeof err);
+    if (r) {
+        fprintf(stderr, "rt: error: %s\n", err);
+    } else if (st.interrupted && !o.partial) {
+        fprintf(stderr, "rt: interrupted: nothing written (--partial writes the finished tiles)\n");
+        r = 1;
+    } else {
+        if (!o.quiet) fprintf(stderr, "Writing %s%s\n", o.dest, st.interrupted ? " (partial)" : "");
+        if (rt_image_write(o.dest, o.width, o.height, rgb, err, sizeof err)) {
+            fprintf(stderr, "rt: error: %s\n", err);
+            r = 1;
+        } else if (st.interrupted) {
+            r = 1;
+        }
+        if (!o.quiet) fprintf(stderr, "elapsed time %.2fs\n", st.render_seconds + st.build_seconds);
+    }
+    if (!r || st.interrupted)
+        if (o.stats) print_stats(&st, s);
+    if (!r && st.stack_overflows > 0)
+        fprintf(stderr, "rt: warning: %.0f ray-stack overflows (rays dropped)\n", st.stack_overflows);
+    free(rgb);
+    rt_session_close(s);
+    return r;
+}

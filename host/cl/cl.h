@@ -1,0 +1,53 @@
+/* OpenCL: device choice, program build with feature defines and a binary
+ * cache, error names. Every OpenCL call is checked; a failure names the
+ * call and the error (CL_OUT_OF_RESOURCES, not -5). */
+#ifndef RT_CL_H
+#define RT_CL_H
+
+#include <stddef.h>
+#include <stdio.h>
+
+#ifndef CL_TARGET_OPENCL_VERSION
+#define CL_TARGET_OPENCL_VERSION 120
+#endif
+#include <CL/cl.h>
+
+typedef struct rt_cl {
+    cl_platform_id platform;
+    cl_device_id device;
+    cl_context ctx;
+    cl_command_queue queue;
+    char platform_name[256], device_name[256], device_version[256], driver_version[256];
+    cl_ulong global_mem, max_alloc;
+} rt_cl;
+
+typedef struct rt_cl_program {
+    cl_program program;
+    cl_kernel kernel;
+    double build_seconds;
+    int cached; /* loaded from rt's binary cache */
+} rt_cl_program;
+
+const char *rt_cl_error_name(cl_int err);
+
+/* Picks the device: spec "P:D", a name substring, or NULL (first GPU, else
+ * the first device). Returns 0, or 1 with a message. */
+int rt_cl_open(rt_cl *cl, const char *spec, char *err, size_t errlen);
+void rt_cl_close(rt_cl *cl);
+int rt_cl_list_devices(FILE *out);
+
+/* The directory of the kernel sources: $RT_KERNEL_DIR, else the source
+ * tree this was built from, else the install location. */
+const char *rt_kernel_dir(void);
+
+/* Builds kernels/render.cl with `defines` (and -I kernel_dir), through the
+ * binary cache ($RT_CACHE_DIR, else $XDG_CACHE_HOME/rt, else ~/.cache/rt;
+ * RT_NO_CACHE=1 skips it). A build error returns 1 with the compiler's log
+ * (which names the .cl file and line) in err. */
+int rt_cl_build(rt_cl *cl, const char *defines, rt_cl_program *out, char *err, size_t errlen);
+void rt_cl_program_release(rt_cl_program *p);
+
+/* The full option string given to clBuildProgram for `defines`. */
+void rt_cl_build_options(const char *defines, char *buf, size_t n);
+
+#endif

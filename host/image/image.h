@@ -1,0 +1,49 @@
+/* Image files: writers (BMP, PPM, PNG, PFM) and readers (BMP, PPM, PNG).
+ *
+ * In memory an image is float RGB, row 0 the top of the picture, holding
+ * linear radiance E (unclamped). 8-bit formats store round(clamp(E,0,1)*255)
+ * with no gamma (extensions.md 8.6); PFM stores E as is.
+ */
+#ifndef RT_IMAGE_H
+#define RT_IMAGE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "scene/scene.h" /* rt_image */
+
+typedef enum rt_image_format {
+    RT_FMT_UNKNOWN = -1,
+    RT_FMT_BMP = 0,
+    RT_FMT_PPM,
+    RT_FMT_PNG,
+    RT_FMT_PFM
+} rt_image_format;
+
+/* By the destination's extension (case-insensitive): .bmp .ppm .png .pfm */
+rt_image_format rt_image_format_from_path(const char *path);
+
+/* round(clamp(v, 0, 1) * 255); NaN gives 0 */
+uint8_t rt_to_8bit(float v);
+
+/* Write w x h float RGB (row 0 on top) to `path` in the format of its
+ * extension. The data go to a temporary file in the same directory, which is
+ * renamed over `path` only when complete, so a failure never leaves a partial
+ * or clobbered destination. Returns 0, or -1 with a message in err. */
+int rt_image_write(const char *path, int w, int h, const float *rgb, char *err, size_t errlen);
+
+/* Encode to memory (for tests and Python): *out is malloc'ed. */
+int rt_image_encode(rt_image_format fmt, int w, int h, const float *rgb, unsigned char **out,
+                    size_t *outlen, char *err, size_t errlen);
+
+/* Read BMP (24-bit; 8-bit paletted: grey, or the red channel of a colour
+ * palette with a warning in `warn` if non-NULL), PPM (P3, P6) or PNG, by content
+ * (magic bytes). Values are scaled to 0..1, row 0 the top of the picture.
+ * Returns 0, or -1 with a message in err. */
+int rt_image_read(const char *path, rt_image *out, char *err, size_t errlen, char *warn,
+                  size_t warnlen);
+int rt_image_decode(const unsigned char *data, size_t len, rt_image *out, char *err, size_t errlen,
+                    char *warn, size_t warnlen);
+void rt_image_free(rt_image *img);
+
+#endif

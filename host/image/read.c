@@ -1,0 +1,680 @@
+/* Image readers: BMP, PPM (P3, P6) and PNG, recognised by their magic bytes.
+ *
+ * Input is untrusted: every size and offset is checked against the buffer
+ * before it is used, in 64-bit arithmetic on values that are at most 32 bits
+ * wide, so nothing overflows; image sides are limited to 65536 and the pixel
+ * count to 2^28; and the pixel data must be present before the float image is
+ * allocated, so a small file cannot ask for a huge allocation.
+ */
+#define _XOPEN_SOURCE 700 /* fstat, O_CLOEXEC */
+
+#include "image/image.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <png.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#define MAX_SIDE 65536
+#define MAX_PIXELS ((uint64_t)1 << 28)
+#define MAX_FILE_BYTES ((uint64_t)1 << 32)
+
+static void set_msg(char *buf, size_t size, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+
+static void set_msg(char *buf, size_t size, const char *fmt, ...)
+{
+    if (!buf || size == 0) return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, size, fmt, ap);
+    va_end(ap);
+}
+
+typedef unsigned long long ull; /* for printing sizes */
+
+static int check_size(const char *format, int64_t w, int64_t h, char *err, size_t errlen)
+{
+    if (w <= 0 || h <= 0) {
+        set_msg(err, errlen, "bad %s image size %lldx%lld", format, (long long)w, (long long)h);
+        return -1;
+    }
+    if (w > MAX_SIDE || h > MAX_SIDE || (uint64_t)w * (uint64_t)h > MAX_PIXELS) {
+        set_msg(err, errlen,
+                "%s image size %lldx%lld is too large (at most %d per side and 2^28 pixels)",
+                format, (long long)w, (long long)h, MAX_SIDE);
+        return -1;
+    }
+    return 0;
+}
+
+/* Sizes must have passed check_size. */
+static int alloc_image(rt_image *out, int w, int h, char *err, size_t errlen)
+{
+    out->rgb = calloc((size_t)w * (size_t)h * 3, sizeof *out->rgb);
+    if (!out->rgb) {
+        set_msg(err, errlen, "out of memory for a %dx%d image", w, h);
+        return -1;
+    }
+    out->width = w;
+    out->height = h;
+    return 0;
+}
+
+static float *pixel_at(rt_image *img, int64_t x, int64_t y)
+{
+    return img->rgb + ((size_t)y * (size_t)img->width + (size_t)x) * 3;
+}
+
+static void set_pixel(rt_image *img, int64_t x, int64_t y, float r, float g, float b)
+{
+    float *p = pixel_at(img, x, y);
+    p[0] = r;
+    p[1] = g;
+    p[2] = b;
+}
+
+/* ---- BMP ----------------------------------------------------------------- */
+
+enum {
+    BMP_FILE_HEADER = 14,
+    BMP_INFO_HEADER = 40, /* BITMAPINFOHEADER; V2..V5 headers extend it */
+    BMP_MASKS_AT = BMP_FILE_HEADER + BMP_INFO_HEADER, /* BI_BITFIELDS masks */
+    BI_RGB = 0,
+    BI_RLE8 = 1,
+    BI_RLE4 = 2,
+    BI_BITFIELDS = 3,
+    BI_JPEG = 4,
+    BI_PNG = 5,
+    BI_ALPHABITFIELDS = 6
+};
+
+static uint32_t get_u16le(const unsigned char *p) { return (uint32_t)p[0] | (uint32_t)p[1] << 8; }
+
+static uint32_t get_u32le(const unsigned char *p)
+{
+    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+
+static int64_t get_s32le(const unsigned char *p)
+{
+    uint32_t u = get_u32le(p);
+    return (u & 0x80000000u) ? (int64_t)u - ((int64_t)1 << 32) : (int64_t)u;
+}
+
+typedef struct bmp_layout {
+    int64_t width, height; /* height > 0; top_down says which way the rows go */
+    int top_down;
+    uint32_t bits, compression;
+    uint64_t header_end; /* file header + DIB header */
+    uint64_t pixel_offset, stride;
+    uint32_t masks[3]; /* 16 and 32 bits: red, green, blue */
+    float palette[256][3];
+} bmp_layout;
+
+static const char *bmp_compression_name(uint32_t c)
+{
+    switch (c) {
+    case BI_RLE8: return "RLE8";
+    case BI_RLE4: return "RLE4";
+    case BI_JPEG: return "JPEG";
+    case BI_PNG: return "PNG";
+    default: return "unknown";
+    }
+}
+
+static int bmp_read_header(const unsigned char *d, size_t len, bmp_layout *bmp, char *err,
+                           size_t errlen)
+{
+    if (len < BMP_FILE_HEADER + 4) {
+        set_msg(err, errlen, "truncated BMP: %zu bytes, too short for a header", len);
+        return -1;
+    }
+    uint32_t header_size = get_u32le(d + 14);
+    if (header_size < BMP_INFO_HEADER) {
+        set_msg(err, errlen, "unsupported BMP header of %u bytes (OS/2 BMP?)", header_size);
+        return -1;
+    }
+    bmp->header_end = (uint64_t)BMP_FILE_HEADER + header_size;
+    if (bmp->header_end > len) {
+        set_msg(err, errlen, "truncated BMP: header ends at byte %llu of %zu",
+                (ull)bmp->header_end, len);
+        return -1;
+    }
+    bmp->pixel_offset = get_u32le(d + 10);
+    bmp->width = get_s32le(d + 18);
+    int64_t height = get_s32le(d + 22);
+    bmp->top_down = height < 0;
+    bmp->height = height < 0 ? -height : height;
+    bmp->bits = get_u16le(d + 28);
+    bmp->compression = get_u32le(d + 30);
+    return check_size("BMP", bmp->width, bmp->height, err, errlen);
+}
+
+static int bmp_check_encoding(const bmp_layout *bmp, char *err, size_t errlen)
+{
+    uint32_t bits = bmp->bits, c = bmp->compression;
+    if (bits != 1 && bits != 4 && bits != 8 && bits != 16 && bits != 24 && bits != 32) {
+        set_msg(err, errlen, "unsupported BMP bit depth %u (use 24-bit, 32-bit or 8-bit)", bits);
+        return -1;
+    }
+    int masked = c == BI_BITFIELDS || c == BI_ALPHABITFIELDS;
+    if (c == BI_RGB || (masked && (bits == 16 || bits == 32))) return 0;
+    if (masked)
+        set_msg(err, errlen, "bad BMP: bit fields with %u bits per pixel", bits);
+    else
+        set_msg(err, errlen, "unsupported BMP compression %u (%s): only uncompressed BMPs are read",
+                c, bmp_compression_name(c));
+    return -1;
+}
+
+static int bmp_read_masks(const unsigned char *d, size_t len, bmp_layout *bmp, char *err,
+                          size_t errlen)
+{
+    if (bmp->compression == BI_RGB) {
+        static const uint32_t masks16[3] = {0x7c00, 0x03e0, 0x001f};
+        static const uint32_t masks32[3] = {0xff0000, 0x00ff00, 0x0000ff};
+        memcpy(bmp->masks, bmp->bits == 16 ? masks16 : masks32, sizeof bmp->masks);
+        return 0;
+    }
+    /* in a 40-byte header the masks follow it; in larger ones they are part of it */
+    uint64_t end = BMP_MASKS_AT + (bmp->compression == BI_ALPHABITFIELDS ? 16 : 12);
+    if (end > len) {
+        set_msg(err, errlen, "truncated BMP: colour masks end at byte %llu of %zu", (ull)end, len);
+        return -1;
+    }
+    if (bmp->header_end == BMP_MASKS_AT) bmp->header_end = end;
+    for (int c = 0; c < 3; c++) bmp->masks[c] = get_u32le(d + BMP_MASKS_AT + 4 * c);
+    return 0;
+}
+
+static int palette_is_grey(const unsigned char *entries, uint32_t count)
+{
+    for (uint32_t i = 0; i < count; i++) {
+        const unsigned char *e = entries + 4 * i; /* B G R reserved */
+        if (e[0] != e[1] || e[1] != e[2]) return 0;
+    }
+    return 1;
+}
+
+/* A colour palette is read as grey from its red channel, with a warning. */
+static int bmp_read_palette(const unsigned char *d, size_t len, bmp_layout *bmp, char *err,
+                            size_t errlen, char *warn, size_t warnlen)
+{
+    uint32_t max_colours = 1u << bmp->bits;
+    uint32_t used = get_u32le(d + 46);
+    uint32_t count = (used == 0 || used > max_colours) ? max_colours : used;
+    uint64_t end = bmp->header_end + 4 * (uint64_t)count;
+    if (end > len) {
+        set_msg(err, errlen, "truncated BMP: palette ends at byte %llu of %zu", (ull)end, len);
+        return -1;
+    }
+    const unsigned char *entries = d + bmp->header_end;
+    int grey = palette_is_grey(entries, count);
+    if (!grey)
+        set_msg(warn, warnlen, "%u-bit BMP with a colour palette: using its red channel",
+                bmp->bits);
+    memset(bmp->palette, 0, sizeof bmp->palette); /* indices past the palette are black */
+    for (uint32_t i = 0; i < count; i++) {
+        float red = entries[4 * i + 2] / 255.0f;
+        bmp->palette[i][0] = red;
+        bmp->palette[i][1] = grey ? entries[4 * i + 1] / 255.0f : red;
+        bmp->palette[i][2] = grey ? entries[4 * i] / 255.0f : red;
+    }
+    bmp->header_end = end;
+    return 0;
+}
+
+static int bmp_check_pixel_data(const bmp_layout *bmp, size_t len, char *err, size_t errlen)
+{
+    if (bmp->pixel_offset < bmp->header_end) {
+        set_msg(err, errlen, "bad BMP: pixel data offset %llu lies inside the headers (%llu bytes)",
+                (ull)bmp->pixel_offset, (ull)bmp->header_end);
+        return -1;
+    }
+    /* the last row's padding may be missing */
+    uint64_t used_row_bytes = ((uint64_t)bmp->width * bmp->bits + 7) / 8;
+    uint64_t end = bmp->pixel_offset + bmp->stride * (uint64_t)(bmp->height - 1) + used_row_bytes;
+    if (end > len) {
+        set_msg(err, errlen, "truncated BMP: pixel data ends at byte %llu of %zu", (ull)end, len);
+        return -1;
+    }
+    return 0;
+}
+
+typedef struct channel_mask {
+    uint32_t mask;
+    unsigned shift;
+    float max; /* mask >> shift */
+} channel_mask;
+
+static channel_mask make_channel_mask(uint32_t mask)
+{
+    channel_mask m = {mask, 0, 0.0f};
+    if (mask == 0) return m;
+    while (!((mask >> m.shift) & 1u)) m.shift++;
+    m.max = (float)(mask >> m.shift);
+    return m;
+}
+
+static float masked_channel(uint32_t pixel, const channel_mask *m)
+{
+    if (m->mask == 0) return 0.0f;
+    return (float)((pixel & m->mask) >> m->shift) / m->max;
+}
+
+static void bmp_convert_row(const bmp_layout *bmp, const unsigned char *row, const channel_mask *masks,
+                            rt_image *img, int64_t y)
+{
+    for (int64_t x = 0; x < bmp->width; x++) {
+        if (bmp->bits == 24) {
+            const unsigned char *p = row + 3 * x;
+            set_pixel(img, x, y, p[2] / 255.0f, p[1] / 255.0f, p[0] / 255.0f);
+        } else if (bmp->bits == 16 || bmp->bits == 32) {
+            uint32_t pixel = bmp->bits == 16 ? get_u16le(row + 2 * x) : get_u32le(row + 4 * x);
+            set_pixel(img, x, y, masked_channel(pixel, &masks[0]), masked_channel(pixel, &masks[1]),
+                      masked_channel(pixel, &masks[2]));
+        } else { /* 1, 4 or 8 bits: palette indices, most significant bits first */
+            uint64_t bit = (uint64_t)x * bmp->bits;
+            unsigned shift = 8 - bmp->bits - (unsigned)(bit % 8);
+            unsigned index = (row[bit / 8] >> shift) & ((1u << bmp->bits) - 1);
+            const float *c = bmp->palette[index];
+            set_pixel(img, x, y, c[0], c[1], c[2]);
+        }
+    }
+}
+
+static int decode_bmp(const unsigned char *d, size_t len, rt_image *out, char *err, size_t errlen,
+                      char *warn, size_t warnlen)
+{
+    bmp_layout layout = {0}, *bmp = &layout;
+    int ok = bmp_read_header(d, len, bmp, err, errlen) == 0 &&
+             bmp_check_encoding(bmp, err, errlen) == 0;
+    if (ok && (bmp->bits == 16 || bmp->bits == 32))
+        ok = bmp_read_masks(d, len, bmp, err, errlen) == 0;
+    if (ok && bmp->bits <= 8) ok = bmp_read_palette(d, len, bmp, err, errlen, warn, warnlen) == 0;
+    if (ok) {
+        bmp->stride = ((uint64_t)bmp->width * bmp->bits + 31) / 32 * 4;
+        ok = bmp_check_pixel_data(bmp, len, err, errlen) == 0;
+    }
+    if (ok) ok = alloc_image(out, (int)bmp->width, (int)bmp->height, err, errlen) == 0;
+    if (ok) {
+        channel_mask masks[3];
+        for (int c = 0; c < 3; c++) masks[c] = make_channel_mask(bmp->masks[c]);
+        for (int64_t r = 0; r < bmp->height; r++) {
+            int64_t y = bmp->top_down ? r : bmp->height - 1 - r;
+            bmp_convert_row(bmp, d + bmp->pixel_offset + (uint64_t)r * bmp->stride, masks, out, y);
+        }
+    }
+    return ok ? 0 : -1;
+}
+
+/* ---- PPM ----------------------------------------------------------------- */
+
+typedef struct text_cursor {
+    const unsigned char *data;
+    size_t len, pos;
+} text_cursor;
+
+static int is_space(unsigned char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\v' || c == '\f'; }
+
+static void skip_space_and_comments(text_cursor *t)
+{
+    while (t->pos < t->len) {
+        unsigned char c = t->data[t->pos];
+        if (c == '#') {
+            while (t->pos < t->len && t->data[t->pos] != '\n' && t->data[t->pos] != '\r') t->pos++;
+        } else if (is_space(c)) {
+            t->pos++;
+        } else {
+            return;
+        }
+    }
+}
+
+/* A decimal number followed by whitespace, '#' or the end. Returns 0, or -1
+ * when there is none (*value = 0) or it exceeds `max` (*value = max + 1). */
+static int read_number(text_cursor *t, uint32_t max, uint32_t *value)
+{
+    *value = 0;
+    size_t start = t->pos;
+    while (t->pos < t->len && t->data[t->pos] >= '0' && t->data[t->pos] <= '9') {
+        uint32_t digit = (uint32_t)(t->data[t->pos] - '0');
+        if (*value > (max - digit) / 10) {
+            *value = max + 1;
+            return -1;
+        }
+        *value = *value * 10 + digit;
+        t->pos++;
+    }
+    if (t->pos == start) return -1;
+    if (t->pos < t->len && !is_space(t->data[t->pos]) && t->data[t->pos] != '#') {
+        *value = 0;
+        return -1;
+    }
+    return 0;
+}
+
+static int ppm_header_number(text_cursor *t, const char *what, uint32_t max, uint32_t *value,
+                             char *err, size_t errlen)
+{
+    skip_space_and_comments(t);
+    if (read_number(t, max, value) == 0) return 0;
+    if (*value > max)
+        set_msg(err, errlen, "bad PPM: %s is larger than %u", what, max);
+    else if (t->pos >= t->len)
+        set_msg(err, errlen, "truncated PPM: header ends before the %s", what);
+    else
+        set_msg(err, errlen, "bad PPM: %s is not a number (byte %zu)", what, t->pos);
+    return -1;
+}
+
+static int ppm_read_p6_pixels(text_cursor *t, uint32_t maxval, rt_image *out, char *err,
+                              size_t errlen)
+{
+    uint64_t sample_bytes = maxval > 255 ? 2 : 1;
+    uint64_t samples = (uint64_t)out->width * (uint64_t)out->height * 3;
+    uint64_t end = t->pos + samples * sample_bytes;
+    if (end > t->len) {
+        set_msg(err, errlen, "truncated PPM: pixel data ends at byte %llu of %zu", (ull)end, t->len);
+        return -1;
+    }
+    if (alloc_image(out, out->width, out->height, err, errlen) != 0) return -1;
+    const unsigned char *p = t->data + t->pos;
+    for (uint64_t i = 0; i < samples; i++) {
+        uint32_t v = sample_bytes == 2 ? (uint32_t)p[2 * i] << 8 | p[2 * i + 1] : p[i];
+        if (v > maxval) v = maxval;
+        out->rgb[i] = (float)v / (float)maxval;
+    }
+    return 0;
+}
+
+static int ppm_read_p3_pixels(text_cursor *t, uint32_t maxval, rt_image *out, char *err,
+                              size_t errlen)
+{
+    uint64_t samples = (uint64_t)out->width * (uint64_t)out->height * 3;
+    /* each value takes a digit and all but the last a separator */
+    if (2 * samples - 1 > t->len - t->pos) {
+        set_msg(err, errlen, "truncated PPM: %llu values cannot fit in the %zu bytes left",
+                (ull)samples, t->len - t->pos);
+        return -1;
+    }
+    if (alloc_image(out, out->width, out->height, err, errlen) != 0) return -1;
+    for (uint64_t i = 0; i < samples; i++) {
+        skip_space_and_comments(t);
+        uint32_t v;
+        if (read_number(t, maxval, &v) != 0) {
+            if (v > maxval)
+                set_msg(err, errlen, "bad PPM: value %llu is larger than maxval %u", (ull)i + 1, maxval);
+            else if (t->pos >= t->len)
+                set_msg(err, errlen, "truncated PPM: %llu of %llu values present", (ull)i, (ull)samples);
+            else
+                set_msg(err, errlen, "bad PPM: value %llu is not a number (byte %zu)", (ull)i + 1, t->pos);
+            return -1;
+        }
+        out->rgb[i] = (float)v / (float)maxval;
+    }
+    return 0;
+}
+
+static int decode_ppm(const unsigned char *d, size_t len, rt_image *out, char *err, size_t errlen)
+{
+    int binary = d[1] == '6';
+    text_cursor t = {d, len, 2};
+    if (t.pos < len && !is_space(d[t.pos]) && d[t.pos] != '#') {
+        set_msg(err, errlen, "bad PPM: no whitespace after the magic number");
+        return -1;
+    }
+    uint32_t w, h, maxval;
+    if (ppm_header_number(&t, "width", MAX_SIDE, &w, err, errlen) != 0 ||
+        ppm_header_number(&t, "height", MAX_SIDE, &h, err, errlen) != 0 ||
+        ppm_header_number(&t, "maxval", 65535, &maxval, err, errlen) != 0)
+        return -1;
+    if (maxval == 0) {
+        set_msg(err, errlen, "bad PPM: maxval 0 (must be 1..65535)");
+        return -1;
+    }
+    if (check_size("PPM", w, h, err, errlen) != 0) return -1;
+    if (binary) {
+        if (t.pos >= len) {
+            set_msg(err, errlen, "truncated PPM: no pixel data");
+            return -1;
+        }
+        if (!is_space(d[t.pos])) {
+            set_msg(err, errlen, "bad PPM: maxval must be followed by one whitespace character");
+            return -1;
+        }
+        t.pos++;
+    }
+    out->width = (int)w;
+    out->height = (int)h;
+    int rc = binary ? ppm_read_p6_pixels(&t, maxval, out, err, errlen)
+                    : ppm_read_p3_pixels(&t, maxval, out, err, errlen);
+    return rc;
+}
+
+/* ---- PNG ----------------------------------------------------------------- */
+
+/* libpng state shared with the callbacks. It lives in the caller of the
+ * function that calls setjmp, so longjmp does not clobber it. */
+typedef struct png_reader {
+    const unsigned char *data;
+    size_t len, pos;
+    char *err;
+    size_t errlen;
+    int have_error; /* err already says what went wrong */
+    unsigned char *pixels; /* 8-bit RGB, rows top first */
+    png_bytep *rows;
+} png_reader;
+
+/* Ends decoding with the message already in r->err. */
+static _Noreturn void png_fail(png_structp png, png_reader *r)
+{
+    r->have_error = 1;
+    png_error(png, "see r->err");
+}
+
+static void png_read_from_memory(png_structp png, png_bytep dest, size_t n)
+{
+    png_reader *r = png_get_io_ptr(png);
+    if (n > r->len - r->pos) {
+        set_msg(r->err, r->errlen, "truncated PNG: data end at byte %zu", r->len);
+        png_fail(png, r);
+    }
+    memcpy(dest, r->data + r->pos, n);
+    r->pos += n;
+}
+
+static void png_read_error(png_structp png, png_const_charp msg)
+{
+    png_reader *r = png_get_error_ptr(png);
+    if (!r->have_error) set_msg(r->err, r->errlen, "bad PNG: %s", msg);
+    r->have_error = 1;
+    png_longjmp(png, 1);
+}
+
+static void png_ignore_warning(png_structp png, png_const_charp msg)
+{
+    (void)png;
+    (void)msg;
+}
+
+/* Deflate expands at most 1032 times, so the pixels must fit in what the file
+ * could hold; this stops a tiny file from asking for a huge buffer. */
+static int png_size_is_plausible(png_structp png, png_infop info, const png_reader *r)
+{
+    uint64_t bits = (uint64_t)png_get_image_width(png, info) * png_get_image_height(png, info) *
+                    png_get_channels(png, info) * png_get_bit_depth(png, info);
+    return bits / 8 <= (uint64_t)r->len * 1032 + 4096;
+}
+
+static void png_request_8bit_rgb(png_structp png, png_infop info)
+{
+    int colour = png_get_color_type(png, info);
+    if (colour == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
+    if (colour == PNG_COLOR_TYPE_GRAY && png_get_bit_depth(png, info) < 8)
+        png_set_expand_gray_1_2_4_to_8(png);
+    if (png_get_bit_depth(png, info) == 16) png_set_scale_16(png);
+    if (colour == PNG_COLOR_TYPE_GRAY || colour == PNG_COLOR_TYPE_GRAY_ALPHA)
+        png_set_gray_to_rgb(png);
+    png_set_strip_alpha(png);
+    png_set_interlace_handling(png);
+    png_read_update_info(png, info);
+}
+
+static int png_read_pixels(png_reader *r, uint32_t *width, uint32_t *height)
+{
+    png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, r, png_read_error,
+                                             png_ignore_warning);
+    png_infop info = png ? png_create_info_struct(png) : NULL;
+    if (!info) {
+        png_destroy_read_struct(&png, NULL, NULL);
+        set_msg(r->err, r->errlen, "PNG decoder: out of memory");
+        return -1;
+    }
+    if (setjmp(png_jmpbuf(png))) {
+        png_destroy_read_struct(&png, &info, NULL);
+        return -1;
+    }
+    png_set_read_fn(png, r, png_read_from_memory);
+    png_set_user_limits(png, MAX_SIDE, MAX_SIDE);
+    png_read_info(png, info);
+    uint32_t w = png_get_image_width(png, info), h = png_get_image_height(png, info);
+    if (check_size("PNG", w, h, r->err, r->errlen) != 0) png_fail(png, r);
+    if (!png_size_is_plausible(png, info, r)) {
+        set_msg(r->err, r->errlen, "bad PNG: %ux%u pixels cannot be stored in %zu bytes", w, h,
+                r->len);
+        png_fail(png, r);
+    }
+    png_request_8bit_rgb(png, info);
+    if (png_get_channels(png, info) != 3 || png_get_bit_depth(png, info) != 8 ||
+        png_get_rowbytes(png, info) != (size_t)w * 3)
+        png_error(png, "cannot convert to 8-bit RGB");
+    r->pixels = malloc((size_t)w * h * 3);
+    r->rows = malloc(sizeof *r->rows * h);
+    if (!r->pixels || !r->rows) png_error(png, "out of memory");
+    for (uint32_t y = 0; y < h; y++) r->rows[y] = r->pixels + (size_t)y * w * 3;
+    png_read_image(png, r->rows);
+    png_read_end(png, NULL);
+    png_destroy_read_struct(&png, &info, NULL);
+    *width = w;
+    *height = h;
+    return 0;
+}
+
+static int decode_png(const unsigned char *d, size_t len, rt_image *out, char *err, size_t errlen)
+{
+    png_reader r = {.data = d, .len = len, .err = err, .errlen = errlen};
+    uint32_t w = 0, h = 0;
+    int rc = png_read_pixels(&r, &w, &h);
+    if (rc == 0) rc = alloc_image(out, (int)w, (int)h, err, errlen);
+    if (rc == 0)
+        for (size_t i = 0; i < (size_t)w * h * 3; i++) out->rgb[i] = r.pixels[i] / 255.0f;
+    free(r.pixels);
+    free(r.rows);
+    return rc;
+}
+
+/* ---- entry points -------------------------------------------------------- */
+
+static const unsigned char png_signature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+
+int rt_image_decode(const unsigned char *data, size_t len, rt_image *out, char *err, size_t errlen,
+                    char *warn, size_t warnlen)
+{
+    out->width = out->height = 0;
+    out->rgb = NULL;
+    set_msg(warn, warnlen, "%s", "");
+    set_msg(err, errlen, "%s", "");
+    int rc;
+    if (!data || len < 2) {
+        set_msg(err, errlen, "not an image: %zu bytes", data ? len : 0);
+        return -1;
+    }
+    if (data[0] == 'B' && data[1] == 'M')
+        rc = decode_bmp(data, len, out, err, errlen, warn, warnlen);
+    else if (data[0] == 'P' && (data[1] == '3' || data[1] == '6'))
+        rc = decode_ppm(data, len, out, err, errlen);
+    else if (len >= sizeof png_signature && memcmp(data, png_signature, sizeof png_signature) == 0)
+        rc = decode_png(data, len, out, err, errlen);
+    else {
+        set_msg(err, errlen, "unknown image format (not BMP, PPM P3/P6 or PNG)");
+        rc = -1;
+    }
+    if (rc != 0) rt_image_free(out);
+    return rc;
+}
+
+static int read_whole_file(const char *path, unsigned char **data, size_t *len, char *err,
+                           size_t errlen)
+{
+    *data = NULL;
+    *len = 0;
+    int fd = open(path, O_RDONLY | O_CLOEXEC);
+    if (fd < 0) {
+        set_msg(err, errlen, "cannot open '%s': %s", path, strerror(errno));
+        return -1;
+    }
+    struct stat st;
+    const char *problem = NULL;
+    if (fstat(fd, &st) != 0)
+        problem = strerror(errno);
+    else if (S_ISDIR(st.st_mode))
+        problem = "is a directory";
+    else if (!S_ISREG(st.st_mode))
+        problem = "not a regular file";
+    else if ((uint64_t)st.st_size > MAX_FILE_BYTES || (uint64_t)st.st_size >= SIZE_MAX)
+        problem = "file too large";
+    size_t size = problem ? 0 : (size_t)st.st_size;
+    unsigned char *buf = problem ? NULL : malloc(size ? size : 1);
+    if (!problem && !buf) problem = "out of memory";
+    size_t got = 0;
+    while (!problem && got < size) {
+        ssize_t n = read(fd, buf + got, size - got);
+        if (n < 0 && errno == EINTR) continue;
+        if (n < 0) problem = strerror(errno);
+        if (n <= 0) break; /* error, or the file shrank */
+        got += (size_t)n;
+    }
+    close(fd);
+    if (problem) {
+        free(buf);
+        set_msg(err, errlen, "cannot read '%s': %s", path, problem);
+        return -1;
+    }
+    *data = buf;
+    *len = got;
+    return 0;
+}
+
+int rt_image_read(const char *path, rt_image *out, char *err, size_t errlen, char *warn,
+                  size_t warnlen)
+{
+    out->width = out->height = 0;
+    out->rgb = NULL;
+    set_msg(warn, warnlen, "%s", "");
+    unsigned char *data;
+    size_t len;
+    if (read_whole_file(path, &data, &len, err, errlen) != 0) return -1;
+    char why[512], caution[512];
+    int rc = rt_image_decode(data, len, out, why, sizeof why, caution, sizeof caution);
+    free(data);
+    if (rc != 0)
+        set_msg(err, errlen, "%s: %s", path, why);
+    else if (caution[0])
+        set_msg(warn, warnlen, "%s: %s", path, caution);
+    return rc;
+}
+
+/* Frees the pixels (not the rt_image itself) and empties it. */
+void rt_image_free(rt_image *img)
+{
+    if (!img) return;
+    free(img->rgb);
+    img->rgb = NULL;
+    img->width = img->height = 0;
+}

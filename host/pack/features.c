@@ -1,0 +1,106 @@
+#define _DEFAULT_SOURCE
+#include "pack/features.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+static const char *const prim_define[RT_PRIM_TYPES] = {"RT_HAS_SPHERE", "RT_HAS_TRIANGLE", "RT_HAS_BOX",
+                                                       "RT_HAS_CYLINDER", "RT_HAS_CONE", "RT_HAS_TORUS"};
+
+static int add(char *buf, size_t n, size_t *len, const char *def)
+{
+    int w = snprintf(buf + *len, n - *len, "%s-D%s", *len ? " " : "", def);
+    if (w < 0 || (size_t)w >= n - *len) return -1;
+    *len += (size_t)w;
+    return 0;
+}
+
+static int soft_lights(const rt_packed *p)
+{
+    for (int i = 0; i < p->nlights; i++)
+        if (p->lights[i].type != RT_DEV_LIGHT_DIR && p->lights[i].pos[3] > 0) return 1;
+    return 0;
+}
+
+int rt_kernel_defines(const rt_packed *p, const rt_scene *scene, const rt_options *o, char *buf, size_t n)
+{
+    const rt_features *f = &p->features;
+    int all = o->generic_kernel;
+    size_t len = 0;
+    buf[0] = 0;
+    int r = 0;
+    for (int t = 0; t < RT_PRIM_TYPES; t++)
+        if (all || f->prim_types[t]) r |= add(buf, n, &len, prim_define[t]);
+    if (all || f->any_xform) r |= add(buf, n, &len, "RT_HAS_XFORM");
+    if (all || f->light_types[RT_DEV_LIGHT_SPOT]) r |= add(buf, n, &len, "RT_HAS_SPOT_LIGHT");
+    /* recursion: the stack is sized by the define; the depth itself is a run-time value */
+    int depth = all ? RT_MAX_DEPTH : (f->any_reflect || f->any_transmit) ? o->depth : 0;
+    if (depth > 0) {
+        char d[32];
+        snprintf(d, sizeof d, "RT_MAX_DEPTH=%d", depth);
+        r |= add(buf, n, &len, d);
+        if (all || f->any_transmit) r |= add(buf, n, &len, "RT_HAS_TRANSMIT");
+    }
+    if (all || o->jitter >= 2) r |= add(buf, n, &len, "RT_JITTER");
+    if (all || (o->shadow_rays >= 2 && soft_lights(p))) r |= add(buf, n, &len, "RT_SOFT_SHADOWS");
+    if (all || (scene->has_focal_blur && scene->aperture > 0)) r |= add(buf, n, &len, "RT_DOF");
+    if (all || o->fisheye > 0) r |= add(buf, n, &len, "RT_FISHEYE");
+    if (all || (o->color_shadows && f->any_transmit)) r |= add(buf, n, &len, "RT_COLOR_SHADOWS");
+    static const char *const accel[] = {"RT_ACCEL_NONE", "RT_ACCEL_BBOX", "RT_ACCEL_OCTREE"};
+    r |= add(buf, n, &len, accel[o->accel]);
+    if (o->double_precision) r |= add(buf, n, &len, "RT_DOUBLE");
+    return r ? -1 : 0;
+}
+
+static void v4(float d[4], const double s[3])
+{
+    d[0] = (float)s[0], d[1] = (float)s[1], d[2] = (float)s[2], d[3] = 0;
+}
+
+void rt_make_frame(const rt_scene *s, const rt_packed *p, const rt_options *o, int nnodes, rt_frame *f)
+{
+    memset(f, 0, sizeof *f);
+    const rt_camera *c = &s->camera;
+    v4(f->eye, c->eye);
+    v4(f->dir, c->fdir);
+    v4(f->right, c->fright);
+    v4(f->up, c->fup);
+    v4(f->background, s->background);
+    v4(f->ambient, s->ambient);
+    f->dist = (float)((0.5 * o->height) / tan(c->half_angle * M_PI / 180.0));
+    f->contribution = (float)o->contribution;
+    if (s->has_focal_blur) {
+        f->focus = (float)s->focus;
+        f->aperture = (float)s->aperture;
+    }
+    f->fisheye = (float)(o->fisheye * M_PI / 180.0);
+    double ext = 0;
+    for (int k = 0; k < 3; k++) ext = fmax(ext, (double)p->scene_bounds.hi[k] - p->scene_bounds.lo[k]);
+    f->eps = (float)(1e-9 * ext);
+    f->width = o->width;
+    f->height = o->height;
+    f->depth = o->depth;
+    f->seed = (rt_i32)o->seed;
+    f->jitter = o->jitter;
+    f->shadow_rays = o->shadow_rays;
+    f->blur_rays = o->blur_rays;
+    f->nprims = p->nprims;
+    f->nlights = p->nlights;
+    f->nnodes = nnodes;
+    f->flags = (o->color_shadows ? RT_FRAME_COLOR_SHADOWS : 0) |
+               (o->sampler == RT_SAMPLER_STRATIFIED ? RT_FRAME_STRATIFIED : 0);
+}
+
+void rt_warn_unrendered(const rt_packed *p, const rt_scene *s, const rt_options *o, rt_diag *d)
+{
+    const rt_features *f = &p->features;
+    if (f->any_csg)
+        rt_diag_warn_once(d, "CSG (#csg_begin) is parsed but not rendered yet: its operands are drawn as "
+                             "plain objects");
+    if (f->any_texture) rt_diag_warn_once(d, "texture maps (-t) are parsed but not rendered yet");
+    if (f->any_bump && o->bump) rt_diag_warn_once(d, "bump maps (-u) are parsed but not rendered yet");
+    if (f->any_alpha) rt_diag_warn_once(d, "transparency maps (-a) are parsed but not rendered yet");
+    if (f->any_cutout) rt_diag_warn_once(d, "cutout maps (-x) are parsed but not rendered yet");
+    (void)s;
+}

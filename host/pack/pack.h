@@ -1,0 +1,52 @@
+/* Scene model -> plain device arrays + the feature set of the scene.
+ *
+ * Flattening expands groups, macro instances and rayfile instances into a
+ * flat list of primitives, each with its world-to-object transform (or
+ * none), gathers every scene's materials into one table (an included scene
+ * keeps its own materials, appended with an offset), and the top scene's
+ * lights. World bounds of every primitive are kept for the acceleration
+ * structure.
+ */
+#ifndef RT_PACK_H
+#define RT_PACK_H
+
+#include <stddef.h>
+
+#include "layout.h"
+#include "scene/scene.h"
+#include "util/diag.h"
+
+typedef struct rt_bounds {
+    float lo[3], hi[3];
+} rt_bounds;
+
+/* Which code the kernel needs (-D defines, see features.c). */
+typedef struct rt_features {
+    int prim_types[RT_PRIM_TYPES]; /* count of each type */
+    int any_xform;
+    int light_types[3];            /* count of directional, point, spot */
+    int any_reflect;               /* some material has specular > 0 */
+    int any_transmit;              /* some material has ktrans > 0 */
+    int any_csg, any_texture, any_bump, any_alpha, any_cutout, any_procedural;
+} rt_features;
+
+typedef struct rt_packed {
+    rt_prim *prims;         int nprims;
+    rt_bounds *bounds;      /* world bounds, one per prim */
+    rt_xform *xforms;       int nxforms;
+    rt_dev_material *materials; int nmaterials;
+    rt_dev_light *lights;    int nlights;
+    rt_bounds scene_bounds; /* union of all prim bounds (empty scene: the origin) */
+    rt_features features;
+} rt_packed;
+
+typedef struct rt_pack_opts {
+    double light_radius; /* default soft-shadow radius when a light has no -r */
+    int max_prims;       /* expansion limit (macro/include instancing) */
+} rt_pack_opts;
+
+/* Returns 0, or 2 with an error in diag (e.g. too many primitives). */
+int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag, rt_packed *out);
+void rt_packed_free(rt_packed *p);
+
+#endif

@@ -1,0 +1,235 @@
+#include "scene/lexer.h"
+
+#include <ctype.h>
+#include <errno.h>
+#include <limits.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+void rt_lexer_init(rt_lexer *lx, const char *src, size_t len, const char *file, rt_diag *diag)
+{
+    memset(lx, 0, sizeof *lx);
+    lx->src = src;
+    lx->len = len;
+    lx->line = lx->col = 1;
+    lx->end_line = lx->end_col = 1;
+    lx->file = file;
+    lx->diag = diag;
+}
+
+/* istream >> char[] separates on every isspace character in the C locale. */
+static int is_space(char c)
+{
+    return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\v' || c == '\f';
+}
+
+static void advance(rt_lexer *lx)
+{
+    if (lx->src[lx->pos] == '\n') {
+        lx->line++;
+        lx->col = 1;
+    } else {
+        lx->col++;
+    }
+    lx->pos++;
+}
+
+/* A raw token: a run of non-space bytes, pointing into the source. */
+typedef struct raw_token {
+    const char *s;
+    size_t len;
+    int line, col;
+} raw_token;
+
+static int starts_with(const raw_token *t, const char *prefix)
+{
+    size_t n = strlen(prefix);
+    return t->len >= n && memcmp(t->s, prefix, n) == 0;
+}
+
+static int next_raw(rt_lexer *lx, raw_token *t)
+{
+    while (lx->pos < lx->len && is_space(lx->src[lx->pos])) advance(lx);
+    if (lx->pos >= lx->len) return 0;
+    t->s = lx->src + lx->pos;
+    t->line = lx->line;
+    t->col = lx->col;
+    while (lx->pos < lx->len && !is_space(lx->src[lx->pos])) advance(lx);
+    t->len = (size_t)(lx->src + lx->pos - t->s);
+    return 1;
+}
+
+static void skip_rest_of_line(rt_lexer *lx)
+{
+    while (lx->pos < lx->len && lx->src[lx->pos] != '\n') advance(lx);
+}
+
+/* Skips to the first token beginning with the closing marker. The opening
+ * token is not looked at, so a one-token open-and-close does not close
+ * itself (the original's rule). */
+static int skip_block_comment(rt_lexer *lx, const raw_token *open)
+{
+    raw_token t;
+    while (next_raw(lx, &t)) {
+        if (starts_with(&t, "*/")) return 0;
+        if (starts_with(&t, "/*"))
+            rt_diag_warn(lx->diag, lx->file, t.line, t.col, "nested block comment ignored");
+    }
+    rt_diag_error(lx->diag, lx->file, open->line, open->col,
+                  "unterminated block comment (the '/*' here is never closed by a token "
+                  "beginning with '*/')");
+    return -1;
+}
+
+static rt_lex_status scan(rt_lexer *lx, rt_token *tok)
+{
+    if (lx->failed) return RT_LEX_ERROR;
+    raw_token t;
+    for (;;) {
+        if (!next_raw(lx, &t)) return RT_LEX_EOF;
+        if (starts_with(&t, "//")) {
+            skip_rest_of_line(lx);
+            continue;
+        }
+        if (starts_with(&t, "/*")) {
+            if (skip_block_comment(lx, &t) != 0) {
+                lx->failed = 1;
+                return RT_LEX_ERROR;
+            }
+            continue;
+        }
+        break;
+    }
+    lx->end_line = lx->line;
+    lx->end_col = lx->col;
+    if (t.len > RT_TOKEN_MAX) {
+        rt_diag_error(lx->diag, lx->file, t.line, t.col,
+                      "token too long (%zu characters; the limit is %d)", t.len, RT_TOKEN_MAX);
+        lx->failed = 1;
+        return RT_LEX_ERROR;
+    }
+    memcpy(tok->text, t.s, t.len);
+    tok->text[t.len] = '\0';
+    tok->line = t.line;
+    tok->col = t.col;
+    return RT_LEX_OK;
+}
+
+rt_lex_status rt_lexer_next(rt_lexer *lx, rt_token *tok)
+{
+    if (lx->has_ahead) {
+        lx->has_ahead = 0;
+        if (lx->ahead_status == RT_LEX_OK) *tok = lx->ahead;
+        return lx->ahead_status;
+    }
+    return scan(lx, tok);
+}
+
+rt_lex_status rt_lexer_peek(rt_lexer *lx, const rt_token **tok)
+{
+    if (!lx->has_ahead) {
+        lx->ahead_status = scan(lx, &lx->ahead);
+        lx->has_ahead = 1;
+    }
+    *tok = &lx->ahead;
+    return lx->ahead_status;
+}
+
+void rt_lexer_eof_pos(const rt_lexer *lx, int *line, int *col)
+{
+    *line = lx->end_line;
+    *col = lx->end_col;
+}
+
+/* After an optional sign, strtod also takes "inf", "infinity" and "nan";
+ * the format wants digits or a point there. */
+static int numeric_start(const char *s)
+{
+    if (*s == '+' || *s == '-') s++;
+    return isdigit((unsigned char)*s) || *s == '.';
+}
+
+rt_num_status rt_number_double(const char *text, double *out)
+{
+    if (!numeric_start(text)) return RT_NUM_INVALID;
+    char *end;
+    errno = 0;
+    double v = strtod(text, &end);
+    if (end == text) return RT_NUM_INVALID;
+    if (!isfinite(v)) return RT_NUM_RANGE;
+    *out = v;
+    return *end ? RT_NUM_PREFIX : RT_NUM_OK;
+}
+
+rt_num_status rt_number_int(const char *text, int *out)
+{
+    double d;
+    if (rt_number_double(text, &d) == RT_NUM_OK && d == floor(d)) {
+        if (d < INT_MIN || d > INT_MAX) return RT_NUM_RANGE;
+        *out = (int)d;
+        return RT_NUM_OK;
+    }
+    const char *s = text;
+    if (*s == '+' || *s == '-') s++;
+    if (!isdigit((unsigned char)*s)) return RT_NUM_INVALID;
+    char *end;
+    errno = 0;
+    long v = strtol(text, &end, 10);
+    if (errno == ERANGE || v < INT_MIN || v > INT_MAX) return RT_NUM_RANGE;
+    *out = (int)v;
+    return *end ? RT_NUM_PREFIX : RT_NUM_OK;
+}
+
+static int number_token(rt_lexer *lx, const char *what, rt_token *tok)
+{
+    rt_lex_status st = rt_lexer_next(lx, tok);
+    if (st == RT_LEX_ERROR) return -1;
+    if (st == RT_LEX_EOF) {
+        int line, col;
+        rt_lexer_eof_pos(lx, &line, &col);
+        if (what)
+            rt_diag_error(lx->diag, lx->file, line, col, "unexpected end of file (%s)", what);
+        else
+            rt_diag_error(lx->diag, lx->file, line, col, "unexpected end of file (expected a number)");
+        return -1;
+    }
+    return 0;
+}
+
+static int number_status(rt_lexer *lx, rt_num_status st, const rt_token *tok, const char *what)
+{
+    if (st == RT_NUM_INVALID || st == RT_NUM_RANGE) {
+        rt_diag_error(lx->diag, lx->file, tok->line, tok->col, "expected a number, got '%s'%s%s%s%s",
+                      tok->text, st == RT_NUM_RANGE ? " (out of range)" : "", what ? " (" : "",
+                      what ? what : "", what ? ")" : "");
+        return -1;
+    }
+    return 0;
+}
+
+int rt_lexer_double(rt_lexer *lx, double *out, const char *what, rt_token *tok)
+{
+    rt_token local;
+    if (!tok) tok = &local;
+    if (number_token(lx, what, tok) != 0) return -1;
+    rt_num_status st = rt_number_double(tok->text, out);
+    if (number_status(lx, st, tok, what) != 0) return -1;
+    if (st == RT_NUM_PREFIX)
+        rt_diag_warn(lx->diag, lx->file, tok->line, tok->col, "number '%s' read as %g", tok->text,
+                     *out);
+    return 0;
+}
+
+int rt_lexer_int(rt_lexer *lx, int *out, const char *what, rt_token *tok)
+{
+    rt_token local;
+    if (!tok) tok = &local;
+    if (number_token(lx, what, tok) != 0) return -1;
+    rt_num_status st = rt_number_int(tok->text, out);
+    if (number_status(lx, st, tok, what) != 0) return -1;
+    if (st == RT_NUM_PREFIX)
+        rt_diag_warn(lx->diag, lx->file, tok->line, tok->col, "number '%s' read as %d", tok->text,
+                     *out);
+    return 0;
+}

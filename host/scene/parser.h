@@ -1,0 +1,53 @@
+/* Private interface between the scene loader (scene.c), the parser
+ * (parser.c) and the linker (link.c). Not part of the public API. */
+#ifndef RT_SCENE_PARSER_H
+#define RT_SCENE_PARSER_H
+
+#include <stddef.h>
+
+#include "scene/scene.h"
+
+/* Identity of a file on disk, so that `a.ray` and `./a.ray` are one file
+ * when looking for include cycles. Not valid for in-memory text. */
+typedef struct rt_file_id {
+    int valid;
+    unsigned long long dev, ino;
+} rt_file_id;
+
+/* One file being parsed. Frames chain from an included file up to the top
+ * file; the chain is the include stack. */
+typedef struct rt_parse_frame {
+    const char *file; /* interned path */
+    rt_file_id id;
+    rt_loc include_loc; /* the #rayfile_include being followed from this file */
+    const struct rt_parse_frame *parent;
+} rt_parse_frame;
+
+typedef struct rt_loader {
+    rt_diag *diag;
+    rt_scene *root;    /* owns the interned file names of every scene */
+    int max_depth;     /* of includes */
+} rt_loader;
+
+/* Parses and links the text of one file into `scene` (zero-initialised).
+ * `file` is interned in ld->root. `parent` is NULL for the top file, which
+ * must have a #camera. Returns 0, or -1 after reporting the error. */
+int rt_parse_file_text(rt_loader *ld, rt_scene *scene, const char *text, size_t len,
+                       const char *file, rt_file_id id, const rt_parse_frame *parent);
+
+/* link.c: resolves material, macro, include and gradient names of one scene
+ * (not of its includes, which were linked when they were parsed).
+ * Returns 0, or -1 after reporting the error. */
+int rt_scene_link(rt_scene *scene, rt_diag *diag);
+
+/* scene.c */
+const char *rt_scene_intern_file(rt_scene *root, const char *path); /* NULL: out of memory */
+int rt_read_file(const char *path, char **text, size_t *len);      /* 0, or an errno value */
+rt_file_id rt_file_identity(const char *path);
+void rt_shape_free(rt_shape *s);
+void rt_material_clear(rt_material *m); /* frees its images */
+void rt_macro_clear(rt_macro *m);
+void rt_gradient_clear(rt_gradient *g);
+void rt_include_clear(rt_include *inc);
+
+#endif

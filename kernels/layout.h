@@ -1,0 +1,156 @@
+/* Every struct that crosses from the host to the device.
+ *
+ * Included by the C host (host/pack) and by the kernels, so both agree on
+ * the bytes: fixed-width fields, 4-byte scalars only, explicit padding, sizes
+ * multiples of 16. The host checks each size with a static assert
+ * (host/pack/pack.c). Python reads the same arrays through librt.
+ */
+#ifndef RT_LAYOUT_H
+#define RT_LAYOUT_H
+
+#ifdef __OPENCL_VERSION__
+typedef int rt_i32;
+typedef uint rt_u32;
+typedef float rt_f32;
+#else
+#include <stdint.h>
+typedef int32_t rt_i32;
+typedef uint32_t rt_u32;
+typedef float rt_f32;
+#endif
+
+/* primitive types */
+#define RT_PRIM_SPHERE 0
+#define RT_PRIM_TRIANGLE 1
+#define RT_PRIM_BOX 2
+#define RT_PRIM_CYLINDER 3
+#define RT_PRIM_CONE 4
+#define RT_PRIM_TORUS 5
+#define RT_PRIM_TYPES 6
+
+/* rt_prim.flags */
+#define RT_PF_CLOSED 1   /* cylinder/cone caps */
+#define RT_PF_TEXTURE 2  /* shape -t */
+#define RT_PF_BUMP 4     /* shape -u != 0 */
+#define RT_PF_ALPHA 8    /* shape -a */
+#define RT_PF_CUTOUT 16  /* shape -x */
+#define RT_PF_UV 32      /* triangle has per-vertex u v */
+
+/* One primitive. Geometry is in the primitive's own (object) space unless
+ * xform < 0, in which case object space is world space. Triangles are
+ * always baked into world space by the host (their object space for
+ * procedural patterns is given by xform all the same, see pattern_xform).
+ *
+ * d[] layout:
+ *   sphere   c.xyz r
+ *   triangle v0.xyz v1.xyz v2.xyz u0 v0 u1 v1 u2 v2
+ *   box      lo.xyz hi.xyz
+ *   cylinder b.xyz r len
+ *   cone     b.xyz r h
+ *   torus    c.xyz R r
+ */
+typedef struct rt_prim {
+    rt_i32 type;
+    rt_i32 material;      /* index into materials */
+    rt_i32 flags;         /* RT_PF_* */
+    rt_i32 xform;         /* world-to-object transform index, -1 = identity */
+    rt_f32 bump;          /* bump scale (shape -u) */
+    rt_i32 csg;           /* CSG node this primitive is a member of, -1 = none */
+    rt_i32 pattern_xform; /* world-to-object transform for texture space (triangles), -1 = world */
+    rt_i32 pad0;
+    rt_f32 d[16];
+} rt_prim; /* 96 bytes */
+
+/* World-to-object affine transform, rows of a 3x4 matrix: p_obj = M * (p, 1).
+ * Object normals go to world by the transpose of M's 3x3 part. */
+typedef struct rt_xform {
+    rt_f32 m[12];
+    rt_f32 pad[4];
+} rt_xform; /* 64 bytes */
+
+typedef struct rt_dev_material {
+    rt_f32 ambient[4];
+    rt_f32 diffuse[4];
+    rt_f32 specular[4];
+    rt_f32 emissive[4];
+    rt_f32 shine;   /* Phong exponent: 128 * kshine */
+    rt_f32 ktrans;  /* [0,1] */
+    rt_f32 refind;  /* >= 1 */
+    rt_i32 pattern; /* procedural pattern index, -1 = none */
+    rt_i32 tex_map, bump_map, alpha_map, cut_map; /* texture index, -1 = none */
+} rt_dev_material; /* 96 bytes */
+
+#define RT_DEV_LIGHT_DIR 0
+#define RT_DEV_LIGHT_POINT 1
+#define RT_DEV_LIGHT_SPOT 2
+
+typedef struct rt_dev_light {
+    rt_i32 type;
+    rt_i32 pad0[3];
+    rt_f32 color[4];
+    rt_f32 pos[4];   /* xyz position; w = soft-shadow radius */
+    rt_f32 dir[4];   /* directional: direction light travels; spot: axis (unit) */
+    rt_f32 atten[4]; /* c l q (sanitised), w unused */
+    rt_f32 spot[4];  /* cos(cutoff), exponent 128*clamp(dropoff,0,1) */
+} rt_dev_light; /* 96 bytes */
+
+/* Per-render constants (camera, options). */
+typedef struct rt_frame {
+    rt_f32 eye[4];
+    rt_f32 dir[4];   /* unit viewing direction */
+    rt_f32 right[4]; /* unit */
+    rt_f32 up[4];    /* unit */
+    rt_f32 background[4];
+    rt_f32 ambient[4];
+    rt_f32 dist;         /* image plane distance D in pixels: (H/2)/tan(halfHeightAngle) */
+    rt_f32 contribution; /* -c; 0 = no limit */
+    rt_f32 focus;        /* #focal_blur */
+    rt_f32 aperture;
+    rt_f32 fisheye;      /* radians; 0 = off */
+    rt_f32 eps;          /* ray offset scale: RT_EPS_REL * scene extent (see kernels/ray.cl) */
+    rt_f32 pad0[2];
+    rt_i32 width, height;
+    rt_i32 depth;        /* -r */
+    rt_i32 seed;
+    rt_i32 jitter;       /* -j as given (<= 1: one centre sample) */
+    rt_i32 shadow_rays;  /* -h */
+    rt_i32 blur_rays;    /* -f */
+    rt_i32 nprims;
+    rt_i32 nlights;
+    rt_i32 nnodes;
+    rt_i32 flags;        /* RT_FRAME_* */
+    rt_i32 pad1;
+} rt_frame; /* 176 bytes */
+
+/* rt_frame.flags: settings that change results are run-time flags, so the
+ * generic kernel honours them too; the defines only decide what code exists. */
+#define RT_FRAME_COLOR_SHADOWS 1 /* -k */
+#define RT_FRAME_STRATIFIED 2    /* --sampler stratified */
+
+/* Acceleration node (octree or bounding-box hierarchy, flattened).
+ * Interior: first_child >= 0 and nchildren children stored contiguously
+ * from first_child. Leaf: first_child < 0, primitives are
+ * leaf_prims[first_prim .. first_prim + nprims). */
+typedef struct rt_node {
+    rt_f32 lo[3];
+    rt_i32 first_child;
+    rt_f32 hi[3];
+    rt_i32 nchildren;
+    rt_i32 first_prim;
+    rt_i32 nprims;
+    rt_i32 pad[2];
+} rt_node; /* 48 bytes */
+
+/* Per-work-item counters written by the kernels (one row of RT_STATS_PER_PIXEL
+ * uints per pixel of a launch, summed by the host for --stats). */
+#define RT_STAT_RAYS 0           /* rays traced: camera, secondary and shadow */
+#define RT_STAT_SHADOW_RAYS 1
+#define RT_STAT_NODE_VISITS 2
+#define RT_STAT_PRIM_TESTS 3
+#define RT_STAT_MAX_NODE_VISITS 4 /* largest count of one ray */
+#define RT_STAT_MAX_PRIM_TESTS 5
+#define RT_STAT_STACK_OVERFLOW 6  /* traversal stack overflows (never silent) */
+#define RT_STAT_LOOP_LIMIT 7      /* CSG / shadow-crossing loop bounds reached */
+#define RT_STATS_PER_PIXEL 8
+
+#endif

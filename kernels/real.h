@@ -1,0 +1,36 @@
+/* Arithmetic precision of the kernels: `real` is float unless the program
+ * is built with -DRT_DOUBLE (--precision double). Scene buffers stay float;
+ * values are widened on load. */
+#ifndef RT_REAL_H
+#define RT_REAL_H
+
+#ifdef RT_DOUBLE
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+typedef double real;
+typedef double2 real2;
+typedef double3 real3;
+typedef double4 real4;
+#define R(x) ((real)(x))
+#define RT_REAL_MAX DBL_MAX
+#define RT_INF ((real)INFINITY)
+#else
+typedef float real;
+typedef float2 real2;
+typedef float3 real3;
+typedef float4 real4;
+#define R(x) ((real)(x))
+#define RT_REAL_MAX FLT_MAX
+#define RT_INF ((real)INFINITY)
+#endif
+
+#define RT_PI R(3.14159265358979323846)
+
+#ifdef RT_FORCE_INLINE
+#define RT_INLINE inline __attribute__((always_inline))
+#else
+#define RT_INLINE inline
+#endif
+
+static RT_INLINE real3 ld3(const __global float *p) { return (real3)(p[0], p[1], p[2]); }
+
+#endif

@@ -1,0 +1,33 @@
+/* Counter-based random numbers: a value depends only on (seed, pixel,
+ * sample, dimension), never on tiling, local size or thread timing.
+ * The hash is Chris Wellons' "lowbias32" integer finaliser, chained. */
+
+static RT_INLINE uint rng_mix(uint x)
+{
+    x ^= x >> 16;
+    x *= 0x7feb352dU;
+    x ^= x >> 15;
+    x *= 0x846ca68bU;
+    x ^= x >> 16;
+    return x;
+}
+
+typedef struct rng_t {
+    uint key; /* hash of seed, pixel and sample */
+    uint dim; /* next dimension */
+} rng_t;
+
+static RT_INLINE rng_t rng_make(uint seed, uint pixel, uint sample)
+{
+    rng_t r;
+    r.key = rng_mix(rng_mix(rng_mix(seed ^ 0x9e3779b9U) ^ pixel) ^ sample);
+    r.dim = 0;
+    return r;
+}
+
+/* Uniform in [0, 1): 24 random bits. */
+static RT_INLINE real rng_next(rng_t *r)
+{
+    uint h = rng_mix(r->key ^ rng_mix(r->dim++ + 0x632be5abU));
+    return (real)(h >> 8) * R(5.9604644775390625e-8);
+}

@@ -1,0 +1,119 @@
+/* Ray-scene intersection: transforms, the per-type dispatch, traversal of
+ * the acceleration structure, and any-hit shadow queries. */
+
+typedef struct scene_t {
+    __global const rt_prim *prims;
+    __global const rt_xform *xforms;
+    __global const rt_dev_material *materials;
+    __global const rt_dev_light *lights;
+    __global const rt_node *nodes;
+    __global const int *leaf_prims;
+    __constant const rt_frame *frame;
+} scene_t;
+
+typedef struct stats_t {
+    uint rays, shadow_rays, visits, tests, max_visits, max_tests, overflow, loop_limit;
+} stats_t;
+
+typedef struct hit_t {
+    real t;
+    int prim;
+    real3 n; /* world geometric normal (outward; (v1-v0)x(v2-v0) for triangles), unit */
+} hit_t;
+
+static RT_INLINE real3 xf_point(__global const float *m, real3 p)
+{
+    return (real3)(m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3], m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
+                   m[8] * p.x + m[9] * p.y + m[10] * p.z + m[11]);
+}
+
+static RT_INLINE real3 xf_vector(__global const float *m, real3 v)
+{
+    return (real3)(m[0] * v.x + m[1] * v.y + m[2] * v.z, m[4] * v.x + m[5] * v.y + m[6] * v.z,
+                   m[8] * v.x + m[9] * v.y + m[10] * v.z);
+}
+
+/* object normal -> world: transpose of the world-to-object 3x3 (the inverse transpose of object-to-world) */
+static RT_INLINE real3 xf_normal(__global const float *m, real3 n)
+{
+    return (real3)(m[0] * n.x + m[4] * n.y + m[8] * n.z, m[1] * n.x + m[5] * n.y + m[9] * n.z,
+                   m[2] * n.x + m[6] * n.y + m[10] * n.z);
+}
+
+/* Nearest hit of primitive i in (tmin, tmax); *n unnormalised world normal. */
+static RT_INLINE bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
+{
+    __global const rt_prim *p = S->prims + i;
+    __global const float *g = p->d;
+#ifdef RT_HAS_XFORM
+    __global const float *m = 0;
+    if (p->xform >= 0) {
+        m = S->xforms[p->xform].m;
+        o = xf_point(m, o);
+        d = xf_vector(m, d);
+    }
+#endif
+    bool h = false;
+    switch (p->type) {
+#ifdef RT_HAS_SPHERE
+    case RT_PRIM_SPHERE: h = sphere_hit(g, o, d, tmin, tmax, t, n); break;
+#endif
+#ifdef RT_HAS_TRIANGLE
+    case RT_PRIM_TRIANGLE: h = triangle_hit(g, o, d, tmin, tmax, t, n); break;
+#endif
+#ifdef RT_HAS_BOX
+    case RT_PRIM_BOX: h = box_hit(g, o, d, tmin, tmax, t, n); break;
+#endif
+#ifdef RT_HAS_CYLINDER
+    case RT_PRIM_CYLINDER: h = cylinder_hit(g, p->flags, o, d, tmin, tmax, t, n); break;
+#endif
+#ifdef RT_HAS_CONE
+    case RT_PRIM_CONE: h = cone_hit(g, p->flags, o, d, tmin, tmax, t, n); break;
+#endif
+#ifdef RT_HAS_TORUS
+    case RT_PRIM_TORUS: h = torus_hit(g, o, d, tmin, tmax, t, n); break;
+#endif
+    default: break;
+    }
+#ifdef RT_HAS_XFORM
+    if (h && m) *n = xf_normal(m, *n);
+#endif
+    return h;
+}
+
+static RT_INLINE void stats_ray(stats_t *st, uint visits, uint tests)
+{
+    st->rays++;
+    st->visits += visits;
+    st->tests += tests;
+    st->max_visits = max(st->max_visits, visits);
+    st->max_tests = max(st->max_tests, tests);
+}
+
+#include "accel.cl"
+
+/* Nearest hit along o + t d, t in (tmin, tmax). */
+static bool scene_intersect(const scene_t *S, real3 o, real3 d, real tmin, real tmax, hit_t *hit, stats_t *st)
+{
+    hit->t = tmax;
+    hit->prim = -1;
+    uint visits = 0, tests = 0;
+    accel_traverse(S, o, d, tmin, hit, false, &visits, &tests, st);
+    stats_ray(st, visits, tests);
+    if (hit->prim < 0) return false;
+    hit->n = normalize(hit->n);
+    return true;
+}
+
+/* Is anything on o + t d for t in (tmin, tmax)? Stops at the first blocker. */
+static bool scene_occluded(const scene_t *S, real3 o, real3 d, real tmin, real tmax, stats_t *st)
+{
+    hit_t hit;
+    hit.t = tmax;
+    hit.prim = -1;
+    uint visits = 0, tests = 0;
+    accel_traverse(S, o, d, tmin, &hit, true, &visits, &tests, st);
+    stats_ray(st, visits, tests);
+    st->shadow_rays++;
+    return hit.prim >= 0;
+}

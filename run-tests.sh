@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Runs the whole test suite: builds if needed, then the C unit tests (ctest)
+# and the Python suite (pytest: kernels on the OpenCL device, CLI end to end).
+# Extra arguments go to pytest (e.g. ./run-tests.sh -k shading).
+set -euo pipefail
+cd "$(dirname "$0")"
+[ -x .venv/bin/python ] || ./setup.sh --no-render
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake --build build -j"$(nproc)" >/dev/null
+export RT_CACHE_DIR="${RT_CACHE_DIR:-$PWD/build/kernel-cache}"
+export POCL_WORK_GROUP_SPECIALIZATION=0
+echo "== C unit tests"
+ctest --test-dir build --output-on-failure
+echo "== Python tests"
+.venv/bin/python -m pytest -q "$@" tests

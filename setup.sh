@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Sets up everything rt needs on Debian 12, builds it and renders the showcase.
+#   ./setup.sh            install (apt + .venv), build, render scenes/showcase.ray
+#   ./setup.sh --no-render  install and build only
+# Idempotent: packages already present are not reinstalled, the venv is reused.
+set -euo pipefail
+cd "$(dirname "$0")"
+ROOT=$PWD
+render=1
+[ "${1:-}" = "--no-render" ] && render=0
+
+APT_PACKAGES=(
+  build-essential cmake pkg-config
+  ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo clang-14
+  libpng-dev
+  libglfw3-dev libgl-dev
+  python3 python3-venv python3-dev
+)
+
+missing=()
+for p in "${APT_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing ${missing[*]}"
+  SUDO=; [ "$(id -u)" -ne 0 ] && SUDO=sudo
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# Python venv from Debian's python3, with pinned packages
+if [ ! -x .venv/bin/python ] || ! cmp -s requirements.txt .venv/.requirements; then
+  echo "setup: python venv (.venv)"
+  [ -x .venv/bin/python ] || /usr/bin/python3 -m venv .venv
+  .venv/bin/pip install -q --disable-pip-version-check -r requirements.txt
+  cp requirements.txt .venv/.requirements
+fi
+
+echo "setup: building (build/)"
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake --build build -j"$(nproc)" >/dev/null
+
+if [ $render = 1 ]; then
+  mkdir -p out
+  ./build/rt -I -s scenes/showcase.ray -d out/showcase.png -z 640 480 -r 4 -j 4 -h 4 -k
+  echo "setup: rendered $ROOT/out/showcase.png"
+fi
