@@ -36,6 +36,7 @@ static real3 shadow_factor(const scene_t *S, real3 p, real3 L, real dist, stats_
     if (!(S->frame->flags & RT_FRAME_COLOR_SHADOWS))
         return scene_occluded(S, p, L, 0, dist, st) ? (real3)(0, 0, 0) : (real3)(1, 1, 1);
     /* CH starts white and picks up CD*kt of every surface crossed (8.2) */
+    st->shadow_rays++;
     real3 ch = (real3)(1, 1, 1);
     real tmin = 0;
     for (int k = 0; k < RT_SHADOW_CROSSINGS; k++) {

@@ -208,6 +208,10 @@ static int bmp_read_palette(const unsigned char *d, size_t len, bmp_layout *bmp,
     uint32_t max_colours = 1u << bmp->bits;
     uint32_t used = get_u32le(d + 46);
     uint32_t count = (used == 0 || used > max_colours) ? max_colours : used;
+    /* some writers store fewer entries than the bit depth allows and say nothing */
+    if (used == 0 && bmp->pixel_offset >= bmp->header_end &&
+        (bmp->pixel_offset - bmp->header_end) / 4 < count)
+        count = (uint32_t)((bmp->pixel_offset - bmp->header_end) / 4);
     uint64_t end = bmp->header_end + 4 * (uint64_t)count;
     if (end > len) {
         set_msg(err, errlen, "truncated BMP: palette ends at byte %llu of %zu", (ull)end, len);
@@ -337,25 +341,24 @@ static void skip_space_and_comments(text_cursor *t)
 }
 
 /* A decimal number followed by whitespace, '#' or the end. Returns 0, or -1
- * when there is none (*value = 0) or it exceeds `max` (*value = max + 1). */
+ * when there is none (*value = 0) or it exceeds `max` (*value = max + 1).
+ * `max` is at most 65536. */
 static int read_number(text_cursor *t, uint32_t max, uint32_t *value)
 {
-    *value = 0;
+    uint64_t v = 0;
     size_t start = t->pos;
+    *value = 0;
     while (t->pos < t->len && t->data[t->pos] >= '0' && t->data[t->pos] <= '9') {
-        uint32_t digit = (uint32_t)(t->data[t->pos] - '0');
-        if (*value > (max - digit) / 10) {
+        v = v * 10 + (uint64_t)(t->data[t->pos] - '0');
+        if (v > max) {
             *value = max + 1;
             return -1;
         }
-        *value = *value * 10 + digit;
         t->pos++;
     }
     if (t->pos == start) return -1;
-    if (t->pos < t->len && !is_space(t->data[t->pos]) && t->data[t->pos] != '#') {
-        *value = 0;
-        return -1;
-    }
+    if (t->pos < t->len && !is_space(t->data[t->pos]) && t->data[t->pos] != '#') return -1;
+    *value = (uint32_t)v;
     return 0;
 }
 

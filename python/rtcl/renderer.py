@@ -44,8 +44,8 @@ def render(session: Session, ctx=None, queue=None, tile=65536):
         n = min(cap, total - done)
         glob = (n + LOCAL_SIZE - 1) // LOCAL_SIZE * LOCAL_SIZE
         knl(queue, (glob,), (LOCAL_SIZE,), *bufs, np.int32(done), np.int32(n), out, st)
-        cl.enqueue_copy(queue, img[done:done + n], out, size=16 * n)
-        cl.enqueue_copy(queue, stats[done:done + n], st, size=4 * STATS_PER_PIXEL * n)
+        cl.enqueue_copy(queue, img[done:done + n], out)
+        cl.enqueue_copy(queue, stats[done:done + n], st)
         done += n
     queue.finish()
     return img[:, :3].reshape(session.height, session.width, 3).copy(), stats

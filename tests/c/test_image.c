@@ -539,6 +539,17 @@ static void test_bmp_8bit(tally *t)
     rt_image_free(&img);
     free(bmp);
 
+    /* a short grey palette with "colours used" 0: the pixel offset says how long it is */
+    unsigned char rows4[4] = {3, 0, 1, 0};
+    len = make_bmp(&bmp, 3, 1, 8, 0, grey + 4 * 100, 4, rows4, sizeof rows4);
+    put_u32le(bmp + 46, 0);
+    rc = rt_image_decode(bmp, len, &img, err, sizeof err, warn, sizeof warn);
+    CHECK(t, rc == 0 && pixel_is(&img, 0, 0, 103, 103, 103) && pixel_is(&img, 2, 0, 101, 101, 101) &&
+                 warn[0] == '\0',
+          "short palette with colours used 0: %s", err);
+    rt_image_free(&img);
+    free(bmp);
+
     /* 1-bit, top-down (negative height) */
     unsigned char bw[8] = {0, 0, 0, 0, 255, 255, 255, 0};
     unsigned char rows3[8] = {0xA0, 0, 0, 0, 0x40, 0, 0, 0}; /* 101 / 010 */
@@ -649,6 +660,15 @@ static void test_ppm_variants(tally *t)
     CHECK(t, decode((const unsigned char *)over, strlen(over), &img, err, sizeof err) == -1 &&
                  strstr(err, "larger than maxval"),
           "value over maxval: %s", err);
+    const char *over1 = "P3\n1 1\n1\n0 5 0\n";
+    CHECK(t, decode((const unsigned char *)over1, strlen(over1), &img, err, sizeof err) == -1 &&
+                 strstr(err, "larger than maxval"),
+          "value over maxval 1: %s", err);
+    const char *max1 = "P3\n1 1\n1\n0 1 0\n";
+    CHECK(t, decode((const unsigned char *)max1, strlen(max1), &img, err, sizeof err) == 0 &&
+                 img.rgb[0] == 0.0f && img.rgb[1] == 1.0f,
+          "maxval 1: %s", err);
+    rt_image_free(&img);
     const char *short3 = "P3\n2 2\n255\n1 2 3 4 5 6 7 8 9 10 11";
     CHECK(t, decode((const unsigned char *)short3, strlen(short3), &img, err, sizeof err) == -1 &&
                  strstr(err, "truncated PPM"),
