@@ -57,15 +57,18 @@ typedef float3 treal3;
 #endif
 #define TR(x) ((treal)(x))
 
-/* h (which = 0) or h' (which = 1) at u, and its derivative. */
-static RT_INLINE void torus_eval(treal3 p0, treal3 dn, treal Rm, treal r2, treal kap, treal u, int which, treal *f,
-                                 treal *df)
+/* h (which = 0) or h' (which = 1) at u, and its derivative. On the axis rho'
+ * jumps from -|dn_xy| to +|dn_xy| (the kink): side -1 / +1 picks the limit from
+ * below / above u. */
+static RT_INLINE void torus_eval(treal3 p0, treal3 dn, treal Rm, treal r2, treal kap, treal u, int which, int side,
+                                 treal *f, treal *df)
 {
     treal3 p = fma((treal3)(u), dn, p0);
     treal rho2 = p.x * p.x + p.y * p.y;
     treal rho = sqrt(rho2);
-    /* h' = 2 (p.dn - R rho'), rho' = (p.dn)_xy / rho (0 at the axis: the kink) */
-    treal g1 = TR(2) * (dot(p, dn) - (rho > TR(0) ? Rm * (p.x * dn.x + p.y * dn.y) / rho : TR(0)));
+    /* h' = 2 (p.dn - R rho'), rho' = (p.dn)_xy / rho */
+    treal drho = rho > TR(0) ? (p.x * dn.x + p.y * dn.y) / rho : (treal)side * sqrt(dn.x * dn.x + dn.y * dn.y);
+    treal g1 = TR(2) * (dot(p, dn) - Rm * drho);
     if (which == 0) {
         treal e = rho - Rm;
         *f = e * e + p.z * p.z - r2;
@@ -87,7 +90,7 @@ static RT_INLINE treal torus_root(treal3 p0, treal3 dn, treal Rm, treal r2, trea
     if (!(x > lo && x < hi)) x = TR(0.5) * (lo + hi);
     for (int it = 0; it < TORUS_MAXIT; it++) {
         treal f, df;
-        torus_eval(p0, dn, Rm, r2, kap, x, which, &f, &df);
+        torus_eval(p0, dn, Rm, r2, kap, x, which, 0, &f, &df);
         if (f == TR(0)) return x;
         if ((f < TR(0)) == neg_lo)
             lo = x;
@@ -163,14 +166,14 @@ static RT_INLINE bool torus_hit(const __global float *g, real3 o, real3 d, real 
         }
     }
 
-    treal fa, ga;
-    torus_eval(p0, dn, Rm, r2, kap, ua, 0, &fa, &ga);
     for (int k = 0; k < 4; k++) {
         treal l = xs[k], hgh = xs[k + 1];
         if (!(hgh > l)) continue;
         bool convex = (k == 0 || k == 3);
-        treal fb, gb;
-        torus_eval(p0, dn, Rm, r2, kap, hgh, 0, &fb, &gb);
+        /* h and the one-sided h' inside the piece at both ends */
+        treal fa, ga, fb, gb;
+        torus_eval(p0, dn, Rm, r2, kap, l, 0, 1, &fa, &ga);
+        torus_eval(p0, dn, Rm, r2, kap, hgh, 0, -1, &fb, &gb);
         /* up to two brackets [b0, b1], [b1, b2] with a sign change */
         treal br[3];
         int nb = 0;
@@ -184,7 +187,7 @@ static RT_INLINE bool torus_hit(const __global float *g, real3 o, real3 d, real 
             if (!(convex ? bound > TR(0) : bound < TR(0))) {
                 treal m = torus_root(p0, dn, Rm, r2, kap, 1, l, hgh, ga, gb);
                 treal fm, gm;
-                torus_eval(p0, dn, Rm, r2, kap, m, 0, &fm, &gm);
+                torus_eval(p0, dn, Rm, r2, kap, m, 0, 0, &fm, &gm);
                 if ((fm < TR(0)) != (fa < TR(0)) || fm == TR(0)) br[0] = l, br[1] = m, br[2] = hgh, nb = 2;
             }
         }
@@ -194,12 +197,12 @@ static RT_INLINE bool torus_hit(const __global float *g, real3 o, real3 d, real 
             if (j == 0) {
                 f0 = fa;
             } else {
-                torus_eval(p0, dn, Rm, r2, kap, x0, 0, &f0, &gg);
+                torus_eval(p0, dn, Rm, r2, kap, x0, 0, 0, &f0, &gg);
             }
             if (nb == 1 || j == 1) {
                 f1 = fb;
             } else {
-                torus_eval(p0, dn, Rm, r2, kap, x1, 0, &f1, &gg);
+                torus_eval(p0, dn, Rm, r2, kap, x1, 0, 0, &f1, &gg);
             }
             treal u;
             if (f0 == TR(0))
@@ -225,7 +228,6 @@ static RT_INLINE bool torus_hit(const __global float *g, real3 o, real3 d, real 
             *n = (real3)((real)nn.x, (real)nn.y, (real)nn.z);
             return true;
         }
-        fa = fb, ga = gb;
     }
     return false;
 }

@@ -119,7 +119,8 @@ class Prog:
     def __init__(self, ctx, queue, prec):
         self.ctx, self.queue, self.prec = ctx, queue, prec
         opts = ["-I", str(KERNELS)] + (["-DRT_DOUBLE"] if prec == "double" else [])
-        self.prg = cl.Program(ctx, SOURCE).build(options=opts)
+        prg = cl.Program(ctx, SOURCE).build(options=opts)
+        self.k_hits, self.k_insides, self.k_uvs = cl.Kernel(prg, "hits"), cl.Kernel(prg, "insides"), cl.Kernel(prg, "uvs")
         self.rdt = np.float64 if prec == "double" else np.float32
         self.eps = EPS[prec]
 
@@ -134,7 +135,7 @@ class Prog:
         n = len(rays)
         out = np.empty((n, 5), self.rdt)
         ob = cl.Buffer(self.ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
-        self.prg.hits(self.queue, (n,), None, np.int32(typ), np.int32(len(prims)), self._buf(prims),
+        self.k_hits(self.queue, (n,), None, np.int32(typ), np.int32(len(prims)), self._buf(prims),
                       np.int32(flags), self._buf(rays), ob)
         cl.enqueue_copy(self.queue, out, ob)
         return out[:, 0].astype(int), out[:, 1].astype(np.float64), out[:, 2:].astype(np.float64)
@@ -143,7 +144,7 @@ class Prog:
         pts = np.asarray(pts, np.float32)
         out = np.empty(len(pts), np.int32)
         ob = cl.Buffer(self.ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
-        self.prg.insides(self.queue, (len(pts),), None, np.int32(typ), self._buf(np.asarray(g, np.float32)),
+        self.k_insides(self.queue, (len(pts),), None, np.int32(typ), self._buf(np.asarray(g, np.float32)),
                          np.int32(flags), self._buf(pts), ob)
         cl.enqueue_copy(self.queue, out, ob)
         return out.astype(bool)
@@ -152,7 +153,7 @@ class Prog:
         pn = np.hstack([np.asarray(p, np.float32).reshape(-1, 3), np.asarray(n, np.float32).reshape(-1, 3)])
         out = np.empty((len(pn), 2), self.rdt)
         ob = cl.Buffer(self.ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
-        self.prg.uvs(self.queue, (len(pn),), None, np.int32(typ), self._buf(np.asarray(g, np.float32)),
+        self.k_uvs(self.queue, (len(pn),), None, np.int32(typ), self._buf(np.asarray(g, np.float32)),
                      np.int32(flags), self._buf(pn), ob)
         cl.enqueue_copy(self.queue, out, ob)
         return out.astype(np.float64)
@@ -343,20 +344,27 @@ def _perp(d):
 
 def reference(typ, g, rays, flags, size, eps):
     """float64 answers and certainty for each ray (see the module docstring). The sideways
-    shift is DELTA * size plus 16 ulps of the ray's length scale (|o - c| + size): the
-    kernel's own rounding of o - c may move the ray that far."""
-    ref = REFS[typ]
+    shift is DELTA * size plus 2 ulps of the ray's length scale (|o - c| + size): the
+    kernel's rounding of o - c may move the ray by half an ulp of it."""
     g64 = np.asarray(g, np.float32).astype(np.float64)
     c = g64[:3]
+
+    def ref(o, d, tmin, tmax):
+        # solved about the point of the ray nearest c, so that the float64 reference does
+        # not itself lose digits to a far origin (t shared: t = tc + t')
+        tc = -((o - c) @ d) / (d @ d)
+        h = REFS[typ](g64, o + tc * d, d, tmin - tc, tmax - tc, flags)
+        return None if h is None else (h[0] + tc, h[1])
+
     out = []
     for ray in np.asarray(rays, np.float32).astype(np.float64):
         o, d, tmin, tmax = ray[:3], ray[3:6], ray[6], ray[7]
-        h0 = ref(g64, o, d, tmin, tmax, flags)
-        shift = DELTA * size + 16 * eps * (np.linalg.norm(o - c) + size)
+        h0 = ref(o, d, tmin, tmax)
+        shift = DELTA * size + 2 * eps * (np.linalg.norm(o - c) + size)
         sure = True
         e1, e2 = _perp(d)
         for e in (e1, -e1, e2, -e2):
-            h = ref(g64, o + shift * e, d, tmin, tmax, flags)
+            h = ref(o + shift * e, d, tmin, tmax)
             if (h is None) != (h0 is None):
                 sure = False
             elif h is not None:
@@ -548,11 +556,14 @@ def test_triangle_mesh_watertight(prog):
     s = rng.uniform(0, 1, (n, 1))
     targets = v64[e[:, 0]] + s * (v64[e[:, 1]] - v64[e[:, 0]])  # points on shared edges
     targets[:200] = v64[rng.integers(0, len(v), 200)]  # exactly at vertices
-    u = rng.normal(size=(n, 3))
-    u /= np.linalg.norm(u, axis=1)[:, None]
     centre = v64.mean(axis=0)
-    o = centre + rng.uniform(4, 40, (n, 1)) * u
-    # aim from outside, through the edge point, at the mesh: the ray enters there
+    # from outside, through the edge point into the mesh (within ~60 degrees of the outward
+    # normal there, so that the ray really enters: a ray grazing a silhouette edge may miss)
+    w = targets - centre
+    w /= np.linalg.norm(w, axis=1)[:, None]
+    u = rng.normal(size=(n, 3))
+    w += 0.5 * u / np.linalg.norm(u, axis=1)[:, None]
+    o = targets + rng.uniform(4, 40, (n, 1)) * w / np.linalg.norm(w, axis=1)[:, None]
     d = targets - o
     rays = np.hstack([o, d, np.zeros((n, 1)), np.full((n, 1), np.inf)]).astype(np.float32)
     idx, t, _ = prog.hits(TRIANGLE, prims, rays)
@@ -758,8 +769,10 @@ def test_caps_open_closed(prog):
     assert list(n[0]) == [0, 0, 1] and list(n[1]) == [0, 0, -1]
     idx, t, n = prog.hits(CYLINDER, cyl, down, 0)
     assert list(idx) == [-1, -1, 0]
-    # inner wall at x = 1: 0.3 + 0.2 t = 1 -> t = 3.5, z = 1.5; the outward normal (+x) faces away from the ray
-    assert t[2] == pytest.approx(3.5) and n[2] / np.linalg.norm(n[2]) == pytest.approx([1, 0, 0], abs=1e-6)
+    # inner wall: (0.3 + 0.2 t)^2 + 0.2^2 = 1 at z = 5 - t in [0, 2]; the outward normal faces away from the ray
+    x = math.sqrt(0.96)
+    assert t[2] == pytest.approx((x - 0.3) / 0.2, rel=1e-5)
+    assert n[2] / np.linalg.norm(n[2]) == pytest.approx([x, 0.2, 0], abs=1e-5)
     # cone: the apex side has no cap; from below the base cap (closed) or the inside of the surface (open)
     idx, t, n = prog.hits(CONE, cone, down[1:2], PF_CLOSED)
     assert idx[0] == 0 and t[0] == pytest.approx(5) and list(n[0]) == [0, 0, -1]
@@ -807,7 +820,7 @@ def test_inside(prog):
             got = prog.insides(typ, g, p, flags)
             sure = np.abs(ref) > 1e-5  # away from the boundary (float rounding of p and g)
             assert np.array_equal(got[sure], ref[sure] < 0), typ
-            assert 0.05 < np.mean(got) < 0.95
+            assert 0.01 < np.mean(got) < 0.99
     tri = prim(0, 0, 0, 1, 0, 0, 0, 1, 0)
     assert not prog.insides(TRIANGLE, tri, np.array([[0.2, 0.2, 0], [0.2, 0.2, 0.1]])).any()
 

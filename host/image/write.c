@@ -375,12 +375,23 @@ static char *temp_path_for(const char *path)
     return tmp;
 }
 
-static void describe_create_failure(const char *path, int error, char *err, size_t errlen)
+/* "dir" of "dir/name", "/" of "/name", "." of "name". */
+static void parent_directory(const char *path, char *dir, size_t size)
 {
     const char *slash = strrchr(path, '/');
-    if (error == ENOENT && slash)
-        set_msg(err, errlen, "cannot write '%s': directory '%.*s' does not exist", path,
-                (int)(slash - path) > 0 ? (int)(slash - path) : 1, path);
+    if (!slash)
+        snprintf(dir, size, ".");
+    else
+        snprintf(dir, size, "%.*s", slash == path ? 1 : (int)(slash - path), path);
+}
+
+static void describe_create_failure(const char *path, int error, char *err, size_t errlen)
+{
+    char dir[4096];
+    struct stat st;
+    parent_directory(path, dir, sizeof dir);
+    if (error == ENOENT && stat(dir, &st) != 0)
+        set_msg(err, errlen, "cannot write '%s': directory '%s' does not exist", path, dir);
     else
         set_msg(err, errlen, "cannot write '%s': %s", path, strerror(error));
 }
@@ -401,16 +412,12 @@ static int write_all(int fd, const unsigned char *data, size_t len)
 
 /* Makes the rename durable; failure here is not an error (some file systems
  * cannot fsync a directory). */
+/* Makes the rename durable; failure here is not an error (some file systems
+ * cannot fsync a directory). */
 static void sync_parent_directory(const char *path)
 {
-    const char *slash = strrchr(path, '/');
     char dir[4096];
-    if (!slash)
-        snprintf(dir, sizeof dir, ".");
-    else if ((size_t)(slash - path) + 1 >= sizeof dir)
-        return;
-    else
-        snprintf(dir, sizeof dir, "%.*s", slash == path ? 1 : (int)(slash - path), path);
+    parent_directory(path, dir, sizeof dir);
     int fd = open(dir, O_RDONLY);
     if (fd < 0) return;
     fsync(fd);

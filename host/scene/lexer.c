@@ -200,9 +200,11 @@ static int number_token(rt_lexer *lx, const char *what, rt_token *tok)
 static int number_status(rt_lexer *lx, rt_num_status st, const rt_token *tok, const char *what)
 {
     if (st == RT_NUM_INVALID || st == RT_NUM_RANGE) {
-        rt_diag_error(lx->diag, lx->file, tok->line, tok->col, "expected a number, got '%s'%s%s%s%s",
-                      tok->text, st == RT_NUM_RANGE ? " (out of range)" : "", what ? " (" : "",
-                      what ? what : "", what ? ")" : "");
+        const char *range = st == RT_NUM_RANGE ? "out of range" : "";
+        const char *sep = range[0] && what ? "; " : "";
+        int paren = range[0] || what;
+        rt_diag_error(lx->diag, lx->file, tok->line, tok->col, "expected a number, got '%s'%s%s%s%s%s",
+                      tok->text, paren ? " (" : "", range, sep, what ? what : "", paren ? ")" : "");
         return -1;
     }
     return 0;

@@ -38,7 +38,7 @@ def render(session: Session, ctx=None, queue=None, tile=65536):
     st = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * STATS_PER_PIXEL * cap)
     img = np.empty((total, 4), np.float32)
     stats = np.empty((total, STATS_PER_PIXEL), np.uint32)
-    knl = prg.rt_render
+    knl = cl.Kernel(prg, "rt_render")
     done = 0
     while done < total:
         n = min(cap, total - done)
