@@ -1,9 +1,107 @@
-/* Traversal of the acceleration structure. RT_ACCEL_NONE tests every
- * primitive; the octree and bounding-box hierarchy come in issue 3. */
+/* Traversal of the acceleration structure (host/accel, rt_node in layout.h).
+ *
+ * RT_ACCEL_NONE: every primitive is tested, in index order.
+ * RT_ACCEL_OCTREE / RT_ACCEL_BBOX: iterative, front to back. At a node the
+ * children's boxes are slab-tested against (tmin, nearest hit so far); the
+ * nearest child is entered next and the others are pushed farthest first
+ * with their entry distance, so they pop nearest first. A popped node whose
+ * entry distance is beyond the nearest hit found since is skipped. In any-hit
+ * mode (shadow rays) the first blocker ends the traversal.
+ *
+ * The stack has RT_NODE_STACK entries, a define from the host: the exact
+ * worst case of the tree (host/accel/accel.c, tree_shape). If a push would
+ * overflow it anyway, the overflow is counted (st->overflow) and that child's
+ * whole subtree is tested linearly from its reference range (every node has
+ * one, see host/accel/build.h): slower, never wrong.
+ *
+ * The octree keeps a primitive in every leaf its bounds overlap, so one ray
+ * can meet it several times. A per-ray mailbox, the ids of the last
+ * RT_MAILBOX primitives tested (a shift register in one int8/int16 vector:
+ * one compare and one shuffle per reference), skips a repeat of any of them.
+ * A primitive is met again mostly in the next few leaves along the ray, so
+ * this catches nearly every repeat; one it misses is tested again, which
+ * costs a test and cannot change the result (the hit, if any, is not nearer
+ * than the nearest hit found). The bounding-box hierarchy references each
+ * primitive once and needs no mailbox. */
+
+#ifndef RT_NODE_STACK
+#define RT_NODE_STACK 64
+#endif
+#ifndef RT_MAILBOX
+#define RT_MAILBOX 8
+#endif
+#define RT_MAX_CHILDREN 8
+
+/* Relative widening of each slab interval in t: a few ulps of the rounding
+ * in (box - origin) / direction. Boxes are also padded on the host. */
+#ifdef RT_DOUBLE
+#define RT_SLAB_REL R(1e-14)
+#else
+#define RT_SLAB_REL R(1e-6)
+#endif
+
+#if defined(RT_ACCEL_OCTREE)
+#if RT_MAILBOX == 16
+typedef int16 mailbox_t;
+#define MAILBOX_PUSH(m, i) ((m) = (int16)((i), (m).s0123, (m).s456789ab, (m).scde))
+#elif RT_MAILBOX == 8
+typedef int8 mailbox_t;
+#define MAILBOX_PUSH(m, i) ((m) = (int8)((i), (m).s0123, (m).s456))
+#elif RT_MAILBOX == 4
+typedef int4 mailbox_t;
+#define MAILBOX_PUSH(m, i) ((m) = (int4)((i), (m).s012))
+#else
+#error "RT_MAILBOX must be 4, 8 or 16"
+#endif
+#define MAILBOX_SEEN(m, i) any((m) == (mailbox_t)(i))
+#else
+typedef int mailbox_t; /* unused */
+#endif
+
+#ifndef RT_ACCEL_NONE
+/* Entry distance of the ray into node nd's box within (tmin, tmax). */
+static RT_INLINE bool node_enter(__global const rt_node *nd, real3 o, real3 inv, real tmin, real tmax, real *tnear)
+{
+    real3 lo = (real3)(nd->lo[0], nd->lo[1], nd->lo[2]);
+    real3 hi = (real3)(nd->hi[0], nd->hi[1], nd->hi[2]);
+    real3 t0 = (lo - o) * inv, t1 = (hi - o) * inv;
+    real3 a = fmin(t0, t1), b = fmax(t0, t1);
+    real tn = fmax(fmax(a.x, a.y), a.z);
+    real tf = fmin(fmin(b.x, b.y), b.z);
+    tn = fmax(tn - fabs(tn) * RT_SLAB_REL, tmin);
+    tf = fmin(tf + fabs(tf) * RT_SLAB_REL, tmax);
+    *tnear = tn;
+    return tn <= tf;
+}
+
+/* Tests leaf_prims[first, first + count). True when any-hit mode found a blocker. */
+static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o, real3 d, real tmin, hit_t *hit,
+                                 bool any_hit, uint *tests, mailbox_t *mb)
+{
+    for (int j = 0; j < count; j++) {
+        int i = S->leaf_prims[first + j];
+#ifdef RT_ACCEL_OCTREE
+        if (MAILBOX_SEEN(*mb, i)) continue;
+        MAILBOX_PUSH(*mb, i);
+#endif
+        real t;
+        real3 nn;
+        (*tests)++;
+        if (prim_hit(S, i, o, d, tmin, hit->t, &t, &nn)) {
+            hit->t = t;
+            hit->prim = i;
+            hit->n = nn;
+            if (any_hit) return true;
+        }
+    }
+    return false;
+}
+#endif
 
 static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t *hit, bool any, uint *visits,
                            uint *tests, stats_t *st)
 {
+#ifdef RT_ACCEL_NONE
     int n = S->frame->nprims;
     for (int i = 0; i < n; i++) {
         real t;
@@ -16,4 +114,65 @@ static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t 
             if (any) return;
         }
     }
+#else
+    __global const rt_node *nodes = S->nodes;
+    /* 1/0 = inf would give 0 * inf = NaN for an origin on a slab plane; a
+     * finite huge value gives 0 there and keeps every other sign right */
+    real3 inv = clamp(R(1) / d, (real3)(-RT_REAL_MAX), (real3)(RT_REAL_MAX));
+    real tn;
+    (*visits)++;
+    if (!node_enter(nodes, o, inv, tmin, hit->t, &tn)) return;
+    mailbox_t mb = (mailbox_t)(-1);
+    int stack_node[RT_NODE_STACK];
+    real stack_t[RT_NODE_STACK];
+    int sp = 0;
+    int cur = 0;
+    for (;;) {
+        __global const rt_node *nd = nodes + cur;
+        int fc = nd->first_child;
+        int next = -1;
+        if (fc < 0) {
+            if (accel_refs(S, nd->first_prim, nd->nprims, o, d, tmin, hit, any, tests, &mb)) return;
+        } else {
+            int nc = min(nd->nchildren, RT_MAX_CHILDREN);
+            int ids[RT_MAX_CHILDREN];
+            real ts[RT_MAX_CHILDREN];
+            int m = 0;
+            for (int c = 0; c < nc; c++) {
+                real t;
+                if (node_enter(nodes + fc + c, o, inv, tmin, hit->t, &t)) {
+                    int j = m++;
+                    while (j > 0 && ts[j - 1] > t) {
+                        ts[j] = ts[j - 1];
+                        ids[j] = ids[j - 1];
+                        j--;
+                    }
+                    ts[j] = t;
+                    ids[j] = fc + c;
+                }
+            }
+            if (m > 0) {
+                next = ids[0];
+                for (int j = m - 1; j >= 1; j--) {
+                    if (sp < RT_NODE_STACK) {
+                        stack_node[sp] = ids[j];
+                        stack_t[sp] = ts[j];
+                        sp++;
+                    } else {
+                        st->overflow++;
+                        __global const rt_node *c = nodes + ids[j];
+                        if (accel_refs(S, c->first_prim, c->nprims, o, d, tmin, hit, any, tests, &mb)) return;
+                    }
+                }
+            }
+        }
+        while (next < 0 && sp > 0) {
+            sp--;
+            if (stack_t[sp] <= hit->t) next = stack_node[sp];
+        }
+        if (next < 0) return;
+        cur = next;
+        (*visits)++;
+    }
+#endif
 }

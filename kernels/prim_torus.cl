@@ -126,12 +126,16 @@ static RT_INLINE bool torus_hit(const __global float *g, real3 o, real3 d, real 
     treal3 dn = D / s;
     treal3 p0 = (fma((treal3)(tc), D, fh) + fl) * inv;
     treal Rm = Rr * inv, rm = rr * inv, r2 = rm * rm;
-    /* bounding sphere (radius 1, padded), slab |z| <= r (padded), (tmin, tmax) */
+    /* bounding sphere (radius 1, padded), slab |z| <= r (padded), (tmin, tmax).
+     * p0 is nearest c only up to the rounding of tc (an ulp of tc along the
+     * ray), so the chord is centred on um = -p0.dn, not on u = 0. */
     const treal pad = TR(1.001);
-    treal q2 = dot(p0, p0);
+    treal um = -dot(p0, dn);
+    treal3 pp = fma((treal3)(um), dn, p0);
+    treal q2 = dot(pp, pp);
     if (!(q2 < pad * pad)) return false;
     treal hw = sqrt(pad * pad - q2);
-    treal ua = -hw, ub = hw;
+    treal ua = um - hw, ub = um + hw;
     treal zr = rm * pad;
     if (dn.z != TR(0)) {
         treal z1 = (-zr - p0.z) / dn.z, z2 = (zr - p0.z) / dn.z;

@@ -30,8 +30,9 @@ SPHERE, TRIANGLE, BOX, CYLINDER, CONE, TORUS = range(6)
 PF_CLOSED, PF_UV = 1, 32
 EPS = {"float": float(np.finfo(np.float32).eps), "double": float(np.finfo(np.float64).eps)}
 DELTA = 1e-4  # sideways shift for the certainty test, relative to the object size
-K_T = 64  # ulps of the length scale allowed along the ray (measured max is a few ulps)
-K_N = 64  # ulps for the normal
+K_T = 8  # ulps of the length scale allowed along the ray (measured worst: 1.5, float and double)
+K_N = 8  # ulps for the normal (measured worst: 2.2)
+WG = 16  # work-group size of the test kernels
 
 SOURCE = r"""
 #include "real.h"
@@ -58,10 +59,11 @@ static bool tk_hit(int type, const __global float *g, int flags, real3 o, real3 
 }
 
 /* nearest hit over nprims primitives of one type; out: prim index (-1), t, n.xyz */
-__kernel void hits(int type, int nprims, __global const float *prims, int flags, __global const float *rays,
+__kernel void hits(int count, int type, int nprims, __global const float *prims, int flags, __global const float *rays,
                    __global real *out)
 {
     int i = get_global_id(0);
+    if (i >= count) return;
     __global const float *r = rays + 8 * i;
     real3 o = (real3)(r[0], r[1], r[2]), d = (real3)(r[3], r[4], r[5]);
     real best = r[7];
@@ -79,9 +81,10 @@ __kernel void hits(int type, int nprims, __global const float *prims, int flags,
     out[5 * i + 4] = bn.z;
 }
 
-__kernel void insides(int type, __global const float *g, int flags, __global const float *pts, __global int *out)
+__kernel void insides(int count, int type, __global const float *g, int flags, __global const float *pts, __global int *out)
 {
     int i = get_global_id(0);
+    if (i >= count) return;
     real3 p = (real3)(pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]);
     bool b = false;
     switch (type) {
@@ -95,9 +98,10 @@ __kernel void insides(int type, __global const float *g, int flags, __global con
     out[i] = b;
 }
 
-__kernel void uvs(int type, __global const float *g, int flags, __global const float *pn, __global real *out)
+__kernel void uvs(int count, int type, __global const float *g, int flags, __global const float *pn, __global real *out)
 {
     int i = get_global_id(0);
+    if (i >= count) return;
     real3 p = (real3)(pn[6 * i], pn[6 * i + 1], pn[6 * i + 2]);
     real3 n = (real3)(pn[6 * i + 3], pn[6 * i + 4], pn[6 * i + 5]);
     real2 uv = (real2)(0, 0);
@@ -116,13 +120,17 @@ __kernel void uvs(int type, __global const float *g, int flags, __global const f
 
 
 class Prog:
-    def __init__(self, ctx, queue, prec):
+    def __init__(self, ctx, queue, prec, extra=()):
         self.ctx, self.queue, self.prec = ctx, queue, prec
-        opts = ["-I", str(KERNELS)] + (["-DRT_DOUBLE"] if prec == "double" else [])
+        opts = ["-I", str(KERNELS)] + (["-DRT_DOUBLE"] if prec == "double" else []) + list(extra)
         prg = cl.Program(ctx, SOURCE).build(options=opts)
         self.k_hits, self.k_insides, self.k_uvs = cl.Kernel(prg, "hits"), cl.Kernel(prg, "insides"), cl.Kernel(prg, "uvs")
         self.rdt = np.float64 if prec == "double" else np.float32
         self.eps = EPS[prec]
+
+    def _run(self, kernel, n, *args):
+        # one fixed work-group size: PoCL compiles a kernel once per local size
+        kernel(self.queue, (-(-n // WG) * WG,), (WG,), np.int32(n), *args)
 
     def _buf(self, a):
         mf = cl.mem_flags
@@ -135,7 +143,7 @@ class Prog:
         n = len(rays)
         out = np.empty((n, 5), self.rdt)
         ob = cl.Buffer(self.ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
-        self.k_hits(self.queue, (n,), None, np.int32(typ), np.int32(len(prims)), self._buf(prims),
+        self._run(self.k_hits, n, np.int32(typ), np.int32(len(prims)), self._buf(prims),
                       np.int32(flags), self._buf(rays), ob)
         cl.enqueue_copy(self.queue, out, ob)
         return out[:, 0].astype(int), out[:, 1].astype(np.float64), out[:, 2:].astype(np.float64)
@@ -144,7 +152,7 @@ class Prog:
         pts = np.asarray(pts, np.float32)
         out = np.empty(len(pts), np.int32)
         ob = cl.Buffer(self.ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
-        self.k_insides(self.queue, (len(pts),), None, np.int32(typ), self._buf(np.asarray(g, np.float32)),
+        self._run(self.k_insides, len(pts), np.int32(typ), self._buf(np.asarray(g, np.float32)),
                          np.int32(flags), self._buf(pts), ob)
         cl.enqueue_copy(self.queue, out, ob)
         return out.astype(bool)
@@ -153,7 +161,7 @@ class Prog:
         pn = np.hstack([np.asarray(p, np.float32).reshape(-1, 3), np.asarray(n, np.float32).reshape(-1, 3)])
         out = np.empty((len(pn), 2), self.rdt)
         ob = cl.Buffer(self.ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
-        self.k_uvs(self.queue, (len(pn),), None, np.int32(typ), self._buf(np.asarray(g, np.float32)),
+        self._run(self.k_uvs, len(pn), np.int32(typ), self._buf(np.asarray(g, np.float32)),
                      np.int32(flags), self._buf(pn), ob)
         cl.enqueue_copy(self.queue, out, ob)
         return out.astype(np.float64)
@@ -293,9 +301,10 @@ def torus_h(p, R, r):
 
 def ref_torus(g, o, d, tmin, tmax, flags=0):
     """np.roots of the quartic (|p|^2 + R^2 - r^2)^2 - 4 R^2 (x^2 + y^2) in float64, written
-    about the point p0 of the ray nearest the centre (so a far origin costs nothing), roots
-    polished by Newton on the quartic evaluated from p; the roots of the inner (lemon)
-    factor of a spindle torus are dropped (see prim_torus.cl)."""
+    about the point p0 of the ray nearest the centre (so a far origin costs nothing); the
+    roots of the inner (lemon) factor of a spindle torus are dropped (see prim_torus.cl),
+    the others polished by Newton on that factor (rho - R)^2 + z^2 - r^2, which unlike the
+    expanded quartic keeps float64 accuracy for a thin tube."""
     c, R, r = g[:3], abs(g[3]), abs(g[4])
     f = o - c
     s = math.sqrt(d @ d)
@@ -312,18 +321,18 @@ def ref_torus(g, o, d, tmin, tmax, flags=0):
         if abs(u.imag) > 1e-6 * L:
             continue
         u = u.real
-        for _ in range(3):
-            p = p0 + u * dn
-            G = p @ p + R * R - r * r
-            F = G * G - 4 * R * R * (p[0] ** 2 + p[1] ** 2)
-            dF = 2 * G * 2 * (p @ dn) - 8 * R * R * (p[0] * dn[0] + p[1] * dn[1])
-            if dF == 0:
-                break
-            u -= F / dF
         p = p0 + u * dn
         h1, h2 = torus_h(p, R, r)
         if abs(h1) > abs(h2):
             continue  # lemon sheet
+        for _ in range(3):
+            p = p0 + u * dn
+            rho = math.hypot(p[0], p[1])
+            dh = 2 * (p @ dn) - (2 * R * (p[0] * dn[0] + p[1] * dn[1]) / rho if rho > 0 else 0)
+            if dh == 0:
+                break
+            u -= torus_h(p, R, r)[0] / dh
+        p = p0 + u * dn
         rho = math.hypot(p[0], p[1])
         n = np.array([p[0] * (1 - R / rho), p[1] * (1 - R / rho), p[2]]) if rho > 0 else np.array([0, 0, 1.0])
         cands.append(((tc + u) / s, n))
@@ -342,25 +351,33 @@ def _perp(d):
     return e1, e2 / np.linalg.norm(e2)
 
 
-def reference(typ, g, rays, flags, size, eps):
+def reference(typ, g, rays, flags, size, eps, lscale=None):
     """float64 answers and certainty for each ray (see the module docstring). The sideways
-    shift is DELTA * size plus 2 ulps of the ray's length scale (|o - c| + size): the
-    kernel's rounding of o - c may move the ray by half an ulp of it."""
+    shift is DELTA * size plus 2 ulps of the ray's length scale (|o - c| + size, or lscale):
+    the kernel's rounding of o - c may move the ray by half an ulp of it (the torus
+    computes o - c exactly, so its lscale is its own size)."""
     g64 = np.asarray(g, np.float32).astype(np.float64)
-    c = g64[:3]
+    c = g64[:3].copy()
+    # solved in the object's frame (origin c: exact for float32 data in float64) and about
+    # the point of the ray nearest c (t shared: t = tc + t'), that point formed in long
+    # double, so that the float64 reference does not itself lose digits to a far origin
+    # or to coordinates much larger than the object
+    gl = g64.copy()
+    for k in ((0, 3, 6) if typ == TRIANGLE else (0, 3) if typ == BOX else (0,)):
+        gl[k:k + 3] -= c
+    cl_ = c.astype(np.longdouble)
 
     def ref(o, d, tmin, tmax):
-        # solved about the point of the ray nearest c, so that the float64 reference does
-        # not itself lose digits to a far origin (t shared: t = tc + t')
         tc = -((o - c) @ d) / (d @ d)
-        h = REFS[typ](g64, o + tc * d, d, tmin - tc, tmax - tc, flags)
+        oc = (o.astype(np.longdouble) - cl_ + np.longdouble(tc) * d.astype(np.longdouble)).astype(np.float64)
+        h = REFS[typ](gl, oc, d, tmin - tc, tmax - tc, flags)
         return None if h is None else (h[0] + tc, h[1])
 
     out = []
     for ray in np.asarray(rays, np.float32).astype(np.float64):
         o, d, tmin, tmax = ray[:3], ray[3:6], ray[6], ray[7]
         h0 = ref(o, d, tmin, tmax)
-        shift = DELTA * size + 2 * eps * (np.linalg.norm(o - c) + size)
+        shift = DELTA * size + 2 * eps * (lscale or np.linalg.norm(o - c) + size)
         sure = True
         e1, e2 = _perp(d)
         for e in (e1, -e1, e2, -e2):
@@ -375,13 +392,14 @@ def reference(typ, g, rays, flags, size, eps):
 
 
 def check_hits(prog, typ, g, rays, flags=0, size=1.0, rc=None, nscale=None, min_sure=0.8, label=""):
+    # nscale also serves as the lateral scale of the certainty test (see reference)
     """Compares the kernel with the reference on the certain rays; returns the max relative
     t error. size: the object's feature size; rc(p_ref): radius of curvature at the hit
     (default size); nscale: the length scale of the point the normal is computed from
     (default the ray's, |o - c| + size; the torus works from a point near its centre)."""
     idx, t, n = prog.hits(typ, g, rays, flags)
     assert np.all(np.isfinite(t[idx >= 0])) and np.all(np.isfinite(n[idx >= 0])), "NaN/inf in a hit"
-    refs = reference(typ, g, rays, flags, size, prog.eps)
+    refs = reference(typ, g, rays, flags, size, prog.eps, nscale)
     rays64 = np.asarray(rays, np.float32).astype(np.float64)
     c = np.asarray(g, np.float64)[:3]
     nsure = nhit = 0
@@ -609,6 +627,13 @@ def _aim(rng, c, targets, dist):
     return np.hstack([o, d, np.zeros((n, 1)), np.full((n, 1), np.inf)]).astype(np.float32)
 
 
+def torus_rc(g):
+    """lower bound of the principal radii of curvature at p: r across the tube, and
+    rho / sin(normal, axis) >= rho around the axis (which matters near a spindle's cusps)"""
+    c, r = g[:3].astype(np.float64), float(abs(g[4]))
+    return lambda p: max(min(r, math.hypot(p[0] - c[0], p[1] - c[1])), 1e-6 * r)
+
+
 TORUS_ERR = {}
 
 
@@ -621,7 +646,7 @@ def test_torus_random(prog, name, far):
     L = R + r
     dist = 1e4 * max(R, r) if far else 3.0 * L
     rays = _torus_rays(rng, 150, g, dist)
-    rel = check_hits(prog, TORUS, g, rays, size=r, rc=lambda p: r, nscale=L, min_sure=0.5,
+    rel = check_hits(prog, TORUS, g, rays, size=r, rc=torus_rc(g), nscale=L, min_sure=0.5,
                      label=f"torus {name} {dist:g}")
     TORUS_ERR[(prog.prec, name, far)] = rel
 
@@ -651,7 +676,7 @@ def test_torus_axis_rays(prog):
                          [0.5, -0.25, 0.75 + 1e4 * r, 0, 0, -3, 0, np.inf],
                          [0.5, -0.25, 0.75, 0, 0, 1, 0, np.inf]], np.float32)  # from the centre
         idx, t, n = prog.hits(TORUS, g, rays)
-        assert np.all(np.isfinite(t)) and np.all(np.isfinite(n))
+        assert np.all(np.isfinite(t[idx >= 0])) and np.all(np.isfinite(n))
         if not hit:
             assert list(idx) == [-1, -1, -1], (R, r)
         else:
@@ -683,13 +708,70 @@ def test_torus_tangent_rays(prog):
         rays = np.array([np.r_[o, d, 0, np.inf], np.r_[o + 1e-3 * r * out, d, 0, np.inf],
                          np.r_[o - 1e-3 * r * out, d, 0, np.inf]], np.float32)
         idx, t, n = prog.hits(TORUS, g, rays)
-        assert np.all(np.isfinite(t)) and np.all(np.isfinite(n))
+        assert np.all(np.isfinite(t[idx >= 0])) and np.all(np.isfinite(n))
         dl = np.linalg.norm(d)
         if idx[0] >= 0:
             assert abs(t[0] - tt) * dl < 30 * sq * (R + r), (o, d, t[0], tt)
         assert idx[1] < 0, (o, d, "outside offset hit")
         # moved in by e = 1e-3 r: a chord of half-length sqrt(2 rc e) <= 0.2 r about the tangent point
         assert idx[2] >= 0 and abs(t[2] - tt) * dl < 0.2 * r, (o, d, "inside offset", t[2], tt)
+
+
+def test_torus_parallel_and_equatorial(prog):
+    """Deterministic sweeps with closed-form answers. Rays parallel to the axis at distance
+    rho from it hit iff |rho - R| < r, at z = -sqrt(r^2 - (rho - R)^2), from near and from
+    1e4 (R + r) away; rays across the hole in the equatorial plane meet the four circles
+    |x| = R -+ r in turn (stepping tmin past each hit), also from far away."""
+    for R, r in ((1.0, 0.25), (1.0, 1e-3), (1e-3, 1.0), (2.0, 2.5), (1e3, 1.0)):
+        g = prim(0.5, -0.25, 0.75, R, r)
+        c, R, r = g[:3].astype(np.float64), float(g[3]), float(g[4])  # the values the kernel sees
+        L = R + r
+        k = np.linspace(-1.5, 1.5, 61)
+        k = k[np.abs(np.abs(k) - 1) > 0.02]  # not within 2% of r of the silhouette
+        rho = np.abs(R + k * r)
+        phi = np.linspace(0, 2 * np.pi, len(k), endpoint=False)
+        for z0 in (3 * L, 1e4 * L):
+            o = np.stack([c[0] + rho * np.cos(phi), c[1] + rho * np.sin(phi), np.full(len(k), c[2] - z0)], 1)
+            rays = np.hstack([o, np.tile([0, 0, 2.0], (len(k), 1)), np.zeros((len(k), 1)),
+                              np.full((len(k), 1), np.inf)]).astype(np.float32)
+            idx, t, _ = prog.hits(TORUS, g, rays)
+            o32 = rays[:, :3].astype(np.float64)
+            e = np.abs(np.hypot(o32[:, 0] - c[0], o32[:, 1] - c[1]) - R)
+            want_hit = e < r
+            assert np.array_equal(idx >= 0, want_hit), (R, r, z0)
+            zt = c[2] - o32[:, 2] - np.sqrt(np.maximum(r * r - e * e, 0))
+            # distance along the ray: ulps of the origin's distance, plus the tube's
+            # condition near its rim (dz/drho = (rho - R)/sqrt(r^2 - (rho - R)^2) <= 7 here)
+            tol = 8 * prog.eps * (z0 + 8 * L)
+            assert np.all(np.abs(2 * t[want_hit] - zt[want_hit]) <= tol), (R, r, z0)
+        if r >= R:
+            continue  # the equatorial sweep needs a hole
+        # far away only where t's own ulps (at 1e4 L) are well below the tube's width
+        for x0 in (3 * L,) + ((1e4 * L,) if r > 0.1 * R else ()):
+            base = np.r_[c[0] - x0, c[1], c[2], 0.5, 0, 0].astype(np.float32)
+            ox = float(base[0])
+            want = (c[0] - ox + np.array([-(R + r), -(R - r), R - r, R + r])) / 0.5
+            tmins = np.r_[0, (want[:-1] + want[1:]) / 2, want[-1] + r]  # between the hits
+            for k, w in enumerate(np.r_[want, np.inf]):
+                idx, t, n = prog.hits(TORUS, g, np.array([np.r_[base, tmins[k], np.inf]], np.float32))
+                if w == np.inf:
+                    assert idx[0] < 0
+                else:
+                    assert idx[0] == 0 and abs(t[0] - w) * 0.5 <= 8 * prog.eps * (x0 + L), (R, r, x0, t[0], w)
+
+
+def test_torus_double_define(cl_context, cl_queue):
+    """-DRT_TORUS_DOUBLE (the torus solve alone in double inside a float build) compiles
+    and agrees with the float64 reference."""
+    if "cl_khr_fp64" not in cl_context.devices[0].extensions:
+        pytest.skip("device without cl_khr_fp64")
+    p = Prog(cl_context, cl_queue, "float", ["-DRT_TORUS_DOUBLE"])
+    for name, far in (("thin 1e-3", False), ("ring", True)):
+        R, r = TORI[name]
+        g = prim(0.5, -0.25, 0.75, R, r)
+        rays = _torus_rays(np.random.default_rng(200 + far), 150, g, 1e4 * max(R, r) if far else 3 * (R + r))
+        check_hits(p, TORUS, g, rays, size=r, rc=torus_rc(g), nscale=R + r, min_sure=0.5,
+                   label=f"torus RT_TORUS_DOUBLE {name}")
 
 
 def test_torus_accuracy_summary(progs):
@@ -701,8 +783,9 @@ def test_torus_accuracy_summary(progs):
         if errs:
             worst = max(errs, key=errs.get)
             print(f"torus [{prec}] max relative t error {errs[worst]:.2e} ({worst})")
-    # float32: a few ulps even for r/R = 1e-3 and origins 1e4 (R + r) away
-    assert max(v for k, v in TORUS_ERR.items() if k[0] == "float") < 64 * EPS["float"] * 1e3
+    # float32: a few ulps of t even for r/R = 1e-3 and origins 1e4 (R + r) away (measured
+    # 2.5 ulps; the cases themselves check the condition-scaled tolerance)
+    assert max(v for k, v in TORUS_ERR.items() if k[0] == "float") < 16 * EPS["float"]
 
 
 # ---------------------------------------------------------------- tmin / tmax, inside origins, caps

@@ -1,21 +1,40 @@
+/* rt_accel_build: sanitises the bounds, dispatches on the kind (octree.c,
+ * bbox.c, or `none`: one leaf holding every primitive), then does what all
+ * kinds share: pads the node boxes for robust slab tests, computes the tree
+ * depth and the exact traversal stack the kernel needs, counts bytes and
+ * times the build. */
+#define _POSIX_C_SOURCE 200809L
 #include "accel/accel.h"
 
+#include <float.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
-/* Until the octree and bounding-box builders land (issue 3), every kind is
- * one leaf holding all primitives: the kernel then tests each one. */
-int rt_accel_build(const rt_bounds *bounds, int n, const rt_bounds *scene, rt_accel kind, int max_depth, int leaf_size,
-                   rt_accel_tree *out)
+#include "accel/build.h"
+
+/* Node boxes grow by this fraction of their coordinates' magnitude and of
+ * their extent (plus one ulp) before upload. A slab test's float rounding
+ * error is a few ulps of max(|box coordinate|, |ray origin|) in (lo - o),
+ * and transformed primitives' hit points carry a few ulps of theirs; the
+ * kernel also widens each slab interval relatively in t (accel.cl). With
+ * both, a ray that hits a primitive never misses the boxes that hold it, so
+ * every kind finds the same nearest hit as testing every primitive. */
+#define RT_BOX_PAD_REL (1.0 / 262144.0) /* 2^-18 */
+
+static double now(void)
 {
-    (void)bounds, (void)kind, (void)max_depth, (void)leaf_size;
-    memset(out, 0, sizeof *out);
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int build_single_leaf(int n, const rt_bounds *scene, rt_accel_tree *out)
+{
     out->nodes = calloc(1, sizeof(rt_node));
     out->leaf_prims = malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
-    if (!out->nodes || !out->leaf_prims) {
-        rt_accel_free(out);
-        return -1;
-    }
+    if (!out->nodes || !out->leaf_prims) return -1;
     memcpy(out->nodes[0].lo, scene->lo, sizeof scene->lo);
     memcpy(out->nodes[0].hi, scene->hi, sizeof scene->hi);
     out->nodes[0].first_child = -1;
@@ -24,8 +43,101 @@ int rt_accel_build(const rt_bounds *bounds, int n, const rt_bounds *scene, rt_ac
     for (int i = 0; i < n; i++) out->leaf_prims[i] = i;
     out->nnodes = 1;
     out->nleaf_prims = n;
-    out->stack_depth = 1;
-    out->bytes = sizeof(rt_node) + sizeof(int) * (size_t)n;
+    return 0;
+}
+
+/* lo <= hi on every axis (a negative sphere radius or cylinder length gives
+ * swapped bounds; the kernels use |r|), NaN replaced by the scene bounds
+ * (such a primitive is then kept wherever the scene is), infinities clamped
+ * to the float range. */
+static rt_bounds *sanitise(const rt_bounds *b, int n, const rt_bounds *scene)
+{
+    rt_bounds *s = malloc(sizeof *s * (size_t)(n > 0 ? n : 1));
+    if (!s) return NULL;
+    for (int i = 0; i < n; i++)
+        for (int k = 0; k < 3; k++) {
+            float lo = b[i].lo[k], hi = b[i].hi[k];
+            if (isnan(lo) || isnan(hi)) lo = scene->lo[k], hi = scene->hi[k];
+            if (lo > hi) {
+                float t = lo;
+                lo = hi, hi = t;
+            }
+            s[i].lo[k] = fmaxf(lo, -FLT_MAX);
+            s[i].hi[k] = fminf(hi, FLT_MAX);
+        }
+    return s;
+}
+
+static void pad_boxes(rt_accel_tree *t)
+{
+    for (int i = 0; i < t->nnodes; i++)
+        for (int k = 0; k < 3; k++) {
+            double lo = t->nodes[i].lo[k], hi = t->nodes[i].hi[k];
+            double pad = RT_BOX_PAD_REL * (fmax(fabs(lo), fabs(hi)) + (hi - lo));
+            t->nodes[i].lo[k] = nextafterf((float)(lo - pad), -FLT_MAX);
+            t->nodes[i].hi[k] = nextafterf((float)(hi + pad), FLT_MAX);
+        }
+}
+
+/* The traversal (kernels/accel.cl) tests a node's children, goes on with the
+ * nearest one and pushes the others (at most nchildren - 1). So the stack a
+ * subtree needs is need(leaf) = 0, need(n) = nchildren(n) - 1 + max over
+ * children need(c): the exact worst case over all rays, since any child may
+ * be the nearest one. Children have larger indices than their parent, so
+ * one backward pass computes it, and the depth with it. */
+static int tree_shape(rt_accel_tree *t)
+{
+    int *need = calloc((size_t)t->nnodes, sizeof(int));
+    int *depth = calloc((size_t)t->nnodes, sizeof(int));
+    if (!need || !depth) {
+        free(need);
+        free(depth);
+        return -1;
+    }
+    for (int i = t->nnodes - 1; i >= 0; i--) {
+        const rt_node *nd = &t->nodes[i];
+        if (nd->first_child < 0) continue;
+        int mn = 0, md = 0;
+        for (int c = 0; c < nd->nchildren; c++) {
+            if (need[nd->first_child + c] > mn) mn = need[nd->first_child + c];
+            if (depth[nd->first_child + c] > md) md = depth[nd->first_child + c];
+        }
+        need[i] = nd->nchildren - 1 + mn;
+        depth[i] = md + 1;
+    }
+    t->stack_depth = need[0] > 1 ? need[0] : 1;
+    t->depth = depth[0];
+    free(need);
+    free(depth);
+    return 0;
+}
+
+int rt_accel_build(const rt_bounds *bounds, int n, const rt_bounds *scene, rt_accel kind, int max_depth, int leaf_size,
+                   rt_accel_tree *out)
+{
+    double t0 = now();
+    memset(out, 0, sizeof *out);
+    if (leaf_size < 1) leaf_size = 1;
+    if (max_depth < 0) max_depth = 0;
+    int r;
+    if (kind == RT_ACCEL_NONE || n <= 0) {
+        r = build_single_leaf(n > 0 ? n : 0, scene, out);
+    } else {
+        rt_bounds *b = sanitise(bounds, n, scene);
+        if (!b) return -1;
+        if (kind == RT_ACCEL_BBOX)
+            r = rt_bvh_build(b, n, scene, leaf_size, out);
+        else
+            r = rt_octree_build(b, n, scene, max_depth, leaf_size, out);
+        free(b);
+    }
+    if (r || tree_shape(out)) {
+        rt_accel_free(out);
+        return -1;
+    }
+    pad_boxes(out);
+    out->bytes = sizeof(rt_node) * (size_t)out->nnodes + sizeof(int) * (size_t)out->nleaf_prims;
+    out->build_seconds = now() - t0;
     return 0;
 }
 

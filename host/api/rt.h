@@ -20,6 +20,11 @@ typedef struct rt_render_stats {
     int build_cached;
     int launches;
     int interrupted;
+    /* the acceleration structure (host/accel): nodes, deepest level, traversal
+     * stack entries, leaf references, bytes of nodes + references, build
+     * seconds; and the seconds to parse, link and pack the scene before it */
+    int accel_nodes, accel_depth, accel_stack, accel_refs;
+    double accel_bytes, accel_build_seconds, parse_seconds;
 } rt_render_stats;
 
 /* Called between launches: pixels done of total, elapsed seconds, rays so far. */

@@ -33,6 +33,7 @@ struct rt_session {
     char defines[2048];
     char build_options[4096];
     int tile;
+    double parse_seconds; /* load + pack */
 };
 
 static double now(void)
@@ -66,17 +67,19 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
         return 2;
     }
     *out = s;
+    double t_load = now();
     rt_load_opts lo = {.max_include_depth = 32};
     if (rt_scene_load(s->opts.source, &lo, &s->diag, &s->scene)) return 2;
     rt_pack_opts po = {.light_radius = s->opts.light_radius};
     if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
+    s->parse_seconds = now() - t_load;
     if (rt_accel_build(s->packed.bounds, s->packed.nprims, &s->packed.scene_bounds, s->opts.accel,
                        s->opts.octree_depth, s->opts.octree_leaf, &s->accel)) {
         rt_diag_error(&s->diag, NULL, 0, 0, "out of memory building the acceleration structure");
         return 2;
     }
     rt_warn_unrendered(&s->packed, s->scene, &s->opts, &s->diag);
-    if (rt_kernel_defines(&s->packed, s->scene, &s->opts, s->defines, sizeof s->defines)) {
+    if (rt_kernel_defines(&s->packed, s->scene, &s->opts, s->accel.stack_depth, s->defines, sizeof s->defines)) {
         rt_diag_error(&s->diag, NULL, 0, 0, "kernel defines too long");
         return 2;
     }
@@ -161,6 +164,13 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
     rt_render_stats local;
     if (!stats) stats = &local;
     memset(stats, 0, sizeof *stats);
+    stats->accel_nodes = s->accel.nnodes;
+    stats->accel_depth = s->accel.depth;
+    stats->accel_stack = s->accel.stack_depth;
+    stats->accel_refs = s->accel.nleaf_prims;
+    stats->accel_bytes = (double)s->accel.bytes;
+    stats->accel_build_seconds = s->accel.build_seconds;
+    stats->parse_seconds = s->parse_seconds;
     rt_cl cl;
     if (rt_cl_open(&cl, s->opts.device, err, errlen)) return 1;
     rt_cl_program prog;

@@ -64,17 +64,21 @@ static void on_progress(void *user, long done, long total, double elapsed, doubl
 
 static void print_stats(const rt_render_stats *st, const rt_session *s)
 {
+    static const char *const accel_name[] = {"none", "bbox", "octree"};
     double traced = st->rays > 0 ? st->rays : 1;
     fprintf(stderr,
             "stats: rays cast %.0f (camera %.0f, shadow %.0f, secondary %.0f)\n"
             "stats: render %.3f s, %.3f Mrays/s, %d launches\n"
             "stats: node visits per ray %.2f mean, %u max; primitive tests per ray %.2f mean, %u max\n"
             "stats: traversal stack overflows %.0f, loop bounds reached %.0f\n"
+            "stats: accel %s: %d nodes, depth %d, stack %d, %d leaf refs, %.0f bytes, build %.3f s (parse %.3f s)\n"
             "stats: kernel build %.3f s (%s), defines: %s\n",
             st->rays, st->camera_rays, st->shadow_rays, st->rays - st->camera_rays - st->shadow_rays,
             st->render_seconds, st->render_seconds > 0 ? st->rays / st->render_seconds / 1e6 : 0, st->launches,
             st->node_visits / traced, st->max_node_visits, st->prim_tests / traced, st->max_prim_tests,
-            st->stack_overflows, st->loop_limits, st->build_seconds, st->build_cached ? "cached" : "cold",
+            st->stack_overflows, st->loop_limits, accel_name[rt_session_options(s)->accel], st->accel_nodes,
+            st->accel_depth, st->accel_stack, st->accel_refs, st->accel_bytes, st->accel_build_seconds,
+            st->parse_seconds, st->build_seconds, st->build_cached ? "cached" : "cold",
             rt_session_defines(s));
 }
 

@@ -23,7 +23,8 @@ static int soft_lights(const rt_packed *p)
     return 0;
 }
 
-int rt_kernel_defines(const rt_packed *p, const rt_scene *scene, const rt_options *o, char *buf, size_t n)
+int rt_kernel_defines(const rt_packed *p, const rt_scene *scene, const rt_options *o, int node_stack, char *buf,
+                      size_t n)
 {
     const rt_features *f = &p->features;
     int all = o->generic_kernel;
@@ -49,6 +50,12 @@ int rt_kernel_defines(const rt_packed *p, const rt_scene *scene, const rt_option
     if (all || (o->color_shadows && f->any_transmit)) r |= add(buf, n, &len, "RT_COLOR_SHADOWS");
     static const char *const accel[] = {"RT_ACCEL_NONE", "RT_ACCEL_BBOX", "RT_ACCEL_OCTREE"};
     r |= add(buf, n, &len, accel[o->accel]);
+    if (o->accel != RT_ACCEL_NONE) {
+        /* rounded up to a multiple of 8 so that scenes of similar trees share a cached kernel */
+        char d[32];
+        snprintf(d, sizeof d, "RT_NODE_STACK=%d", (node_stack + 7) / 8 * 8);
+        r |= add(buf, n, &len, d);
+    }
     if (o->double_precision) r |= add(buf, n, &len, "RT_DOUBLE");
     return r ? -1 : 0;
 }

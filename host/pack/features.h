@@ -10,8 +10,11 @@
 #include "pack/pack.h"
 
 /* Writes the -D defines for the kernel build into buf. With
- * opts->generic_kernel every feature is on. Returns 0, or -1 if buf is too small. */
-int rt_kernel_defines(const rt_packed *p, const rt_scene *scene, const rt_options *opts, char *buf, size_t n);
+ * opts->generic_kernel every feature is on. node_stack is the traversal stack
+ * the acceleration structure needs (rt_accel_tree.stack_depth).
+ * Returns 0, or -1 if buf is too small. */
+int rt_kernel_defines(const rt_packed *p, const rt_scene *scene, const rt_options *opts, int node_stack, char *buf,
+                      size_t n);
 
 /* Per-render constants (camera frame, image, settings). */
 void rt_make_frame(const rt_scene *scene, const rt_packed *p, const rt_options *opts, int nnodes, rt_frame *f);

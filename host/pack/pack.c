@@ -171,8 +171,29 @@ static int prim_type_of(rt_shape_kind k)
     }
 }
 
-static int add_primitive(packer *pk, const rt_shape *s, const rt_mat4 *o2w, int mat_base)
+/* extensions.md 4: a map a shape switches on uses the material's image, else
+ * its -p pattern, else does nothing, with this warning. */
+static void warn_sourceless_maps(packer *pk, const rt_shape *s, const rt_material *m)
 {
+    struct {
+        int on;
+        const rt_image *img;
+        const char *map, *flag;
+    } maps[4] = {{s->texture, m->tex, "texture", "-t"},
+                 {s->bump != 0, m->bump, "bump", "-u"},
+                 {s->alpha, m->alpha, "transparency", "-a"},
+                 {s->cutout, m->cut, "cutout", "-x"}};
+    for (int i = 0; i < 4; i++)
+        if (maps[i].on && !maps[i].img && !m->procedural)
+            /* unique: a shape in a macro or include is met once per instance */
+            rt_diag_warn_unique(pk->diag, s->loc.file, s->loc.line, s->loc.col,
+                         "%s map switched on (%s) but material '%s' has no %s source: the map does nothing",
+                         maps[i].map, maps[i].flag, m->name, maps[i].map);
+}
+
+static int add_primitive(packer *pk, const rt_scene *sc, const rt_shape *s, const rt_mat4 *o2w, int mat_base)
+{
+    warn_sourceless_maps(pk, s, &sc->materials[s->material]);
     rt_packed *o = pk->out;
     if (o->nprims >= pk->max_prims) {
         rt_diag_error(pk->diag, s->loc.file, s->loc.line, s->loc.col,
@@ -235,10 +256,13 @@ static int add_primitive(packer *pk, const rt_shape *s, const rt_mat4 *o2w, int 
     object_bounds(p, lo, hi);
     world_bounds(lo, hi, (identity || p->type == RT_PRIM_TRIANGLE) ? NULL : o2w, &o->bounds[o->nprims]);
     o->features.prim_types[p->type]++;
-    if (s->texture) o->features.any_texture = 1;
-    if (s->bump != 0) o->features.any_bump = 1;
-    if (s->alpha) o->features.any_alpha = 1;
-    if (s->cutout) o->features.any_cutout = 1;
+    /* a map counts as used only where it has a source (extensions.md 4) */
+    const rt_material *m = &sc->materials[s->material];
+    if (s->texture && (m->tex || m->procedural)) o->features.any_texture = 1;
+    if (s->bump != 0 && (m->bump || m->procedural)) o->features.any_bump = 1;
+    if (s->alpha && (m->alpha || m->procedural)) o->features.any_alpha = 1;
+    if (s->cutout && (m->cut || m->procedural)) o->features.any_cutout = 1;
+    if (m->procedural) o->features.any_procedural = 1;
     o->nprims++;
     return 0;
 }
@@ -276,7 +300,7 @@ static int pack_item(packer *pk, const rt_scene *sc, const rt_shape *s, const rt
         pk->out->features.any_csg = 1;
         return pack_items(pk, sc, s->children, s->nchildren, o2w, depth + 1);
     default:
-        return add_primitive(pk, s, o2w, base);
+        return add_primitive(pk, sc, s, o2w, base);
     }
 }
 

@@ -120,7 +120,11 @@ rt_lex_status rt_lexer_next(rt_lexer *lx, rt_token *tok)
 {
     if (lx->has_ahead) {
         lx->has_ahead = 0;
-        if (lx->ahead_status == RT_LEX_OK) *tok = lx->ahead;
+        if (lx->ahead_status == RT_LEX_OK) { /* the text only: a whole rt_token is 1 KiB */
+            tok->line = lx->ahead.line;
+            tok->col = lx->ahead.col;
+            memcpy(tok->text, lx->ahead.text, strlen(lx->ahead.text) + 1);
+        }
         return lx->ahead_status;
     }
     return scan(lx, tok);

@@ -9,6 +9,7 @@
 
 #include <math.h>
 #include <stdarg.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -261,6 +262,9 @@ static int read_word(parser *p, rt_token *t, const char *what)
     return 0;
 }
 
+/* Copies a flag value whose length parse_flags has already checked. */
+static void set_text(char *dst, const char *src) { memcpy(dst, src, strlen(src) + 1); }
+
 static int copy_name(parser *p, const rt_token *t, char *dst, size_t size, const char *what)
 {
     size_t n = strlen(t->text);
@@ -433,7 +437,7 @@ static int parse_light(parser *p, const rt_token *dir, word_id w)
     rt_light l;
     memset(&l, 0, sizeof l);
     l.loc = (rt_loc){p->file, dir->line, dir->col};
-    if (f[0].given) memcpy(l.name, f[0].text, sizeof l.name);
+    if (f[0].given) set_text(l.name, f[0].text);
     l.radius = nspecs == 2 && f[1].given ? f[1].num : -1;
     double v[14];
     num_pos pos[14];
@@ -471,7 +475,7 @@ static int parse_light(parser *p, const rt_token *dir, word_id w)
 
 /* ---- materials ---- */
 
-static int join_path(parser *p, const rt_token *at, const char *path, char out[RT_PATH_MAX])
+static int join_path(parser *p, int line, int col, const char *path, char out[RT_PATH_MAX])
 {
     int n;
     if (path[0] == '/' || !p->dir[0]) {
@@ -482,7 +486,8 @@ static int join_path(parser *p, const rt_token *at, const char *path, char out[R
         n = snprintf(out, RT_PATH_MAX, "%s%s%s", p->dir, p->dir[dl - 1] == '/' ? "" : "/", path);
     }
     if (n < 0 || n >= RT_PATH_MAX)
-        return error_tok(p, at, "path '%s' too long after joining with the directory '%s'", path, p->dir);
+        return error_at(p, line, col, "path '%s' too long after joining with the directory '%s'", path,
+                        p->dir);
     return 0;
 }
 
@@ -538,34 +543,34 @@ static int parse_material(parser *p, const rt_token *dir)
     rt_material *m = &s->materials[s->nmaterials++];
     memset(m, 0, sizeof *m);
     m->loc = (rt_loc){p->file, dir->line, dir->col};
-    memcpy(m->name, f[MF_N].text, sizeof m->name);
+    set_text(m->name, f[MF_N].text);
     m->procedural = f[MF_P].given;
     m->octaves = f[MF_PO].given ? f[MF_PO].inum : 3;
     m->persistence = f[MF_PP].given ? f[MF_PP].num : 0.5;
     m->pscale = f[MF_PS].given ? f[MF_PS].num : 1.0;
     m->poffset = f[MF_PA].given ? f[MF_PA].num : 0.0;
     m->gradient = -1;
-    if (f[MF_PG].given) memcpy(m->grad_name, f[MF_PG].text, sizeof m->grad_name);
-    if (f[MF_PF].given) memcpy(m->expr, f[MF_PF].text, sizeof m->expr);
+    if (f[MF_PG].given) set_text(m->grad_name, f[MF_PG].text);
+    if (f[MF_PF].given) set_text(m->expr, f[MF_PF].text);
 
-    static const struct {
+    const struct {
         int flag;
         const char *kind;
-        size_t path_off, img_off;
+        char *path;
+        rt_image **img;
     } maps[] = {
-        {MF_T, "texture", offsetof(rt_material, tex_path), offsetof(rt_material, tex)},
-        {MF_U, "bump map", offsetof(rt_material, bump_path), offsetof(rt_material, bump)},
-        {MF_A, "transparency map", offsetof(rt_material, alpha_path), offsetof(rt_material, alpha)},
-        {MF_X, "cutout map", offsetof(rt_material, cut_path), offsetof(rt_material, cut)},
+        {MF_T, "texture", m->tex_path, &m->tex},
+        {MF_U, "bump map", m->bump_path, &m->bump},
+        {MF_A, "transparency map", m->alpha_path, &m->alpha},
+        {MF_X, "cutout map", m->cut_path, &m->cut},
     };
     for (size_t i = 0; i < sizeof maps / sizeof maps[0]; i++) {
         const flag_value *fv = &f[maps[i].flag];
         if (!fv->given) continue;
-        memcpy((char *)m + maps[i].path_off, fv->text, RT_PATH_MAX);
-        rt_token at = {.line = fv->line, .col = fv->col};
+        set_text(maps[i].path, fv->text);
         char path[RT_PATH_MAX];
-        if (join_path(p, &at, fv->text, path) != 0) return -1;
-        load_map(p, m, maps[i].kind, fv, path, (rt_image **)((char *)m + maps[i].img_off));
+        if (join_path(p, fv->line, fv->col, fv->text, path) != 0) return -1;
+        load_map(p, m, maps[i].kind, fv, path, maps[i].img);
     }
 
     double v[15];
@@ -615,7 +620,7 @@ static int parse_gradient(parser *p, const rt_token *dir)
     rt_gradient *g = &s->gradients[s->ngradients++];
     memset(g, 0, sizeof *g);
     g->loc = (rt_loc){p->file, dir->line, dir->col};
-    memcpy(g->name, f[0].text, sizeof g->name);
+    set_text(g->name, f[0].text);
     for (;;) {
         const rt_token *t;
         rt_lex_status st = rt_lexer_peek(&p->lx, &t);
@@ -717,8 +722,8 @@ static int parse_primitive(parser *p, const rt_token *dir, word_id w, shape_list
     };
     rt_shape *s = new_shape(p, kinds[w], dir, dst);
     if (!s) return -1;
-    if (f[SF_N].given) memcpy(s->name, f[SF_N].text, sizeof s->name);
-    memcpy(s->material_name, f[SF_M].text, sizeof s->material_name);
+    if (f[SF_N].given) set_text(s->name, f[SF_N].text);
+    set_text(s->material_name, f[SF_M].text);
     s->texture = f[SF_T].given;
     s->bump = f[SF_U].given ? f[SF_U].num : 0;
     s->alpha = f[SF_A].given;
@@ -806,7 +811,7 @@ static int parse_group(parser *p, const rt_token *dir, shape_list dst)
     if (parse_flags(p, dir, specs, 1, f) != 0) return -1;
     rt_shape *g = new_shape(p, RT_SHAPE_GROUP, dir, dst);
     if (!g) return -1;
-    if (f[0].given) memcpy(g->name, f[0].text, sizeof g->name);
+    if (f[0].given) set_text(g->name, f[0].text);
     if (p->scene->version == 2002) {
         if (read_numbers(p, "#group_begin (FALL2002: a 4x4 matrix, row by row)", 16, g->xform.m, NULL) != 0)
             return -1;
@@ -835,7 +840,7 @@ static int parse_csg(parser *p, const rt_token *dir, shape_list dst)
                         "intersection, difference, xor or inv)", f[1].text);
     rt_shape *c = new_shape(p, RT_SHAPE_CSG, dir, dst);
     if (!c) return -1;
-    if (f[0].given) memcpy(c->name, f[0].text, sizeof c->name);
+    if (f[0].given) set_text(c->name, f[0].text);
     c->csg_op = (rt_csg_op)op;
     if (parse_block(p, dir, W_CSG_END, (shape_list){&c->children, &c->nchildren}) != 0) return -1;
     int need = op == RT_CSG_INV ? 1 : 2;
@@ -881,7 +886,7 @@ static int parse_macro(parser *p, const rt_token *dir)
     rt_macro *m = &s->macros[idx];
     memset(m, 0, sizeof *m);
     m->loc = (rt_loc){p->file, dir->line, dir->col};
-    memcpy(m->name, f[0].text, sizeof m->name);
+    set_text(m->name, f[0].text);
     /* s->macros is not reallocated while the body is read: #macro_begin is top-level only */
     if (parse_block(p, dir, W_MACRO_END, (shape_list){&m->children, &m->nchildren}) != 0) return -1;
     for (int i = 0; i < idx; i++)
@@ -912,6 +917,7 @@ static int report_cycle(parser *p, const rt_parse_frame *start, const char *agai
     }
     char msg[1800] = "include cycle: ";
     size_t len = strlen(msg);
+    if (chain[n - 1] != start) len += (size_t)snprintf(msg + len, sizeof msg - len, "... -> ");
     for (int i = n - 1; i >= 0 && len < sizeof msg; i--)
         len += (size_t)snprintf(msg + len, sizeof msg - len, "%s -> ", chain[i]->file);
     if (len < sizeof msg) snprintf(msg + len, sizeof msg - len, "%s", again);
@@ -925,12 +931,13 @@ static int parse_include(parser *p, const rt_token *dir)
     static const flag_spec specs[] = {{"-n", FLAG_NAME, 1}, {"-f", FLAG_PATH, 1}};
     flag_value f[2];
     if (parse_flags(p, dir, specs, 2, f) != 0) return -1;
-    rt_token at = {.line = f[1].line, .col = f[1].col};
+    const flag_value *fp = &f[1];
     char path[RT_PATH_MAX];
-    if (join_path(p, &at, f[1].text, path) != 0) return -1;
+    if (join_path(p, fp->line, fp->col, fp->text, path) != 0) return -1;
     if (p->depth + 1 > p->ld->max_depth)
-        return error_tok(p, &at, "include depth exceeds %d (including '%s')", p->ld->max_depth, f[1].text);
-    p->frame.include_loc = (rt_loc){p->file, at.line, at.col};
+        return error_at(p, fp->line, fp->col, "include depth exceeds %d (including '%s')", p->ld->max_depth,
+                        fp->text);
+    p->frame.include_loc = (rt_loc){p->file, fp->line, fp->col};
     rt_file_id id = rt_file_identity(path);
     for (const rt_parse_frame *fr = &p->frame; fr; fr = fr->parent)
         if (same_file(fr, id, path)) return report_cycle(p, fr, path);
@@ -938,7 +945,8 @@ static int parse_include(parser *p, const rt_token *dir)
     char *text;
     size_t len;
     int err = rt_read_file(path, &text, &len);
-    if (err) return error_tok(p, &at, "cannot open included rayfile '%s': %s", f[1].text, strerror(err));
+    if (err)
+        return error_at(p, fp->line, fp->col, "cannot open included rayfile '%s': %s", fp->text, strerror(err));
 
     rt_scene *s = p->scene;
     rt_scene *sub = calloc(1, sizeof *sub);
@@ -952,8 +960,8 @@ static int parse_include(parser *p, const rt_token *dir)
     rt_include *inc = &s->includes[idx];
     memset(inc, 0, sizeof *inc);
     inc->loc = (rt_loc){p->file, dir->line, dir->col};
-    memcpy(inc->name, f[0].text, sizeof inc->name);
-    memcpy(inc->path, path, sizeof inc->path);
+    set_text(inc->name, f[0].text);
+    set_text(inc->path, path);
     inc->scene = sub;
     int rc = rt_parse_file_text(p->ld, sub, text, len, file, id, &p->frame);
     free(text);

@@ -7,6 +7,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "image/image.h"
 #include "scene/parser.h"
 
 #define DEFAULT_MAX_INCLUDE_DEPTH 32
@@ -86,10 +87,11 @@ void rt_shape_free(rt_shape *s)
     free(s);
 }
 
+/* The parser allocates the rt_image itself; image.c owns its pixels. */
 static void image_free(rt_image *img)
 {
     if (!img) return;
-    free(img->rgb);
+    rt_image_free(img);
     free(img);
 }
 

@@ -59,15 +59,28 @@ void rt_diag_error(rt_diag *d, const char *file, int line, int col, const char *
     if (!d->first_error) d->first_error = m;
 }
 
+void rt_diag_warn_unique(rt_diag *d, const char *file, int line, int col, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    char *m = push(d, "warning", file, line, col, fmt, ap);
+    va_end(ap);
+    if (!m) return;
+    for (int i = 0; i + 1 < d->nmsgs; i++)
+        if (strcmp(d->msgs[i], m) == 0) { /* already said: take it back */
+            free(m);
+            d->nmsgs--;
+            return;
+        }
+    d->nwarnings++;
+}
+
 void rt_diag_warn_once(rt_diag *d, const char *fmt, ...)
 {
-    char text[2048], full[2100];
+    char text[2048];
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(text, sizeof text, fmt, ap);
     va_end(ap);
-    snprintf(full, sizeof full, "rt: warning: %s", text);
-    for (int i = 0; i < d->nmsgs; i++)
-        if (strcmp(d->msgs[i], full) == 0) return;
-    rt_diag_warn(d, NULL, 0, 0, "%s", text);
+    rt_diag_warn_unique(d, NULL, 0, 0, "%s", text);
 }

@@ -33,6 +33,13 @@ class RenderStats(ctypes.Structure):
         ("build_cached", ctypes.c_int),
         ("launches", ctypes.c_int),
         ("interrupted", ctypes.c_int),
+        ("accel_nodes", ctypes.c_int),
+        ("accel_depth", ctypes.c_int),
+        ("accel_stack", ctypes.c_int),
+        ("accel_refs", ctypes.c_int),
+        ("accel_bytes", ctypes.c_double),
+        ("accel_build_seconds", ctypes.c_double),
+        ("parse_seconds", ctypes.c_double),
     ]
 
 
