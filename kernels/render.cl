@@ -1,7 +1,12 @@
 /* The entry kernel: one work-item per pixel of a launch (a tile of
- * consecutive pixels in row-major order), averaging max(1,f) * max(1,j)
- * camera rays. Every feature is switched by a -D define from the host's
- * feature analysis (host/pack/features.c); absent features compile no code. */
+ * consecutive pixels in row-major order). A pixel has max(1,f) * max(1,j)
+ * camera samples; a launch traces samples [sample_first, sample_first +
+ * sample_count) and writes their SUM in fixed point (RT_FIX_ONE units,
+ * int64 per channel). Integer sums are associative, so any split of a
+ * render into tiles and sample passes (rtcl.farm) adds up to exactly the
+ * same image; the host divides by the sample count. Every feature is
+ * switched by a -D define from the host's feature analysis
+ * (host/pack/features.c); absent features compile no code. */
 
 #include "real.h"
 #include "layout.h"
@@ -14,6 +19,18 @@
 #endif
 
 #include "rng.cl"
+
+/* Fixed point for the sample sums: 2^-32 resolution, |E| < 2^30 per sample. */
+#define RT_FIX_ONE R(4294967296.0)
+#define RT_FIX_MAX R(1073741824.0)
+
+static RT_INLINE long fix1(real v)
+{
+    v = isnan(v) ? R(0) : clamp(v, -RT_FIX_MAX, RT_FIX_MAX);
+    return convert_long_rte(v * RT_FIX_ONE); /* exact: a power-of-two scale */
+}
+
+static RT_INLINE long4 fix_from_real(real3 c) { return (long4)(fix1(c.x), fix1(c.y), fix1(c.z), 0); }
 #ifdef RT_HAS_SPHERE
 #include "prim_sphere.cl"
 #endif
@@ -39,8 +56,8 @@
 __kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *xforms,
                         __global const rt_dev_material *materials, __global const rt_dev_light *lights,
                         __global const rt_node *nodes, __global const int *leaf_prims,
-                        __constant const rt_frame *frame, int first_pixel, int npixels, __global float4 *out,
-                        __global uint *stats)
+                        __constant const rt_frame *frame, int first_pixel, int npixels, int sample_first,
+                        int sample_count, __global long4 *out, __global uint *stats)
 {
     int gid = get_global_id(0);
     if (gid >= npixels) return;
@@ -57,27 +74,21 @@ __kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *
     int pix = first_pixel + gid;
     int px = pix % frame->width, py = pix / frame->width;
     int nj = max(1, frame->jitter);
-#ifdef RT_DOF
-    int nf = max(1, frame->blur_rays);
-#else
-    int nf = 1;
-#endif
-    real3 sum = (real3)(0, 0, 0);
-    for (int f = 0; f < nf; f++) {
-        for (int j = 0; j < nj; j++) {
-            int s = f * nj + j;
-            rng_t rng = rng_make((uint)frame->seed, (uint)pix, (uint)s);
-            real2 sub = camera_subpixel(frame, j, nj, &rng);
-            real3 o, d;
-            if (!camera_ray(frame, (real)px + sub.x, (real)py + sub.y, &rng, &o, &d)) {
-                sum += ld3c(frame->background);
-                continue;
-            }
-            sum += trace(&S, o, d, &rng, &st);
-        }
+    int nf = max(1, frame->blur_rays); /* 1 without a lens (host/pack/features.c) */
+    long4 sum = (long4)(0, 0, 0, 0);
+    int s_end = min(sample_first + sample_count, nf * nj);
+    for (int s = sample_first; s < s_end; s++) {
+        int j = s % nj; /* jitter sample within focal-blur sample s / nj */
+        rng_t rng = rng_make((uint)frame->seed, (uint)pix, (uint)s);
+        real2 sub = camera_subpixel(frame, j, nj, &rng);
+        real3 o, d, c;
+        if (camera_ray(frame, (real)px + sub.x, (real)py + sub.y, &rng, &o, &d))
+            c = trace(&S, o, d, &rng, &st);
+        else
+            c = ld3c(frame->background);
+        sum += fix_from_real(c);
     }
-    real3 c = sum / (real)(nf * nj);
-    out[gid] = (float4)((float)c.x, (float)c.y, (float)c.z, 0.0f);
+    out[gid] = sum;
 
     __global uint *row = stats + (size_t)gid * RT_STATS_PER_PIXEL;
     row[RT_STAT_RAYS] = st.rays;

@@ -58,3 +58,21 @@ def test_scene_error_raises_with_location(tmp_path):
     with pytest.raises(rtcl.SceneError) as e:
         rtcl.Session(bad)
     assert "bad.ray:3:" in str(e.value)
+
+
+def test_sample_passes_and_tiles_sum_to_the_full_render(cl_context, cl_queue):
+    """Fixed-point sums of disjoint sample ranges and pixel ranges add up to exactly the one-launch image."""
+    from rtcl.renderer import fix_mean, render_sums
+
+    scene = ROOT / "scenes" / "showcase.ray"
+    with rtcl.Session(scene, "-z", "24", "16", "-j", "5", "-h", "2", "-r", "2") as s:
+        assert s.samples == 5
+        full, _ = render(s, cl_context, cl_queue)
+        n = s.width * s.height
+        total = np.zeros((n, 3), np.int64)
+        for first, count in ((0, 2), (2, 1), (3, 2)):
+            for p0, pn in ((0, 100), (100, n - 100)):
+                sums, _ = render_sums(s, cl_context, cl_queue, p0, pn, first, count)
+                total[p0:p0 + pn] += sums
+        assembled = fix_mean(total, s.samples).reshape(full.shape)
+    assert np.array_equal(assembled, full)

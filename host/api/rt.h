@@ -6,6 +6,7 @@
 
 #include <signal.h>
 #include <stddef.h>
+#include <stdint.h>
 
 #include "api/options.h"
 
@@ -48,7 +49,8 @@ const char *rt_session_kernel_dir(void);
 
 /* Space-separated names of the kernel's buffer arguments, in order; each is
  * available from rt_session_buffer. The kernel's remaining arguments are
- * (int first_pixel, int npixels, float4 *out, uint *stats). */
+ * (int first_pixel, int npixels, int sample_first, int sample_count,
+ * long4 *out (fixed-point sample sums), uint *stats). */
 const char *rt_session_kernel_buffers(void);
 int rt_session_buffer(const rt_session *s, const char *name, const void **data, size_t *bytes);
 
@@ -62,6 +64,12 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
 int rt_session_render_to_file(rt_session *s, const char *path, char *err, size_t errlen);
 
 void rt_session_image_size(const rt_session *s, int *w, int *h);
+
+/* Camera samples per pixel: max(1,j) * max(1,f) (f only with #focal_blur). */
+int rt_session_samples(const rt_session *s);
+
+/* Pixel value from a kernel's fixed-point sample sum: sum * 2^-32 / nsamples. */
+float rt_fix_mean(int64_t sum, int nsamples);
 
 /* Pixels per launch used by rt_session_render; 0 = adaptive (the default). */
 void rt_session_set_tile(rt_session *s, int pixels);

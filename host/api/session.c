@@ -132,10 +132,21 @@ int rt_session_buffer(const rt_session *s, const char *name, const void **data, 
     return -1;
 }
 
+int rt_session_samples(const rt_session *s)
+{
+    int jit = s->frame.jitter > 1 ? s->frame.jitter : 1;
+    int blur = s->frame.blur_rays > 1 ? s->frame.blur_rays : 1;
+    return jit * blur;
+}
+
+/* The pixel value from a fixed-point sample sum (kernels/render.cl). Python
+ * (rtcl) does the very same two double operations. */
+float rt_fix_mean(int64_t sum, int nsamples) { return (float)(((double)sum / 4294967296.0) / (double)nsamples); }
+
 typedef struct launch_state {
     cl_mem bufs[7];
     cl_mem out, stats;
-    float *host_out;
+    cl_long *host_out;
     cl_uint *host_stats;
 } launch_state;
 
@@ -207,19 +218,22 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
                  (unsigned long long)cl.global_mem);
         goto fail;
     }
-    L.out = clCreateBuffer(cl.ctx, CL_MEM_WRITE_ONLY, sizeof(cl_float4) * (size_t)cap, NULL, &e);
+    L.out = clCreateBuffer(cl.ctx, CL_MEM_WRITE_ONLY, sizeof(cl_long4) * (size_t)cap, NULL, &e);
     CL_CHECK(e, "clCreateBuffer (image)");
     L.stats = clCreateBuffer(cl.ctx, CL_MEM_WRITE_ONLY, sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)cap, NULL, &e);
     CL_CHECK(e, "clCreateBuffer (stats)");
-    L.host_out = malloc(sizeof(float) * 4 * (size_t)cap);
+    L.host_out = malloc(sizeof(cl_long4) * (size_t)cap);
     L.host_stats = malloc(sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)cap);
     if (!L.host_out || !L.host_stats) {
         snprintf(err, errlen, "out of memory");
         goto fail;
     }
     for (int i = 0; i < 7; i++) CL_CHECK(clSetKernelArg(prog.kernel, (cl_uint)i, sizeof(cl_mem), &L.bufs[i]), "clSetKernelArg");
-    CL_CHECK(clSetKernelArg(prog.kernel, 9, sizeof(cl_mem), &L.out), "clSetKernelArg");
-    CL_CHECK(clSetKernelArg(prog.kernel, 10, sizeof(cl_mem), &L.stats), "clSetKernelArg");
+    cl_int nsamples = rt_session_samples(s), sample_first = 0;
+    CL_CHECK(clSetKernelArg(prog.kernel, 9, sizeof sample_first, &sample_first), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(prog.kernel, 10, sizeof nsamples, &nsamples), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(prog.kernel, 11, sizeof(cl_mem), &L.out), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(prog.kernel, 12, sizeof(cl_mem), &L.stats), "clSetKernelArg");
 
     double t0 = now();
     long done = 0;
@@ -239,7 +253,7 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         double l0 = now();
         CL_CHECK(clEnqueueNDRangeKernel(cl.queue, prog.kernel, 1, NULL, &global, &local, 0, NULL, NULL),
                  "clEnqueueNDRangeKernel (rt_render)");
-        CL_CHECK(clEnqueueReadBuffer(cl.queue, L.out, CL_TRUE, 0, sizeof(float) * 4 * (size_t)n, L.host_out, 0, NULL,
+        CL_CHECK(clEnqueueReadBuffer(cl.queue, L.out, CL_TRUE, 0, sizeof(cl_long4) * (size_t)n, L.host_out, 0, NULL,
                                      NULL),
                  "clEnqueueReadBuffer (image)");
         CL_CHECK(clEnqueueReadBuffer(cl.queue, L.stats, CL_TRUE, 0, sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)n,
@@ -248,7 +262,7 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         double dt = now() - l0;
         for (int i = 0; i < n; i++) {
             float *dst = rgb + 3 * (size_t)(done + i);
-            dst[0] = L.host_out[4 * i], dst[1] = L.host_out[4 * i + 1], dst[2] = L.host_out[4 * i + 2];
+            for (int k = 0; k < 3; k++) dst[k] = rt_fix_mean(L.host_out[4 * i + k], nsamples);
             const cl_uint *r = L.host_stats + (size_t)i * RT_STATS_PER_PIXEL;
             stats->rays += r[RT_STAT_RAYS];
             stats->shadow_rays += r[RT_STAT_SHADOW_RAYS];
@@ -272,9 +286,7 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         if (progress) progress(user, done, total, now() - t0, stats->rays);
     }
     stats->render_seconds = now() - t0;
-    int jit = s->opts.jitter > 1 ? s->opts.jitter : 1;
-    int blur = (s->frame.aperture > 0 && s->opts.blur_rays > 1) ? s->opts.blur_rays : 1;
-    stats->camera_rays = (double)done * jit * blur;
+    stats->camera_rays = (double)done * nsamples;
     if (done < total) /* interrupted: the rest stays black */
         memset(rgb + 3 * (size_t)done, 0, sizeof(float) * 3 * (size_t)(total - done));
     release(&L);

@@ -91,7 +91,8 @@ void rt_make_frame(const rt_scene *s, const rt_packed *p, const rt_options *o, i
     f->seed = (rt_i32)o->seed;
     f->jitter = o->jitter;
     f->shadow_rays = o->shadow_rays;
-    f->blur_rays = o->blur_rays;
+    /* focal-blur rays count only with a lens (8.4); the kernel multiplies by it */
+    f->blur_rays = (s->has_focal_blur && s->aperture > 0) ? o->blur_rays : 1;
     f->nprims = p->nprims;
     f->nlights = p->nlights;
     f->nnodes = nnodes;

@@ -59,6 +59,7 @@ def _load():
         "rt_session_render": (I, [P, P, P, P, P, ctypes.POINTER(RenderStats), S, ctypes.c_size_t]),
         "rt_session_set_tile": (None, [P, I]),
         "rt_session_image_size": (None, [P, ctypes.POINTER(I), ctypes.POINTER(I)]),
+        "rt_session_samples": (I, [P]),
         "rt_expr_eval": (ctypes.c_double, [S, ctypes.c_double]),
     }
     for name, (res, args) in sig.items():

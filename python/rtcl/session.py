@@ -47,6 +47,11 @@ class Session:
         self.width, self.height = w.value, h.value
 
     @property
+    def samples(self):
+        """Camera samples per pixel: max(1, j) * max(1, f) (f only with #focal_blur)."""
+        return lib.rt_session_samples(self._h)
+
+    @property
     def warnings(self):
         return [d for d in self.diagnostics if ": warning: " in d]
 
