@@ -10,7 +10,8 @@
  * Float accuracy: the origin is first moved along the ray to the point nearest
  * the middle of the axis (t = ts + u), so |e0| is about the cone's size and C
  * does not lose the hit to cancellation of squares of a far-away origin; the
- * roots are q/A and C/q with q = -(B + sign(B) sqrt(B^2 - A C)) (no
+ * discriminant B^2 - A C is formed from the cross product e0 x d (below), and
+ * the roots are q/A and C/q with q = -(B + sign(B) sqrt(B^2 - A C)) (no
  * subtraction of near-equal numbers); A = 0 (ray parallel to a generator)
  * leaves the one root -C/2B. Only the nappe with z in [0, h] counts.
  * Outward normal: grad F = (h^2 x, h^2 y, -r^2 ez), which points away from
@@ -46,7 +47,11 @@ static RT_INLINE bool cone_hit(const __global float *g, int flags, real3 o, real
         real us[2];
         int nu = 0;
         if (A != R(0)) {
-            real disc = B * B - A * C;
+            /* B^2 - A C without the cancellation of its two large terms: for
+             * F = e.M e with M = diag(m), B^2 - A C = -sum_{i<j} m_i m_j (e x d)_k^2,
+             * i.e. h^2 (r^2 (cx^2 + cy^2) - h^2 cz^2), c = e x d */
+            real3 cr = cross((real3)(f.x, f.y, ez), d);
+            real disc = h2 * (r2 * (cr.x * cr.x + cr.y * cr.y) - h2 * cr.z * cr.z);
             if (disc >= R(0)) {
                 real q = -(B + copysign(sqrt(disc), B));
                 if (q != R(0)) {

@@ -33,11 +33,13 @@
  * The nearest root with tmin < t < tmax is returned. No quartic, so no
  * loss near the axis (rho = 0 is handled: the kink is a piece boundary) or
  * for spindle tori; a ray grazing the tube decides hit or miss by the sign of
- * h at its extremum. Measured (tests/test_prims.py, float32 against float64
- * roots of the quartic): the relative error of t stays within a small
- * multiple of FLT_EPSILON times the condition (see the test), so double
- * precision is not needed; RT_TORUS_DOUBLE still makes this one solve double
- * in a float build (needs cl_khr_fp64). */
+ * h at its extremum. Measured (tests/test_prims.py; float32 kernel against
+ * float64 np.roots of the quartic, r/R from 1e-4 to 1e3, origins 3 (R + r)
+ * and 1e4 (R + r) away, 1500 rays each): max relative error of t 6.4e-7
+ * (5 ulps; 3e-7 for R + r ~ 1), the hit point within 1.1 ulps of the length
+ * scale times the condition 1/cos(incidence). So double precision is not
+ * needed; RT_TORUS_DOUBLE still makes this one solve double in a float
+ * build (needs cl_khr_fp64). */
 
 #if defined(RT_TORUS_DOUBLE) && !defined(RT_DOUBLE)
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
@@ -45,61 +47,62 @@
 #endif
 
 #if defined(RT_DOUBLE) || defined(TORUS_WIDE)
-typedef double treal;
-typedef double3 treal3;
+typedef double torus_real;
+typedef double3 torus_real3;
 #define TORUS_EPS DBL_EPSILON
 #define TORUS_MAXIT 64
 #else
-typedef float treal;
-typedef float3 treal3;
+typedef float torus_real;
+typedef float3 torus_real3;
 #define TORUS_EPS FLT_EPSILON
 #define TORUS_MAXIT 40
 #endif
-#define TR(x) ((treal)(x))
+#define TORUS_K(x) ((torus_real)(x))
 
 /* h (which = 0) or h' (which = 1) at u, and its derivative. On the axis rho'
  * jumps from -|dn_xy| to +|dn_xy| (the kink): side -1 / +1 picks the limit from
  * below / above u. */
-static RT_INLINE void torus_eval(treal3 p0, treal3 dn, treal Rm, treal r2, treal kap, treal u, int which, int side,
-                                 treal *f, treal *df)
+static RT_INLINE void torus_eval(torus_real3 p0, torus_real3 dn, torus_real Rm, torus_real r2, torus_real kap,
+                                 torus_real u, int which, int side, torus_real *f, torus_real *df)
 {
-    treal3 p = fma((treal3)(u), dn, p0);
-    treal rho2 = p.x * p.x + p.y * p.y;
-    treal rho = sqrt(rho2);
+    torus_real3 p = fma((torus_real3)(u), dn, p0);
+    torus_real rho2 = p.x * p.x + p.y * p.y;
+    torus_real rho = sqrt(rho2);
     /* h' = 2 (p.dn - R rho'), rho' = (p.dn)_xy / rho */
-    treal drho = rho > TR(0) ? (p.x * dn.x + p.y * dn.y) / rho : (treal)side * sqrt(dn.x * dn.x + dn.y * dn.y);
-    treal g1 = TR(2) * (dot(p, dn) - Rm * drho);
+    torus_real drho =
+        rho > TORUS_K(0) ? (p.x * dn.x + p.y * dn.y) / rho : (torus_real)side * sqrt(dn.x * dn.x + dn.y * dn.y);
+    torus_real g1 = TORUS_K(2) * (dot(p, dn) - Rm * drho);
     if (which == 0) {
-        treal e = rho - Rm;
+        torus_real e = rho - Rm;
         *f = e * e + p.z * p.z - r2;
         *df = g1;
     } else {
         *f = g1;
-        *df = TR(2) * (dot(dn, dn) - (rho > TR(0) ? Rm * kap / (rho2 * rho) : TR(0)));
+        *df = TORUS_K(2) * (dot(dn, dn) - (rho > TORUS_K(0) ? Rm * kap / (rho2 * rho) : TORUS_K(0)));
     }
 }
 
 /* The root in [lo, hi] of h or h' (monotone there), given its values flo, fhi
  * of opposite signs at the ends: Newton from the regula falsi point, any step
  * leaving the bracket replaced by bisection. */
-static RT_INLINE treal torus_root(treal3 p0, treal3 dn, treal Rm, treal r2, treal kap, int which, treal lo, treal hi,
-                                  treal flo, treal fhi)
+static RT_INLINE torus_real torus_root(torus_real3 p0, torus_real3 dn, torus_real Rm, torus_real r2, torus_real kap,
+                                       int which, torus_real lo, torus_real hi, torus_real flo, torus_real fhi)
 {
-    bool neg_lo = flo < TR(0);
-    treal x = lo + (hi - lo) * (flo / (flo - fhi));
-    if (!(x > lo && x < hi)) x = TR(0.5) * (lo + hi);
+    bool neg_lo = flo < TORUS_K(0);
+    torus_real x = lo + (hi - lo) * (flo / (flo - fhi));
+    if (!(x > lo && x < hi)) x = TORUS_K(0.5) * (lo + hi);
     for (int it = 0; it < TORUS_MAXIT; it++) {
-        treal f, df;
+        torus_real f, df;
         torus_eval(p0, dn, Rm, r2, kap, x, which, 0, &f, &df);
-        if (f == TR(0)) return x;
-        if ((f < TR(0)) == neg_lo)
+        if (f == TORUS_K(0)) return x;
+        if ((f < TORUS_K(0)) == neg_lo)
             lo = x;
         else
             hi = x;
-        treal tol = TORUS_EPS * (TR(1) + fabs(x));
-        if (hi - lo <= tol) return TR(0.5) * (lo + hi);
-        treal xn = x - f / df;
-        if (!(xn > lo && xn < hi)) xn = TR(0.5) * (lo + hi);
+        torus_real tol = TORUS_EPS * (TORUS_K(1) + fabs(x));
+        if (hi - lo <= tol) return TORUS_K(0.5) * (lo + hi);
+        torus_real xn = x - f / df;
+        if (!(xn > lo && xn < hi)) xn = TORUS_K(0.5) * (lo + hi);
         if (fabs(xn - x) <= tol) return xn;
         x = xn;
     }
@@ -108,60 +111,60 @@ static RT_INLINE treal torus_root(treal3 p0, treal3 dn, treal Rm, treal r2, trea
 
 static RT_INLINE bool torus_hit(const __global float *g, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
 {
-    treal Rr = fabs(TR(g[3])), rr = fabs(TR(g[4]));
-    if (!(rr > TR(0))) return false;
-    treal3 O = (treal3)(o.x, o.y, o.z), D = (treal3)(d.x, d.y, d.z);
-    treal3 c = (treal3)(g[0], g[1], g[2]);
-    treal dd = dot(D, D);
-    if (!(dd > TR(0))) return false;
+    torus_real Rr = fabs(TORUS_K(g[3])), rr = fabs(TORUS_K(g[4]));
+    if (!(rr > TORUS_K(0))) return false;
+    torus_real3 O = (torus_real3)(o.x, o.y, o.z), D = (torus_real3)(d.x, d.y, d.z);
+    torus_real3 c = (torus_real3)(g[0], g[1], g[2]);
+    torus_real dd = dot(D, D);
+    if (!(dd > TORUS_K(0))) return false;
 
     /* 1. f = O - c exactly as fh + fl (TwoSum); p0 = f + tc D nearest c */
-    treal3 fh = O - c;
-    treal3 bv = fh - O;
-    treal3 fl = (O - (fh - bv)) + (-c - bv);
-    treal tc = -dot(fh, D) / dd;
-    treal L = Rr + rr;
-    treal inv = TR(1) / L;
-    treal s = sqrt(dd);
-    treal3 dn = D / s;
-    treal3 p0 = (fma((treal3)(tc), D, fh) + fl) * inv;
-    treal Rm = Rr * inv, rm = rr * inv, r2 = rm * rm;
+    torus_real3 fh = O - c;
+    torus_real3 bv = fh - O;
+    torus_real3 fl = (O - (fh - bv)) + (-c - bv);
+    torus_real tc = -dot(fh, D) / dd;
+    torus_real L = Rr + rr;
+    torus_real inv = TORUS_K(1) / L;
+    torus_real s = sqrt(dd);
+    torus_real3 dn = D / s;
+    torus_real3 p0 = (fma((torus_real3)(tc), D, fh) + fl) * inv;
+    torus_real Rm = Rr * inv, rm = rr * inv, r2 = rm * rm;
     /* bounding sphere (radius 1, padded), slab |z| <= r (padded), (tmin, tmax).
      * p0 is nearest c only up to the rounding of tc (an ulp of tc along the
      * ray), so the chord is centred on um = -p0.dn, not on u = 0. */
-    const treal pad = TR(1.001);
-    treal um = -dot(p0, dn);
-    treal3 pp = fma((treal3)(um), dn, p0);
-    treal q2 = dot(pp, pp);
+    const torus_real pad = TORUS_K(1.001);
+    torus_real um = -dot(p0, dn);
+    torus_real3 pp = fma((torus_real3)(um), dn, p0);
+    torus_real q2 = dot(pp, pp);
     if (!(q2 < pad * pad)) return false;
-    treal hw = sqrt(pad * pad - q2);
-    treal ua = um - hw, ub = um + hw;
-    treal zr = rm * pad;
-    if (dn.z != TR(0)) {
-        treal z1 = (-zr - p0.z) / dn.z, z2 = (zr - p0.z) / dn.z;
+    torus_real hw = sqrt(pad * pad - q2);
+    torus_real ua = um - hw, ub = um + hw;
+    torus_real zr = rm * pad;
+    if (dn.z != TORUS_K(0)) {
+        torus_real z1 = (-zr - p0.z) / dn.z, z2 = (zr - p0.z) / dn.z;
         ua = fmax(ua, fmin(z1, z2));
         ub = fmin(ub, fmax(z1, z2));
     } else if (fabs(p0.z) > zr) {
         return false;
     }
-    treal sc_u = s * inv; /* u = (t - tc) s / L */
-    ua = fmax(ua, (TR(tmin) - tc) * sc_u);
-    ub = fmin(ub, (TR(tmax) - tc) * sc_u);
+    torus_real sc_u = s * inv; /* u = (t - tc) s / L */
+    ua = fmax(ua, (TORUS_K(tmin) - tc) * sc_u);
+    ub = fmin(ub, (TORUS_K(tmax) - tc) * sc_u);
     if (!(ua < ub)) return false;
 
     /* 2. pieces of known curvature: cut at u* - s, u*, u* + s */
-    treal axy = dn.x * dn.x + dn.y * dn.y;
-    treal cr = p0.x * dn.y - p0.y * dn.x;
-    treal kap = cr * cr;
-    treal xs[5];
+    torus_real axy = dn.x * dn.x + dn.y * dn.y;
+    torus_real cr = p0.x * dn.y - p0.y * dn.x;
+    torus_real kap = cr * cr;
+    torus_real xs[5];
     xs[0] = ua;
     xs[1] = xs[2] = xs[3] = ub;
     xs[4] = ub;
-    if (axy > TR(0)) {
-        treal us = -(p0.x * dn.x + p0.y * dn.y) / axy;
-        treal rmin2 = kap / axy;
-        treal rc = cbrt(Rm * kap);
-        treal sw = TR(0);
+    if (axy > TORUS_K(0)) {
+        torus_real us = -(p0.x * dn.x + p0.y * dn.y) / axy;
+        torus_real rmin2 = kap / axy;
+        torus_real rc = cbrt(Rm * kap);
+        torus_real sw = TORUS_K(0);
         if (rc * rc > rmin2) sw = sqrt((rc * rc - rmin2) / axy);
         if (us == us && sw == sw) { /* not NaN */
             xs[1] = clamp(us - sw, ua, ub);
@@ -171,33 +174,35 @@ static RT_INLINE bool torus_hit(const __global float *g, real3 o, real3 d, real 
     }
 
     for (int k = 0; k < 4; k++) {
-        treal l = xs[k], hgh = xs[k + 1];
+        torus_real l = xs[k], hgh = xs[k + 1];
         if (!(hgh > l)) continue;
         bool convex = (k == 0 || k == 3);
         /* h and the one-sided h' inside the piece at both ends */
-        treal fa, ga, fb, gb;
+        torus_real fa, ga, fb, gb;
         torus_eval(p0, dn, Rm, r2, kap, l, 0, 1, &fa, &ga);
         torus_eval(p0, dn, Rm, r2, kap, hgh, 0, -1, &fb, &gb);
         /* up to two brackets [b0, b1], [b1, b2] with a sign change */
-        treal br[3];
+        torus_real br[3];
         int nb = 0;
-        if ((fa < TR(0)) != (fb < TR(0))) {
+        if ((fa < TORUS_K(0)) != (fb < TORUS_K(0))) {
             br[0] = l, br[1] = hgh, nb = 1; /* opposite signs: exactly one root */
-        } else if (convex ? (fa > TR(0) && ga < TR(0) && gb > TR(0)) : (fa < TR(0) && ga > TR(0) && gb < TR(0))) {
+        } else if (convex ? (fa > TORUS_K(0) && ga < TORUS_K(0) && gb > TORUS_K(0))
+                          : (fa < TORUS_K(0) && ga > TORUS_K(0) && gb < TORUS_K(0))) {
             /* same sign on the side where the extremum may cross zero; the
              * tangents at both ends bound h: skip when the bound keeps the sign */
-            treal xi = (fb - fa + ga * l - gb * hgh) / (ga - gb);
-            treal bound = fa + ga * (xi - l);
-            if (!(convex ? bound > TR(0) : bound < TR(0))) {
-                treal m = torus_root(p0, dn, Rm, r2, kap, 1, l, hgh, ga, gb);
-                treal fm, gm;
+            torus_real xi = (fb - fa + ga * l - gb * hgh) / (ga - gb);
+            torus_real bound = fa + ga * (xi - l);
+            if (!(convex ? bound > TORUS_K(0) : bound < TORUS_K(0))) {
+                torus_real m = torus_root(p0, dn, Rm, r2, kap, 1, l, hgh, ga, gb);
+                torus_real fm, gm;
                 torus_eval(p0, dn, Rm, r2, kap, m, 0, 0, &fm, &gm);
-                if ((fm < TR(0)) != (fa < TR(0)) || fm == TR(0)) br[0] = l, br[1] = m, br[2] = hgh, nb = 2;
+                if ((fm < TORUS_K(0)) != (fa < TORUS_K(0)) || fm == TORUS_K(0))
+                    br[0] = l, br[1] = m, br[2] = hgh, nb = 2;
             }
         }
         for (int j = 0; j < nb; j++) {
-            treal x0 = br[j], x1 = br[j + 1];
-            treal f0, f1, gg;
+            torus_real x0 = br[j], x1 = br[j + 1];
+            torus_real f0, f1, gg;
             if (j == 0) {
                 f0 = fa;
             } else {
@@ -208,26 +213,28 @@ static RT_INLINE bool torus_hit(const __global float *g, real3 o, real3 d, real 
             } else {
                 torus_eval(p0, dn, Rm, r2, kap, x1, 0, 0, &f1, &gg);
             }
-            treal u;
-            if (f0 == TR(0))
+            torus_real u;
+            if (f0 == TORUS_K(0))
                 u = x0;
-            else if (f1 == TR(0))
+            else if (f1 == TORUS_K(0))
                 u = x1;
             else
                 u = torus_root(p0, dn, Rm, r2, kap, 0, x0, x1, f0, f1);
             real th = (real)(tc + u / sc_u);
             if (!(th > tmin && th < tmax)) continue;
             /* 3. outward normal: from the tube's centre circle to p */
-            treal3 p = fma((treal3)(u), dn, p0);
-            treal rho = sqrt(p.x * p.x + p.y * p.y);
-            treal3 nn;
-            if (rho > TR(0)) {
-                treal e = (rho - Rm) / rho;
-                nn = (treal3)(p.x * e, p.y * e, p.z);
+            torus_real3 p = fma((torus_real3)(u), dn, p0);
+            torus_real rho = sqrt(p.x * p.x + p.y * p.y);
+            torus_real3 nn;
+            if (rho > TORUS_K(0)) {
+                torus_real e = (rho - Rm) / rho;
+                nn = (torus_real3)(p.x * e, p.y * e, p.z);
             } else {
-                nn = (treal3)(TR(0), TR(0), p.z >= TR(0) ? TR(1) : TR(-1)); /* a spindle's point on the axis */
+                nn = (torus_real3)(TORUS_K(0), TORUS_K(0),
+                                   p.z >= TORUS_K(0) ? TORUS_K(1) : TORUS_K(-1)); /* a spindle's point on the axis */
             }
-            if (!(nn.x != TR(0) || nn.y != TR(0) || nn.z != TR(0))) nn = (treal3)(TR(0), TR(0), TR(1));
+            if (!(nn.x != TORUS_K(0) || nn.y != TORUS_K(0) || nn.z != TORUS_K(0)))
+                nn = (torus_real3)(TORUS_K(0), TORUS_K(0), TORUS_K(1));
             *t = th;
             *n = (real3)((real)nn.x, (real)nn.y, (real)nn.z);
             return true;

@@ -6,9 +6,9 @@ and (where the device has cl_khr_fp64) for -DRT_DOUBLE. Rays come from fixed see
 Tolerances, in the units of the problem:
 - hit/miss: compared only on "certain" rays, those whose float64 answer (hit or miss,
   and when hit the same sheet: t and normal nearly equal) does not change when the ray
-  is shifted sideways by DELTA (1e-4 of the object's size) in four directions. The
-  rest lie within DELTA of a silhouette, an edge or a rim, where float rounding may
-  decide either way.
+  is shifted sideways by DELTA (1e-4 of the object's size, plus 2 ulps of the length
+  scale below) in four directions. The rest lie within that of a silhouette, an edge
+  or a rim, where float rounding may decide either way.
 - t: the hit point's error along the ray, |t - t_ref| |d|, may be K_T ulps of the
   problem's length scale (the origin's distance plus the object's size: coordinates
   of that size are rounded, and the quadratic/quartic is solved from them), times the
@@ -30,8 +30,8 @@ SPHERE, TRIANGLE, BOX, CYLINDER, CONE, TORUS = range(6)
 PF_CLOSED, PF_UV = 1, 32
 EPS = {"float": float(np.finfo(np.float32).eps), "double": float(np.finfo(np.float64).eps)}
 DELTA = 1e-4  # sideways shift for the certainty test, relative to the object size
-K_T = 8  # ulps of the length scale allowed along the ray (measured worst: 1.5, float and double)
-K_N = 8  # ulps for the normal (measured worst: 2.2)
+K_T = 8  # ulps of the length scale allowed along the ray (measured worst: about 1.5, float and double)
+K_N = 8  # ulps for the normal (measured worst: about 2.5)
 WG = 16  # work-group size of the test kernels
 
 SOURCE = r"""
@@ -210,8 +210,8 @@ def _quad_roots(a, b, c):
     disc = b * b - a * c
     if disc < 0:
         return []
-    s = math.sqrt(disc)
-    return [(-b - s) / a, (-b + s) / a]
+    q = -(b + np.copysign(np.sqrt(disc), b))  # no cancellation between -b and the root
+    return [q / a, c / q] if q != 0 else [0.0, 0.0]
 
 
 def ref_sphere(g, o, d, tmin, tmax, flags=0):
@@ -257,6 +257,8 @@ def ref_cylinder(g, o, d, tmin, tmax, flags=0):
 
 
 def ref_cone(g, o, d, tmin, tmax, flags=0):
+    # in long double: b^2 - a c cancels badly for a slim cone (k^2 small) near its apex
+    g, o, d = (np.asarray(x, np.longdouble) for x in (g, o, d))
     b, r, h = g[:3], abs(g[3]), g[4]
     k2 = (r / h) ** 2
     f = o - b
@@ -274,7 +276,8 @@ def ref_cone(g, o, d, tmin, tmax, flags=0):
         p = f + t * d
         if p[0] ** 2 + p[1] ** 2 <= r * r:
             cands.append((t, np.array([0, 0, -np.sign(h)])))
-    return _nearest(cands, tmin, tmax)
+    h = _nearest(cands, tmin, tmax)
+    return None if h is None else (float(h[0]), h[1].astype(np.float64))
 
 
 def ref_triangle(g, o, d, tmin, tmax, flags=0):
@@ -785,7 +788,7 @@ def test_torus_accuracy_summary(progs):
             print(f"torus [{prec}] max relative t error {errs[worst]:.2e} ({worst})")
     # float32: a few ulps of t even for r/R = 1e-3 and origins 1e4 (R + r) away (measured
     # 2.5 ulps; the cases themselves check the condition-scaled tolerance)
-    assert max(v for k, v in TORUS_ERR.items() if k[0] == "float") < 16 * EPS["float"]
+    assert max((v for k, v in TORUS_ERR.items() if k[0] == "float"), default=0.0) < 16 * EPS["float"]
 
 
 # ---------------------------------------------------------------- tmin / tmax, inside origins, caps
@@ -968,7 +971,7 @@ def test_uv_cylinder_cone(prog):
     p = np.array([[2, 0, 0], [0, 1, 2], [0, 0, 4], [-1, 0, 0], [0, -1.9, 0]], np.float64)
     n = np.array([[2, 0, 1], [0, 2, 1], [0, 0, 1], [0, 0, -1], [0, 0, -1]], np.float64)
     uv = prog.uvs(CONE, cone, p, n, PF_CLOSED)
-    assert uv[0] == pytest.approx([0.75, 1], abs=1e-6)  # base rim, on the side... nearest to both: either
+    assert uv[0] == pytest.approx([0.75, 1], abs=1e-6)  # base rim: as near the cap as the side; the side wins
     assert uv[1] == pytest.approx([0, 0.5], abs=1e-6)
     assert uv[2][1] == pytest.approx(0, abs=1e-6)  # apex: v = 0
     assert uv[3] == pytest.approx([0.25, 0.5], abs=1e-6) and uv[4] == pytest.approx([0.5, 0.975], abs=1e-6)
