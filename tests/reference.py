@@ -32,7 +32,12 @@ so the renderer under test and this reference read one source of truth:
                     {"type": "group", "matrix": [16 numbers, row by row], "children": [...]}],
     }
 
-`render(scene, W, H, depth, contribution)` returns a `RefImage`: the float64
+Normals: every primitive's object-space normal (outward for the closed ones,
+(v1-v0)x(v2-v0) of the file's vertices for triangles) goes to world space by
+the inverse transpose of the object-to-world matrix (extensions.md 8.1).
+
+`render(scene, W, H, depth, contribution, color_shadows=False)` (the last is
+rt's -k, 8.2) returns a `RefImage`: the float64
 radiance E (H, W, 3), row 0 at the top, and per pixel a 64-bit signature of
 every discrete decision taken in that pixel's ray tree (which primitive each
 ray hit, for each light front/behind, shadowed or not, inside the spot cone
@@ -43,7 +48,8 @@ may legitimately flip.
 
 `mutations` switch on deliberate bugs (used by the tests to prove that a
 comparison can fail): "no_attenuation", "spot_exponent_unscaled",
-"pow00_zero", "shadow_past_light", "no_behind_term", "tir_grazing".
+"pow00_zero", "shadow_past_light", "no_behind_term", "tir_grazing", "no_shadows",
+"color_shadow_once".
 """
 import math
 
@@ -248,7 +254,7 @@ class Triangle:
             qv = np.cross(s, e1)
             v = _dot(D, qv) * inv
             t = (qv @ e2) * inv
-        ok = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > tmin) & (t < tmax)
+            ok = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > tmin) & (t < tmax)
         return np.where(ok, t, np.inf), np.broadcast_to(self.n, O.shape).copy()
 
 
@@ -430,7 +436,7 @@ class Reference:
         self.scene = scene
         self.mut = set(mutations)
         unknown = self.mut - {"no_attenuation", "spot_exponent_unscaled", "pow00_zero", "shadow_past_light",
-                              "no_behind_term", "tir_grazing"}
+                              "no_behind_term", "tir_grazing", "no_shadows", "color_shadow_once"}
         if unknown:
             raise ValueError(unknown)
         self.prims = []  # (primitive, world-to-object 4x4, material index)
@@ -497,8 +503,33 @@ class Reference:
         hit, _, _, _ = self.intersect(O, D, 0.0, tmax)
         return hit
 
+    def color_shadow(self, O, D, tmax):
+        """-k (8.2): CH = product of CD * kt over every surface crossed before tmax.
+        Returns (CH (n, 3), number of surfaces crossed)."""
+        n = len(O)
+        ch = np.ones((n, 3))
+        count = np.zeros(n, np.int64)
+        tmin = np.zeros(n)
+        act = np.arange(n)
+        for _ in range(256):
+            if not len(act):
+                break
+            # one ray at a time where tmin differs: the query takes a scalar tmin, so shift origins
+            Os = O[act] + tmin[act, None] * D[act]
+            hit, t, prim, _ = self.intersect(Os, D[act], 0.0, tmax[act] - tmin[act])
+            mi = self.pmat[prim[hit]]
+            h = act[hit]
+            ch[h] *= self.CD[mi] * self.kt[mi][:, None]
+            count[h] += 1
+            tmin[h] += t[hit] + 1e-9 * (1 + t[hit])
+            act = h[ch[h].max(axis=1) > 0]
+            if "color_shadow_once" in self.mut:
+                break
+        return ch, count
+
     # the tracer ----------------------------------------------------------
-    def render(self, W, H, depth=0, contribution=0.0):
+    def render(self, W, H, depth=0, contribution=0.0, color_shadows=False):
+        self.color_shadows = bool(color_shadows)
         cam = self.scene["camera"]
         eye, fdir = _v3(cam["eye"]), _unit(cam["dir"])
         right = _unit(np.cross(fdir, _v3(cam["up"])))
@@ -587,9 +618,18 @@ class Reference:
                 Sd = dq / np.linalg.norm(dq, axis=1)[:, None]
             need = (fr | bh) & (I.max(axis=1) > 0)
             vis = np.zeros(len(P), bool)
+            if "no_shadows" in self.mut:
+                need &= False
+                vis[:] = True
             if need.any():
                 vis[need] = ~self.occluded(So[need], Sd[need], tmax[need])
             CH = vis.astype(np.float64)[:, None]
+            if self.color_shadows:
+                CH = np.zeros((len(P), 3))
+                cnt = np.zeros(len(P), np.int64)
+                if need.any():
+                    CH[need], cnt[need] = self.color_shadow(So[need], Sd[need], tmax[need])
+                code |= cnt << 5
             code |= fr * 1 + bh * 2 + vis * 4
             self._mix(pix, code)
             if level == 0:
@@ -638,8 +678,8 @@ class Reference:
             self._trace(P[ct] - off[ct, None] * N[ct], Dt[ct], wt[ct], level + 1, pix[ct])
 
 
-def render(scene, W, H, depth=0, contribution=0.0, mutations=()):
-    return Reference(scene, mutations).render(W, H, depth, contribution)
+def render(scene, W, H, depth=0, contribution=0.0, mutations=(), color_shadows=False):
+    return Reference(scene, mutations).render(W, H, depth, contribution, color_shadows)
 
 
 def to_8bit(E):

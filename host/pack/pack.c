@@ -38,6 +38,26 @@ static int grow(void **p, int *cap, int need, size_t elem)
     return 0;
 }
 
+/* extensions.md 8.6: a number that is a double but does not fit the kernels'
+ * float (|x| > FLT_MAX, 3.4e38), or a host sum or product of them that
+ * overflows, is a scene error with its location, never an inf or NaN on the
+ * device. */
+static int all_finite(const float *v, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+static int fit_float(const double *v, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (!(fabs(v[i]) <= FLT_MAX)) return 0;
+    return 1;
+}
+
+#define RT_TOO_LARGE "too large for the renderer's single-precision floats (at most 3.4e38)"
+
 static void f3(float dst[4], const double src[3], float w)
 {
     dst[0] = (float)src[0], dst[1] = (float)src[1], dst[2] = (float)src[2], dst[3] = w;
@@ -74,12 +94,25 @@ static int material_offset(packer *pk, const rt_scene *s)
         rt_features *f = &o->features;
         if (m->specular[0] > 0 || m->specular[1] > 0 || m->specular[2] > 0) f->any_reflect = 1;
         if (m->ktrans > 0) f->any_transmit = 1;
+        if (!all_finite(d->ambient, 16) || !all_finite(&d->shine, 3)) {
+            rt_diag_error(pk->diag, m->loc.file, m->loc.line, m->loc.col, "material '%s': a number is " RT_TOO_LARGE,
+                          m->name);
+            return -2;
+        }
     }
     o->nmaterials = base + s->nmaterials;
     pk->scenes[pk->nscenes] = s;
     pk->scene_offsets[pk->nscenes] = base;
     pk->nscenes++;
     return base;
+}
+
+/* determinant of the 3x3 linear part */
+static double det3(const rt_mat4 *t)
+{
+    const double *m = t->m;
+    return m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) +
+           m[2] * (m[4] * m[9] - m[5] * m[8]);
 }
 
 static int is_identity(const rt_mat4 *m)
@@ -222,14 +255,22 @@ static int add_primitive(packer *pk, const rt_scene *sc, const rt_shape *s, cons
     int identity = is_identity(o2w);
     switch (p->type) {
     case RT_PRIM_TRIANGLE:
-        /* baked into world space: exact shared edges, no per-ray transform */
+    {
+        /* Baked into world space: exact shared edges, no per-ray transform.
+         * A mirroring transform (det < 0) reverses the winding, so v1 and v2
+         * (with their u v) swap to keep (v1-v0)x(v2-v0) equal to the
+         * inverse-transpose image of the object normal (extensions.md 8.1). */
+        int order[3] = {0, 1, 2};
+        if (det3(o2w) < 0) order[1] = 2, order[2] = 1;
         for (int v = 0; v < 3; v++) {
             double w[3];
-            rt_mat4_apply_point(o2w, &g[3 * v], w);
+            rt_mat4_apply_point(o2w, &g[3 * order[v]], w);
             for (int k = 0; k < 3; k++) p->d[3 * v + k] = (float)w[k];
+            p->d[9 + 2 * v] = (float)g[9 + 2 * order[v]];
+            p->d[10 + 2 * v] = (float)g[10 + 2 * order[v]];
         }
-        for (int k = 9; k < 15; k++) p->d[k] = (float)g[k];
         break;
+    }
     case RT_PRIM_BOX:
         for (int k = 0; k < 3; k++) {
             p->d[k] = (float)(g[k] - 0.5 * g[3 + k]);
@@ -254,7 +295,14 @@ static int add_primitive(packer *pk, const rt_scene *sc, const rt_shape *s, cons
     }
     double lo[3], hi[3];
     object_bounds(p, lo, hi);
-    world_bounds(lo, hi, (identity || p->type == RT_PRIM_TRIANGLE) ? NULL : o2w, &o->bounds[o->nprims]);
+    rt_bounds *wb = &o->bounds[o->nprims];
+    world_bounds(lo, hi, (identity || p->type == RT_PRIM_TRIANGLE) ? NULL : o2w, wb);
+    if (!all_finite(p->d, 16) || !isfinite(p->bump) || !all_finite(wb->lo, 3) || !all_finite(wb->hi, 3) ||
+        (!identity && !all_finite(o->xforms[o->nxforms - 1].m, 12))) {
+        rt_diag_error(pk->diag, s->loc.file, s->loc.line, s->loc.col,
+                      "a number of this shape, its extent or its group transform is " RT_TOO_LARGE);
+        return 2;
+    }
     o->features.prim_types[p->type]++;
     /* a map counts as used only where it has a source (extensions.md 4) */
     const rt_material *m = &sc->materials[s->material];
@@ -278,7 +326,7 @@ static int pack_item(packer *pk, const rt_scene *sc, const rt_shape *s, const rt
     }
     int base = material_offset(pk, sc);
     if (base < 0) {
-        rt_diag_error(pk->diag, s->loc.file, s->loc.line, s->loc.col, "out of memory");
+        if (base == -1) rt_diag_error(pk->diag, s->loc.file, s->loc.line, s->loc.col, "out of memory");
         return 2;
     }
     switch (s->kind) {
@@ -314,7 +362,7 @@ static int pack_items(packer *pk, const rt_scene *sc, rt_shape *const *items, in
     return 0;
 }
 
-static void pack_lights(const rt_scene *s, const rt_pack_opts *opts, rt_packed *o)
+static int pack_lights(const rt_scene *s, const rt_pack_opts *opts, rt_packed *o, rt_diag *diag)
 {
     o->lights = calloc((size_t)(s->nlights ? s->nlights : 1), sizeof(rt_dev_light));
     o->nlights = s->nlights;
@@ -332,7 +380,12 @@ static void pack_lights(const rt_scene *s, const rt_pack_opts *opts, rt_packed *
             d->spot[1] = (float)(128.0 * drop);
         }
         o->features.light_types[d->type]++;
+        if (!all_finite(d->color, 20)) {
+            rt_diag_error(diag, l->loc.file, l->loc.line, l->loc.col, "a number of this light is " RT_TOO_LARGE);
+            return 2;
+        }
     }
+    return 0;
 }
 
 int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag, rt_packed *out)
@@ -345,13 +398,19 @@ int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag
     rt_mat4 id;
     rt_mat4_identity(&id);
     int r = material_offset(&pk, scene) < 0 ? 2 : pack_items(&pk, scene, scene->shapes, scene->nshapes, &id, 0);
+    const rt_camera *c = &scene->camera;
+    if (!r && (!fit_float(c->eye, 3) || !fit_float(scene->background, 3) || !fit_float(scene->ambient, 3) ||
+               (scene->has_focal_blur && (!fit_float(&scene->focus, 1) || !fit_float(&scene->aperture, 1))))) {
+        rt_diag_error(diag, scene->path, 0, 0, "a number of #camera, #background, #ambient or #focal_blur is " RT_TOO_LARGE);
+        r = 2;
+    }
+    if (!r) r = pack_lights(scene, opts, out, diag);
     free(pk.scenes);
     free(pk.scene_offsets);
     if (r) {
         rt_packed_free(out);
         return r;
     }
-    pack_lights(scene, opts, out);
     rt_bounds *sb = &out->scene_bounds;
     if (out->nprims == 0) {
         memset(sb, 0, sizeof *sb);
