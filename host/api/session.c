@@ -43,6 +43,14 @@ static double now(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* CPU seconds of the whole process (every thread: PoCL's workers too) */
+static double cpu_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 int rt_session_open(rt_session **out, int argc, const char *const *argv, char *err, size_t errlen)
 {
     *out = NULL;
@@ -109,7 +117,21 @@ const char *rt_session_build_options(const rt_session *s) { return s->build_opti
 const char *rt_session_kernel_dir(void) { return rt_kernel_dir(); }
 void rt_session_set_tile(rt_session *s, int pixels) { s->tile = pixels; }
 
-const char *rt_session_kernel_buffers(void) { return "prims xforms materials lights nodes leaf_prims frame"; }
+/* The kernel's buffer arguments, in order (kernels/render.cl rt_render);
+ * the scalar and output arguments follow them. */
+static const char *const kernel_buffers[] = {"prims", "xforms", "materials", "lights", "nodes", "leaf_prims", "frame"};
+#define NBUF ((int)(sizeof kernel_buffers / sizeof *kernel_buffers))
+
+const char *rt_session_kernel_buffers(void)
+{
+    static char list[512];
+    if (!list[0])
+        for (int i = 0; i < NBUF; i++) {
+            if (i) strcat(list, " ");
+            strcat(list, kernel_buffers[i]);
+        }
+    return list;
+}
 
 int rt_session_buffer(const rt_session *s, const char *name, const void **data, size_t *bytes)
 {
@@ -144,7 +166,7 @@ int rt_session_samples(const rt_session *s)
 float rt_fix_mean(int64_t sum, int nsamples) { return (float)(((double)sum / 4294967296.0) / (double)nsamples); }
 
 typedef struct launch_state {
-    cl_mem bufs[7];
+    cl_mem bufs[NBUF];
     cl_mem out, stats;
     cl_long *host_out;
     cl_uint *host_stats;
@@ -152,12 +174,20 @@ typedef struct launch_state {
 
 static void release(launch_state *L)
 {
-    for (int i = 0; i < 7; i++)
+    for (int i = 0; i < NBUF; i++)
         if (L->bufs[i]) clReleaseMemObject(L->bufs[i]);
     if (L->out) clReleaseMemObject(L->out);
     if (L->stats) clReleaseMemObject(L->stats);
     free(L->host_out);
     free(L->host_stats);
+}
+
+/* Test hook (tests/test_hardening.py): RT_TEST_FAULT=launch makes every
+ * launch fail as a device out of resources does. */
+static cl_int launch_fault(void)
+{
+    const char *f = getenv("RT_TEST_FAULT");
+    return f && strcmp(f, "launch") == 0 ? CL_OUT_OF_RESOURCES : CL_SUCCESS;
 }
 
 #define CL_CHECK(call, what)                                                                                     \
@@ -198,16 +228,15 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
     int cap = (int)(total < RT_MAX_TILE ? total : RT_MAX_TILE);
     cap = (cap + RT_LOCAL_SIZE - 1) / RT_LOCAL_SIZE * RT_LOCAL_SIZE;
     cl_int e;
-    static const char *names[7] = {"prims", "xforms", "materials", "lights", "nodes", "leaf_prims", "frame"};
     size_t total_bytes = 0;
-    for (int i = 0; i < 7; i++) {
+    for (int i = 0; i < NBUF; i++) {
         const void *data;
         size_t bytes;
-        rt_session_buffer(s, names[i], &data, &bytes);
+        rt_session_buffer(s, kernel_buffers[i], &data, &bytes);
         total_bytes += bytes;
         if (bytes > cl.max_alloc) {
             snprintf(err, errlen, "scene buffer '%s' needs %zu bytes, more than the device's largest allocation (%llu)",
-                     names[i], bytes, (unsigned long long)cl.max_alloc);
+                     kernel_buffers[i], bytes, (unsigned long long)cl.max_alloc);
             goto fail;
         }
         L.bufs[i] = clCreateBuffer(cl.ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, bytes, (void *)data, &e);
@@ -228,14 +257,14 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         snprintf(err, errlen, "out of memory");
         goto fail;
     }
-    for (int i = 0; i < 7; i++) CL_CHECK(clSetKernelArg(prog.kernel, (cl_uint)i, sizeof(cl_mem), &L.bufs[i]), "clSetKernelArg");
+    for (int i = 0; i < NBUF; i++) CL_CHECK(clSetKernelArg(prog.kernel, (cl_uint)i, sizeof(cl_mem), &L.bufs[i]), "clSetKernelArg");
     cl_int nsamples = rt_session_samples(s), sample_first = 0;
-    CL_CHECK(clSetKernelArg(prog.kernel, 9, sizeof sample_first, &sample_first), "clSetKernelArg");
-    CL_CHECK(clSetKernelArg(prog.kernel, 10, sizeof nsamples, &nsamples), "clSetKernelArg");
-    CL_CHECK(clSetKernelArg(prog.kernel, 11, sizeof(cl_mem), &L.out), "clSetKernelArg");
-    CL_CHECK(clSetKernelArg(prog.kernel, 12, sizeof(cl_mem), &L.stats), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 2, sizeof sample_first, &sample_first), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 3, sizeof nsamples, &nsamples), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 4, sizeof(cl_mem), &L.out), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 5, sizeof(cl_mem), &L.stats), "clSetKernelArg");
 
-    double t0 = now();
+    double t0 = now(), c0 = cpu_now();
     long done = 0;
     int tile = s->tile > 0 ? s->tile : (RT_FIRST_TILE < cap ? RT_FIRST_TILE : cap);
     while (done < total) {
@@ -246,12 +275,13 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         int n = (int)(total - done < tile ? total - done : tile);
         if (n > cap) n = cap;
         cl_int first = (cl_int)done, count = n;
-        CL_CHECK(clSetKernelArg(prog.kernel, 7, sizeof first, &first), "clSetKernelArg");
-        CL_CHECK(clSetKernelArg(prog.kernel, 8, sizeof count, &count), "clSetKernelArg");
+        CL_CHECK(clSetKernelArg(prog.kernel, NBUF, sizeof first, &first), "clSetKernelArg");
+        CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 1, sizeof count, &count), "clSetKernelArg");
         size_t local = RT_LOCAL_SIZE;
         size_t global = ((size_t)n + local - 1) / local * local;
         double l0 = now();
-        CL_CHECK(clEnqueueNDRangeKernel(cl.queue, prog.kernel, 1, NULL, &global, &local, 0, NULL, NULL),
+        cl_int fault = launch_fault();
+        CL_CHECK(fault ? fault : clEnqueueNDRangeKernel(cl.queue, prog.kernel, 1, NULL, &global, &local, 0, NULL, NULL),
                  "clEnqueueNDRangeKernel (rt_render)");
         CL_CHECK(clEnqueueReadBuffer(cl.queue, L.out, CL_TRUE, 0, sizeof(cl_long4) * (size_t)n, L.host_out, 0, NULL,
                                      NULL),
@@ -286,6 +316,7 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         if (progress) progress(user, done, total, now() - t0, stats->rays);
     }
     stats->render_seconds = now() - t0;
+    stats->render_cpu_seconds = cpu_now() - c0;
     stats->camera_rays = (double)done * nsamples;
     if (done < total) /* interrupted: the rest stays black */
         memset(rgb + 3 * (size_t)done, 0, sizeof(float) * 3 * (size_t)(total - done));
@@ -318,4 +349,35 @@ void rt_session_image_size(const rt_session *s, int *w, int *h)
 {
     *w = s->opts.width;
     *h = s->opts.height;
+}
+
+/* Interactive mode (host/view): render from a camera other than the file's.
+ * The frame is made orthonormal exactly as the parser does it for #camera
+ * (parser.c parse_camera), so a scene saved with this camera renders the
+ * same pixels. Returns 0, or -1 for a zero or degenerate camera. */
+int rt_session_set_camera(rt_session *s, const double eye[3], const double dir[3], const double up[3],
+                          double half_angle)
+{
+    rt_camera c;
+    memset(&c, 0, sizeof c);
+    memcpy(c.eye, eye, sizeof c.eye);
+    memcpy(c.dir, dir, sizeof c.dir);
+    memcpy(c.up, up, sizeof c.up);
+    c.half_angle = half_angle;
+    double n = sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
+    double m = sqrt(up[0] * up[0] + up[1] * up[1] + up[2] * up[2]);
+    if (!(n > 0) || !isfinite(n) || !(m > 0) || !isfinite(m)) return -1;
+    double u[3];
+    for (int i = 0; i < 3; i++) c.fdir[i] = dir[i] / n, u[i] = up[i] / m;
+    double r[3] = {c.fdir[1] * u[2] - c.fdir[2] * u[1], c.fdir[2] * u[0] - c.fdir[0] * u[2],
+                   c.fdir[0] * u[1] - c.fdir[1] * u[0]};
+    double rn = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+    if (!(rn > 1e-6)) return -1;
+    for (int i = 0; i < 3; i++) c.fright[i] = r[i] / rn;
+    double v[3] = {c.fright[1] * c.fdir[2] - c.fright[2] * c.fdir[1], c.fright[2] * c.fdir[0] - c.fright[0] * c.fdir[2],
+                   c.fright[0] * c.fdir[1] - c.fright[1] * c.fdir[0]};
+    memcpy(c.fup, v, sizeof c.fup);
+    s->scene->camera = c;
+    rt_make_frame(s->scene, &s->packed, &s->opts, s->accel.nnodes, &s->frame);
+    return 0;
 }
