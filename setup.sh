@@ -13,7 +13,7 @@ APT_PACKAGES=(
   build-essential cmake pkg-config
   ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo clang-14
   libpng-dev
-  libglfw3-dev libgl-dev
+  libglfw3-dev libgl-dev xvfb xauth xdotool x11-apps imagemagick
   python3 python3-venv python3-dev
 )
 

@@ -7,14 +7,16 @@ import subprocess
 import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-RT = ROOT / "build" / "rt"
+RT = pathlib.Path(os.environ["RT_BIN"]) if os.environ.get("RT_BIN") else ROOT / "build" / "rt"  # RT_BIN: tests/sanitize.sh
 EXTERNAL = ROOT.parent / "shared" / "external-scenes"
 
 
-def run_rt(*args, timeout=300, **kw):
-    """Runs rt with the given arguments; returns CompletedProcess (text)."""
+def run_rt(*args, timeout=300, unset=(), **kw):
+    """Runs rt with the given arguments (environment variables in `unset` removed); returns CompletedProcess (text)."""
     env = dict(os.environ)
     env.setdefault("POCL_WORK_GROUP_SPECIALIZATION", "0")
+    for name in unset:
+        env.pop(name, None)
     return subprocess.run([str(RT), *map(str, args)], capture_output=True, text=True, timeout=timeout, env=env,
                           stdin=subprocess.DEVNULL, **kw)
 

@@ -46,10 +46,10 @@ def test_usage_errors_exit_2_and_write_nothing(tmp_path, args, needle):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_interactive_mode_not_built_exits_2():
-    r = run_rt("-s", SPHERE)
+def test_interactive_mode_without_display_exits_2():
+    r = run_rt("-s", SPHERE, unset=("DISPLAY", "WAYLAND_DISPLAY"), timeout=60)
     assert r.returncode == 2
-    assert "interactive" in r.stderr
+    assert "display" in r.stderr.lower() or "interactive" in r.stderr
 
 
 def test_missing_scene_file_exits_2(tmp_path):

@@ -26,6 +26,7 @@ typedef struct rt_render_stats {
      * seconds; and the seconds to parse, link and pack the scene before it */
     int accel_nodes, accel_depth, accel_stack, accel_refs;
     double accel_bytes, accel_build_seconds, parse_seconds;
+    double render_cpu_seconds; /* CPU time of the process (all threads) during the render */
 } rt_render_stats;
 
 /* Called between launches: pixels done of total, elapsed seconds, rays so far. */
@@ -73,5 +74,11 @@ float rt_fix_mean(int64_t sum, int nsamples);
 
 /* Pixels per launch used by rt_session_render; 0 = adaptive (the default). */
 void rt_session_set_tile(rt_session *s, int pixels);
+
+/* Replaces the scene's camera (interactive mode): eye, viewing direction, up
+ * and half-height angle in degrees, made orthonormal as the parser does for
+ * #camera. Returns 0, or -1 if dir or up is zero or they are parallel. */
+int rt_session_set_camera(rt_session *s, const double eye[3], const double dir[3], const double up[3],
+                          double half_angle);
 
 #endif

@@ -1,0 +1,106 @@
+/* Raytrace on a worker thread, so the window stays responsive: the thread
+ * opens its own librt session from rt's options (the very code path of
+ * `rt -I`), puts in the window's camera, and renders; the progress callback
+ * publishes how many pixels (row-major, from the top) are final and wakes the
+ * main loop, which draws them over the preview. Setting `stop` ends the
+ * render after the current tile. */
+#define _POSIX_C_SOURCE 200809L
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "view/view.h"
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void on_progress(void *user, long done, long total, double elapsed, double rays)
+{
+    (void)total, (void)elapsed, (void)rays;
+    view_worker *wk = user;
+    atomic_store(&wk->done, done);
+    glfwPostEmptyEvent(); /* thread-safe: wakes glfwWaitEvents */
+}
+
+static void *run(void *arg)
+{
+    view_worker *wk = arg;
+    double t0 = now();
+    rt_session *s = NULL;
+    wk->rc = rt_session_open(&s, wk->argc, (const char *const *)wk->argv, wk->err, sizeof wk->err);
+    if (s)
+        for (int i = 0; i < rt_session_ndiag(s); i++) {
+            const char *d = rt_session_diag(s, i);
+            if (strstr(d, ": error: ")) fprintf(stderr, "%s\n", d); /* warnings were shown when the scene was loaded */
+        }
+    if (wk->rc == 0 && rt_session_set_camera(s, wk->cam.eye, wk->cam.dir, wk->cam.up, wk->cam.half_angle) != 0) {
+        snprintf(wk->err, sizeof wk->err, "the camera is degenerate (up parallel to the viewing direction)");
+        wk->rc = 2;
+    }
+    if (wk->rc == 0) {
+        if (!wk->quiet) {
+            char block[2048];
+            rt_options_describe(rt_session_options(s), block, sizeof block);
+            fputs(block, stderr);
+        }
+        wk->rc = rt_session_render(s, wk->rgb, on_progress, wk, &wk->stop, &wk->stats, wk->err, sizeof wk->err);
+    } else if (!wk->err[0] && s) {
+        snprintf(wk->err, sizeof wk->err, "the scene could not be loaded");
+    }
+    rt_session_close(s);
+    wk->seconds = now() - t0;
+    atomic_store(&wk->finished, 1);
+    glfwPostEmptyEvent();
+    return NULL;
+}
+
+int view_worker_start(view_worker *wk, char **argv, int argc, const rt_camera *cam, int w, int h, int quiet)
+{
+    view_worker_free(wk);
+    memset(wk, 0, sizeof *wk);
+    wk->rgb = calloc((size_t)w * (size_t)h * 3, sizeof(float));
+    if (!wk->rgb) return -1;
+    wk->w = w, wk->h = h;
+    wk->argv = argv;
+    wk->argc = argc;
+    wk->cam = *cam;
+    wk->quiet = quiet;
+    atomic_init(&wk->finished, 0);
+    atomic_init(&wk->done, 0);
+    if (pthread_create(&wk->thread, NULL, run, wk) != 0) {
+        free(wk->rgb);
+        wk->rgb = NULL;
+        return -1;
+    }
+    wk->started = 1;
+    return 0;
+}
+
+int view_worker_join(view_worker *wk)
+{
+    if (wk->started) {
+        pthread_join(wk->thread, NULL);
+        wk->started = 0;
+    }
+    return wk->rc;
+}
+
+void view_worker_free(view_worker *wk)
+{
+    if (wk->started) {
+        wk->stop = 1;
+        view_worker_join(wk);
+    }
+    free(wk->rgb);
+    wk->rgb = NULL;
+    if (wk->argv)
+        for (int i = 0; i < wk->argc; i++) free(wk->argv[i]);
+    free(wk->argv);
+    wk->argv = NULL;
+    wk->argc = 0;
+}
