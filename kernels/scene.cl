@@ -40,8 +40,10 @@ static RT_INLINE real3 xf_normal(__global const float *m, real3 n)
                    m[2] * n.x + m[6] * n.y + m[10] * n.z);
 }
 
-/* Nearest hit of primitive i in (tmin, tmax); *n unnormalised world normal. */
-static RT_INLINE bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
+/* Nearest hit of primitive i in (tmin, tmax); *n unnormalised world normal;
+ * *id the primitive whose surface was hit (i itself, or a CSG member). */
+static RT_INLINE bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n,
+                               int *id)
 {
     __global const rt_prim *p = S->prims + i;
     __global const float *g = p->d;
