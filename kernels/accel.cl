@@ -22,7 +22,13 @@
  * this catches nearly every repeat; one it misses is tested again, which
  * costs a test and cannot change the result (the hit, if any, is not nearer
  * than the nearest hit found). The bounding-box hierarchy references each
- * primitive once and needs no mailbox. */
+ * primitive once and needs no mailbox.
+ *
+ * Every primitive test takes the ray's own interval (tmin, tmax0), not
+ * (tmin, nearest hit so far), and the hit is kept if nearer: so the t found
+ * for a primitive does not depend on the order of the tests (the torus solver
+ * clips its search to the interval, and a different bracket gives a root
+ * different in the last bits), and all three kinds give identical images. */
 
 #ifndef RT_NODE_STACK
 #define RT_NODE_STACK 64
@@ -75,8 +81,8 @@ static RT_INLINE bool node_enter(__global const rt_node *nd, real3 o, real3 inv,
 }
 
 /* Tests leaf_prims[first, first + count). True when any-hit mode found a blocker. */
-static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o, real3 d, real tmin, hit_t *hit,
-                                 bool any_hit, uint *tests, mailbox_t *mb)
+static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o, real3 d, real tmin, real tmax0,
+                                 hit_t *hit, bool any_hit, uint *tests, mailbox_t *mb)
 {
     for (int j = 0; j < count; j++) {
         int i = S->leaf_prims[first + j];
@@ -87,9 +93,10 @@ static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o
         real t;
         real3 nn;
         (*tests)++;
-        if (prim_hit(S, i, o, d, tmin, hit->t, &t, &nn)) {
+        int id = i;
+        if (prim_hit(S, i, o, d, tmin, tmax0, &t, &nn, &id) && t < hit->t) {
             hit->t = t;
-            hit->prim = i;
+            hit->prim = id;
             hit->n = nn;
             if (any_hit) return true;
         }
@@ -101,15 +108,17 @@ static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o
 static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t *hit, bool any, uint *visits,
                            uint *tests, stats_t *st)
 {
+    real tmax0 = hit->t;
 #ifdef RT_ACCEL_NONE
     int n = S->frame->nprims;
     for (int i = 0; i < n; i++) {
         real t;
         real3 nn;
         (*tests)++;
-        if (prim_hit(S, i, o, d, tmin, hit->t, &t, &nn)) {
+        int id = i;
+        if (prim_hit(S, i, o, d, tmin, tmax0, &t, &nn, &id) && t < hit->t) {
             hit->t = t;
-            hit->prim = i;
+            hit->prim = id;
             hit->n = nn;
             if (any) return;
         }
@@ -132,7 +141,7 @@ static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t 
         int fc = nd->first_child;
         int next = -1;
         if (fc < 0) {
-            if (accel_refs(S, nd->first_prim, nd->nprims, o, d, tmin, hit, any, tests, &mb)) return;
+            if (accel_refs(S, nd->first_prim, nd->nprims, o, d, tmin, tmax0, hit, any, tests, &mb)) return;
         } else {
             int nc = min(nd->nchildren, RT_MAX_CHILDREN);
             int ids[RT_MAX_CHILDREN];
@@ -161,7 +170,7 @@ static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t 
                     } else {
                         st->overflow++;
                         __global const rt_node *c = nodes + ids[j];
-                        if (accel_refs(S, c->first_prim, c->nprims, o, d, tmin, hit, any, tests, &mb)) return;
+                        if (accel_refs(S, c->first_prim, c->nprims, o, d, tmin, tmax0, hit, any, tests, &mb)) return;
                     }
                 }
             }
