@@ -2,18 +2,14 @@
  * jittered sub-pixel positions (-j), the thin lens of #focal_blur and the
  * equidistant fisheye of extensions.md 8.4. */
 
-/* Sub-pixel position in [0,1)^2 of sample s of n: stratified over a
- * ceil(sqrt(n)) grid (cells visited in a fixed order) or uniform random. */
+/* Sub-pixel position in [0,1)^2 of sample s of n: stratified over an
+ * n-cell grid (rng_stratum) or uniform random. */
 static RT_INLINE real2 camera_subpixel(__constant const rt_frame *F, int s, int n, rng_t *rng)
 {
 #ifdef RT_JITTER
     if (n >= 2) {
         real a = rng_next(rng), b = rng_next(rng);
-        if (F->flags & RT_FRAME_STRATIFIED) {
-            int g = (int)ceil(sqrt((float)n));
-            int cell = s % (g * g);
-            return (real2)(((real)(cell % g) + a) / (real)g, ((real)(cell / g) + b) / (real)g);
-        }
+        if (F->flags & RT_FRAME_STRATIFIED) return rng_stratum(a, b, s, n);
         return (real2)(a, b);
     }
 #endif
@@ -45,12 +41,23 @@ static RT_INLINE int camera_ray(__constant const rt_frame *F, real px, real py, 
     *o = eye;
 #ifdef RT_DOF
     if (F->aperture > 0) {
-        /* aim at the point where the undisplaced ray meets the focal plane */
-        real3 focal = eye + dir * ((real)F->focus / dot(dir, fwd));
         real u = rng_next(rng), v = rng_next(rng);
-        real rr = (real)F->aperture * sqrt(u), a = R(2.0) * RT_PI * v;
-        *o = eye + rr * (cos(a) * right + sin(a) * up);
-        dir = normalize(focal - *o);
+        /* lens sample f = s / nj of nf (render.cl: s = f * nj + j), stratified
+         * like the sub-pixel position: every (f, j) pair is one sample */
+        int nf = max(1, F->blur_rays), nj = max(1, F->jitter);
+        if ((F->flags & RT_FRAME_STRATIFIED) && nf >= 2) {
+            real2 w = rng_stratum(u, v, (int)(rng->sample / (uint)nj) % nf, nf);
+            u = w.x, v = w.y;
+        }
+        /* aim at the point where the undisplaced ray meets the focal plane;
+         * a fisheye ray at >= 90 degrees never meets it and stays a pinhole ray */
+        real c = dot(dir, fwd);
+        if (c > 0) {
+            real3 focal = eye + dir * ((real)F->focus / c);
+            real rr = (real)F->aperture * sqrt(u), a = R(2.0) * RT_PI * v;
+            *o = eye + rr * (cos(a) * right + sin(a) * up);
+            dir = normalize(focal - *o);
+        }
     }
 #endif
     *d = dir;

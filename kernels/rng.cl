@@ -13,8 +13,9 @@ static RT_INLINE uint rng_mix(uint x)
 }
 
 typedef struct rng_t {
-    uint key; /* hash of seed, pixel and sample */
-    uint dim; /* next dimension */
+    uint key;    /* hash of seed, pixel and sample */
+    uint dim;    /* next dimension */
+    uint sample; /* the camera sample index it was made for (camera.cl: lens stratum) */
 } rng_t;
 
 static RT_INLINE rng_t rng_make(uint seed, uint pixel, uint sample)
@@ -22,6 +23,7 @@ static RT_INLINE rng_t rng_make(uint seed, uint pixel, uint sample)
     rng_t r;
     r.key = rng_mix(rng_mix(rng_mix(seed ^ 0x9e3779b9U) ^ pixel) ^ sample);
     r.dim = 0;
+    r.sample = sample;
     return r;
 }
 
@@ -30,4 +32,17 @@ static RT_INLINE real rng_next(rng_t *r)
 {
     uint h = rng_mix(r->key ^ rng_mix(r->dim++ + 0x632be5abU));
     return (real)(h >> 8) * R(5.9604644775390625e-8);
+}
+
+/* Sample k of n (k in [0, n)), stratified: one uniform point (u, v) in each
+ * cell of an n-cell grid of gx x gy cells, gy the largest divisor of n not
+ * above sqrt(n) (a square grid when n is a square; strips when n is prime).
+ * Every sample is uniform on [0,1)^2 on its own, so the mean over the n
+ * samples is unbiased for every n. */
+static RT_INLINE real2 rng_stratum(real u, real v, int k, int n)
+{
+    int gy = max(1, (int)sqrt((float)n));
+    while (n % gy) gy--;
+    int gx = n / gy, c = k % n;
+    return (real2)(((real)(c % gx) + u) / (real)gx, ((real)(c / gx) + v) / (real)gy);
 }
