@@ -49,22 +49,36 @@ static int build_single_leaf(int n, const rt_bounds *scene, rt_accel_tree *out)
 /* lo <= hi on every axis (a negative sphere radius or cylinder length gives
  * swapped bounds; the kernels use |r|), NaN replaced by the scene bounds
  * (such a primitive is then kept wherever the scene is), infinities clamped
- * to the float range. */
+ * to the float range. Then each box grows on every axis by RT_PRIM_PAD_REL of
+ * its largest coordinate magnitude: a float intersection test reports hits up
+ * to a few ulps of the primitive's coordinates off the true surface (a
+ * triangle 1e6 wide at z = -1 "hits" rays up to ~0.1 above its plane), and
+ * the structure must hold the primitive wherever its test can report a hit,
+ * or it would miss hits that testing every primitive finds. */
+#define RT_PRIM_PAD_REL (1.0 / 1048576.0) /* 2^-20, about 8 float ulps */
+
 static rt_bounds *sanitise(const rt_bounds *b, int n, const rt_bounds *scene)
 {
     rt_bounds *s = malloc(sizeof *s * (size_t)(n > 0 ? n : 1));
     if (!s) return NULL;
-    for (int i = 0; i < n; i++)
+    for (int i = 0; i < n; i++) {
+        double lo[3], hi[3], m = 0;
         for (int k = 0; k < 3; k++) {
-            float lo = b[i].lo[k], hi = b[i].hi[k];
-            if (isnan(lo) || isnan(hi)) lo = scene->lo[k], hi = scene->hi[k];
-            if (lo > hi) {
-                float t = lo;
-                lo = hi, hi = t;
+            lo[k] = b[i].lo[k], hi[k] = b[i].hi[k];
+            if (isnan(lo[k]) || isnan(hi[k])) lo[k] = scene->lo[k], hi[k] = scene->hi[k];
+            if (lo[k] > hi[k]) {
+                double t = lo[k];
+                lo[k] = hi[k], hi[k] = t;
             }
-            s[i].lo[k] = fmaxf(lo, -FLT_MAX);
-            s[i].hi[k] = fminf(hi, FLT_MAX);
+            lo[k] = fmax(lo[k], -FLT_MAX), hi[k] = fmin(hi[k], FLT_MAX);
+            m = fmax(m, fmax(fabs(lo[k]), fabs(hi[k])));
         }
+        double pad = RT_PRIM_PAD_REL * m;
+        for (int k = 0; k < 3; k++) {
+            s[i].lo[k] = nextafterf((float)(lo[k] - pad), -FLT_MAX);
+            s[i].hi[k] = nextafterf((float)(hi[k] + pad), FLT_MAX);
+        }
+    }
     return s;
 }
 

@@ -9,28 +9,40 @@
  * that would be empty are not stored, so a node has 2 to 8 children, stored
  * contiguously; nodes are numbered breadth first.
  *
+ * The centre is taken, on each axis, over the primitives that do not cover
+ * the node's whole extent along that axis: a ground plane or a stadium wall
+ * that spans the node lands in every child wherever the cut is, so it must
+ * not hold the cut at its own scale; the cut goes through the middle of what
+ * the planes can separate ("teapot in a stadium": the small cluster is
+ * reached in a few levels instead of log2(stadium / teapot) halvings of
+ * mostly empty space, which the depth limit would stop first).
+ *
  * Bounded build (huge or degenerate inputs: a ground plane of two triangles
  * spanning everything, zero-size triangles, all objects at one point, 100k
  * copies of one sphere). Besides the depth and count thresholds, a node stays
  * a leaf when
+ *  0. no axis has a cut: along every axis either every primitive covers the
+ *     node's extent (copies of one sphere, coincident objects: each copy would
+ *     go into every child) or the others span no length (all objects at one
+ *     point, zero-size triangles there). Nothing can be separated;
  *  1. splitting would not lower the expected cost of a ray crossing the
- *     node: sum over children of n_c * area(c) / area(node) (surface areas of
- *     the tight boxes: the chance that a ray through the node crosses the
- *     child) plus RT_OCT_NODE_COST per child box tested must be below n, the
- *     cost of testing the node's primitives (in units of one primitive
- *     test). When the primitives overlap
- *     each other so that every one lands in every child (coincident objects,
- *     copies of one sphere, the cells of a huge object), the children are
- *     each at least a quarter of the node's area and the sum is at least
- *     twice the node's: no split. This is the rule that stops duplication
- *     into all children. For flat boxes (area 0) the sum of edge lengths is
- *     used; a box of zero size (all primitives at one point) is never split;
+ *     node: the sum over children of n_c * area(c) / area(node) (surface
+ *     areas of the tight boxes: the chance that a ray through the node
+ *     crosses the child) plus RT_OCT_NODE_COST per child box tested must be
+ *     below n, the cost of testing the node's primitives (in primitive
+ *     tests). When most primitives land in most children (large objects
+ *     overlapping each other), each child is at least a quarter of the
+ *     node's area, the sum is about twice n and the node stays a leaf: the
+ *     rule that stops duplication into all children. For flat boxes (area 0)
+ *     the sum of edge lengths stands in for the area;
  *  2. the total of references would exceed RT_OCT_REF_FACTOR * n + 4096:
  *     memory stays O(n) whatever the input (nodes <= 2 * references + 1,
- *     since no stored leaf is empty);
- * and an axis along which the box is thinner than RT_OCT_MIN_AXIS_RATIO of
- * its longest edge is not split (a flat scene becomes a quadtree instead of
- * copying every primitive to both sides of a plane it lies in).
+ *     since no stored leaf is empty); nodes are split breadth first, so the
+ *     budget is spent level by level, not on one corner;
+ * and an axis along which the cut interval is shorter than
+ * RT_OCT_MIN_AXIS_RATIO of the longest one is not cut (a flat scene becomes a
+ * quadtree instead of copying every primitive to both sides of a plane it
+ * lies in). Depth <= max_depth <= 20 by the options.
  * Work is O(references * depth): each level reads each reference once. */
 #include <float.h>
 #include <math.h>
@@ -95,11 +107,24 @@ static int split(octree_builder *B, int i, int max_depth, int leaf_size)
 {
     onode nd = B->nodes[i];
     if (nd.n <= leaf_size || nd.depth >= max_depth) return 0;
+    /* the split point: the centre of the box, on each axis leaving out the
+     * primitives that cover the box's whole extent along it (they go to both
+     * sides of any plane, so they say nothing about where to cut) */
+    obox sb;
+    box_empty(&sb);
+    for (int j = 0; j < nd.n; j++) {
+        const rt_bounds *b = &B->bounds[nd.prims[j]];
+        for (int k = 0; k < 3; k++)
+            if (!((double)b->lo[k] <= nd.box.lo[k] && (double)b->hi[k] >= nd.box.hi[k])) {
+                sb.lo[k] = fmin(sb.lo[k], fmax((double)b->lo[k], nd.box.lo[k]));
+                sb.hi[k] = fmax(sb.hi[k], fmin((double)b->hi[k], nd.box.hi[k]));
+            }
+    }
     double ext[3], emax = 0, mid[3];
     for (int k = 0; k < 3; k++) {
-        ext[k] = nd.box.hi[k] - nd.box.lo[k];
+        ext[k] = sb.hi[k] > sb.lo[k] ? sb.hi[k] - sb.lo[k] : 0;
         emax = fmax(emax, ext[k]);
-        mid[k] = 0.5 * (nd.box.lo[k] + nd.box.hi[k]);
+        mid[k] = 0.5 * (sb.lo[k] + sb.hi[k]);
     }
     if (!(emax > 0)) return 0;
     int axes = 0;

@@ -15,7 +15,7 @@ void rt_options_default(rt_options *o)
     o->light_radius = 0.1;
     o->sampler = RT_SAMPLER_STRATIFIED;
     o->accel = RT_ACCEL_OCTREE;
-    o->octree_depth = 10;
+    o->octree_depth = 20; /* bench/accel_report.md: the sweep that chose both */
     o->octree_leaf = 4;
 }
 
@@ -46,7 +46,7 @@ const char *rt_usage(void)
            "      --seed N             random seed (default 0)\n"
            "      --sampler random|stratified   sample placement (default stratified)\n"
            "      --accel none|bbox|octree      acceleration structure (default octree)\n"
-           "      --octree-depth N     octree maximum depth (default 10)\n"
+           "      --octree-depth N     octree maximum depth, 0..20 (default 20)\n"
            "      --octree-leaf N      octree leaf size (default 4)\n"
            "      --kernel specialised|generic  kernel built for the scene's features, or all\n"
            "      --precision float|double      kernel arithmetic (default float)\n"

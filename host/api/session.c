@@ -30,8 +30,8 @@ struct rt_session {
     rt_packed packed;
     rt_accel_tree accel;
     rt_frame frame;
-    char defines[2048];
-    char build_options[4096];
+    char defines[40960]; /* room for 16 -pf expressions of up to 2 KB of code */
+    char build_options[45056];
     int tile;
     double parse_seconds; /* load + pack */
 };
@@ -81,7 +81,7 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
     rt_pack_opts po = {.light_radius = s->opts.light_radius};
     if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
     s->parse_seconds = now() - t_load;
-    if (rt_accel_build(s->packed.bounds, s->packed.nprims, &s->packed.scene_bounds, s->opts.accel,
+    if (rt_accel_build(s->packed.bounds, s->packed.nobjects, &s->packed.scene_bounds, s->opts.accel,
                        s->opts.octree_depth, s->opts.octree_leaf, &s->accel)) {
         rt_diag_error(&s->diag, NULL, 0, 0, "out of memory building the acceleration structure");
         return 2;
@@ -119,7 +119,9 @@ void rt_session_set_tile(rt_session *s, int pixels) { s->tile = pixels; }
 
 /* The kernel's buffer arguments, in order (kernels/render.cl rt_render);
  * the scalar and output arguments follow them. */
-static const char *const kernel_buffers[] = {"prims", "xforms", "materials", "lights", "nodes", "leaf_prims", "frame"};
+static const char *const kernel_buffers[] = {"prims",  "xforms",   "materials", "lights",   "nodes",    "leaf_prims",
+                                             "frame",  "textures", "texels",    "patterns", "gradients",
+                                             "csg_nodes"};
 #define NBUF ((int)(sizeof kernel_buffers / sizeof *kernel_buffers))
 
 const char *rt_session_kernel_buffers(void)
@@ -149,6 +151,11 @@ int rt_session_buffer(const rt_session *s, const char *name, const void **data, 
     B("nodes", s->accel.nodes, s->accel.nnodes, rt_node)
     B("leaf_prims", s->accel.leaf_prims, s->accel.nleaf_prims, int)
     B("frame", &s->frame, 1, rt_frame)
+    B("textures", p->textures, p->ntextures, rt_dev_texture)
+    B("texels", p->texels, 3 * p->ntexels, float)
+    B("patterns", p->patterns, p->npatterns, rt_dev_pattern)
+    B("gradients", p->gradient_keys, 4 * (size_t)p->ngradient_keys, float)
+    B("csg_nodes", p->csg_nodes, p->ncsg_nodes, rt_csg_node)
     B("bounds", p->bounds, p->nprims, rt_bounds)
 #undef B
     return -1;

@@ -1,12 +1,15 @@
 #define _DEFAULT_SOURCE
 #include "pack/features.h"
+#include "pack/maps.h"
 
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 static const char *const prim_define[RT_PRIM_TYPES] = {"RT_HAS_SPHERE", "RT_HAS_TRIANGLE", "RT_HAS_BOX",
-                                                       "RT_HAS_CYLINDER", "RT_HAS_CONE", "RT_HAS_TORUS"};
+                                                       "RT_HAS_CYLINDER", "RT_HAS_CONE", "RT_HAS_TORUS",
+                                                       "RT_HAS_CSG"};
 
 static int add(char *buf, size_t n, size_t *len, const char *def)
 {
@@ -14,6 +17,28 @@ static int add(char *buf, size_t n, size_t *len, const char *def)
     if (w < 0 || (size_t)w >= n - *len) return -1;
     *len += (size_t)w;
     return 0;
+}
+
+/* RT_CSG_MAX_LOOP: the largest loop bound of the scene's CSG objects (each
+ * object stops at its own, rt_csg_node.loop, or at this, whichever is less),
+ * rounded up to a power of two (at least 32) so that scenes of similar trees
+ * share a cached kernel. RT_TEST_CSG_LOOP=N (a test hook) sets it to N, so a
+ * test can make rays reach the bound and see them counted. 0: no CSG. */
+static int csg_max_loop(const rt_packed *p)
+{
+    int m = 0;
+    for (int i = 0; i < p->nobjects; i++)
+        if (p->prims[i].type == RT_PRIM_CSG) {
+            int root;
+            memcpy(&root, &p->prims[i].d[0], sizeof root);
+            if (p->csg_nodes[root].loop > m) m = p->csg_nodes[root].loop;
+        }
+    if (m == 0) return 0;
+    const char *t = getenv("RT_TEST_CSG_LOOP");
+    if (t && atoi(t) > 0) return atoi(t);
+    int b = 32;
+    while (b < m && b < (1 << 30)) b *= 2;
+    return b;
 }
 
 static int soft_lights(const rt_packed *p)
@@ -33,27 +58,54 @@ int rt_kernel_defines(const rt_packed *p, const rt_scene *scene, const rt_option
     int r = 0;
     for (int t = 0; t < RT_PRIM_TYPES; t++)
         if (all || f->prim_types[t]) r |= add(buf, n, &len, prim_define[t]);
+    int csg_loop = csg_max_loop(p);
+    if (csg_loop > 0) {
+        char d[40];
+        snprintf(d, sizeof d, "RT_CSG_MAX_LOOP=%d", csg_loop);
+        r |= add(buf, n, &len, d);
+    }
     if (all || f->any_xform) r |= add(buf, n, &len, "RT_HAS_XFORM");
     if (all || f->light_types[RT_DEV_LIGHT_SPOT]) r |= add(buf, n, &len, "RT_HAS_SPOT_LIGHT");
+    /* a transparency map can make an opaque material transparent */
+    int transmit = f->any_transmit || f->any_alpha;
     /* recursion: the stack is sized by the define; the depth itself is a run-time value */
-    int depth = all ? RT_MAX_DEPTH : (f->any_reflect || f->any_transmit) ? o->depth : 0;
+    int depth = all ? RT_MAX_DEPTH : (f->any_reflect || transmit) ? o->depth : 0;
     if (depth > 0) {
         char d[32];
         snprintf(d, sizeof d, "RT_MAX_DEPTH=%d", depth);
         r |= add(buf, n, &len, d);
-        if (all || f->any_transmit) r |= add(buf, n, &len, "RT_HAS_TRANSMIT");
+        if (all || transmit) r |= add(buf, n, &len, "RT_HAS_TRANSMIT");
     }
     if (all || o->jitter >= 2) r |= add(buf, n, &len, "RT_JITTER");
     if (all || (o->shadow_rays >= 2 && soft_lights(p))) r |= add(buf, n, &len, "RT_SOFT_SHADOWS");
     if (all || (scene->has_focal_blur && scene->aperture > 0)) r |= add(buf, n, &len, "RT_DOF");
     if (all || o->fisheye > 0) r |= add(buf, n, &len, "RT_FISHEYE");
-    if (all || (o->color_shadows && f->any_transmit)) r |= add(buf, n, &len, "RT_COLOR_SHADOWS");
+    if (all || (o->color_shadows && transmit)) r |= add(buf, n, &len, "RT_COLOR_SHADOWS");
+    /* maps (extensions.md 4): bump maps only with -b, as the original */
+    int bump = f->any_bump && o->bump;
+    if (all || f->any_texture) r |= add(buf, n, &len, "RT_TEXTURE");
+    if (all || bump) r |= add(buf, n, &len, "RT_BUMP");
+    if (all || f->any_alpha) r |= add(buf, n, &len, "RT_ALPHA");
+    if (all || f->any_cutout) r |= add(buf, n, &len, "RT_CUTOUT");
+    int pmaps = f->pattern_maps & ~(bump ? 0 : RT_MAP_BUMP);
+    if (all || pmaps) {
+        r |= add(buf, n, &len, "RT_PATTERN");
+        /* each distinct summation function as code: -DRT_PF_EXPR_<k>(x)=... */
+        for (int k = 0; k < p->nexprs; k++) {
+            char d[RT_MAX_PF_CODE + 32];
+            snprintf(d, sizeof d, "RT_PF_EXPR_%d(x)=%s", k, p->exprs[k]);
+            r |= add(buf, n, &len, d);
+        }
+    }
     static const char *const accel[] = {"RT_ACCEL_NONE", "RT_ACCEL_BBOX", "RT_ACCEL_OCTREE"};
     r |= add(buf, n, &len, accel[o->accel]);
     if (o->accel != RT_ACCEL_NONE) {
-        /* rounded up to a multiple of 8 so that scenes of similar trees share a cached kernel */
+        /* rounded up to a power of two (at least 8) so that scenes of similar
+         * trees share a cached kernel; at most twice the entries needed */
+        int stack = 8;
+        while (stack < node_stack) stack *= 2;
         char d[32];
-        snprintf(d, sizeof d, "RT_NODE_STACK=%d", (node_stack + 7) / 8 * 8);
+        snprintf(d, sizeof d, "RT_NODE_STACK=%d", stack);
         r |= add(buf, n, &len, d);
     }
     if (o->double_precision) r |= add(buf, n, &len, "RT_DOUBLE");
@@ -93,22 +145,18 @@ void rt_make_frame(const rt_scene *s, const rt_packed *p, const rt_options *o, i
     f->shadow_rays = o->shadow_rays;
     /* focal-blur rays count only with a lens (8.4); the kernel multiplies by it */
     f->blur_rays = (s->has_focal_blur && s->aperture > 0) ? o->blur_rays : 1;
-    f->nprims = p->nprims;
+    f->nprims = p->nobjects; /* what RT_ACCEL_NONE tests: the top-level objects */
     f->nlights = p->nlights;
     f->nnodes = nnodes;
     f->flags = (o->color_shadows ? RT_FRAME_COLOR_SHADOWS : 0) |
-               (o->sampler == RT_SAMPLER_STRATIFIED ? RT_FRAME_STRATIFIED : 0);
+               (o->sampler == RT_SAMPLER_STRATIFIED ? RT_FRAME_STRATIFIED : 0) | (o->bump ? RT_FRAME_BUMP : 0);
 }
 
 void rt_warn_unrendered(const rt_packed *p, const rt_scene *s, const rt_options *o, rt_diag *d)
 {
-    const rt_features *f = &p->features;
-    if (f->any_csg)
-        rt_diag_warn_once(d, "CSG (#csg_begin) is parsed but not rendered yet: its operands are drawn as "
-                             "plain objects");
-    if (f->any_texture) rt_diag_warn_once(d, "texture maps (-t) are parsed but not rendered yet");
-    if (f->any_bump && o->bump) rt_diag_warn_once(d, "bump maps (-u) are parsed but not rendered yet");
-    if (f->any_alpha) rt_diag_warn_once(d, "transparency maps (-a) are parsed but not rendered yet");
-    if (f->any_cutout) rt_diag_warn_once(d, "cutout maps (-x) are parsed but not rendered yet");
+    /* every parsed feature is rendered now (CSG: kernels/csg.cl, maps: kernels/maps.cl) */
+    (void)p;
     (void)s;
+    (void)o;
+    (void)d;
 }

@@ -40,6 +40,7 @@ class RenderStats(ctypes.Structure):
         ("accel_bytes", ctypes.c_double),
         ("accel_build_seconds", ctypes.c_double),
         ("parse_seconds", ctypes.c_double),
+        ("render_cpu_seconds", ctypes.c_double),
     ]
 
 

@@ -1,0 +1,226 @@
+/* The acceleration builders (host/accel): structure invariants, the exact
+ * traversal stack, conservative coverage, and bounded builds on degenerate
+ * inputs. Rendering equivalence is tested in tests/test_accel.py. */
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "accel/accel.h"
+
+static int passed, failed;
+
+#define CHECK(cond)                                                                  \
+    do {                                                                             \
+        if (cond) {                                                                  \
+            passed++;                                                                \
+        } else {                                                                     \
+            failed++;                                                                \
+            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
+        }                                                                            \
+    } while (0)
+
+static unsigned rng_state = 12345;
+static double urand(void)
+{
+    rng_state = rng_state * 1664525u + 1013904223u;
+    return (rng_state >> 8) / 16777216.0;
+}
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static rt_bounds scene_of(const rt_bounds *b, int n)
+{
+    rt_bounds s = b[0];
+    for (int i = 1; i < n; i++)
+        for (int k = 0; k < 3; k++) s.lo[k] = fminf(s.lo[k], b[i].lo[k]), s.hi[k] = fmaxf(s.hi[k], b[i].hi[k]);
+    return s;
+}
+
+/* need(n) as the kernel uses the stack, by recursion (the builder does it backwards) */
+static int need(const rt_accel_tree *t, int i, int *depth)
+{
+    const rt_node *nd = &t->nodes[i];
+    *depth = 0;
+    if (nd->first_child < 0) return 0;
+    int m = 0, md = 0;
+    for (int c = 0; c < nd->nchildren; c++) {
+        int d, x = need(t, nd->first_child + c, &d);
+        if (x > m) m = x;
+        if (d > md) md = d;
+    }
+    *depth = md + 1;
+    return nd->nchildren - 1 + m;
+}
+
+static int box_has(const rt_node *nd, const double p[3])
+{
+    for (int k = 0; k < 3; k++)
+        if (p[k] < nd->lo[k] || p[k] > nd->hi[k]) return 0;
+    return 1;
+}
+
+/* Is primitive prim referenced by a leaf whose box holds p? */
+static int found_at(const rt_accel_tree *t, int i, const double p[3], int prim)
+{
+    const rt_node *nd = &t->nodes[i];
+    if (!box_has(nd, p)) return 0;
+    if (nd->first_child < 0) {
+        for (int j = 0; j < nd->nprims; j++)
+            if (t->leaf_prims[nd->first_prim + j] == prim) return 1;
+        return 0;
+    }
+    for (int c = 0; c < nd->nchildren; c++)
+        if (found_at(t, nd->first_child + c, p, prim)) return 1;
+    return 0;
+}
+
+/* Invariants of any tree: child ranges, subtree reference ranges, stack, depth. */
+static void check_tree(const rt_accel_tree *t, int n)
+{
+    CHECK(t->nnodes >= 1);
+    int ok_children = 1, ok_ranges = 1, ok_refs = 1;
+    for (int i = 0; i < t->nnodes; i++) {
+        const rt_node *nd = &t->nodes[i];
+        if (nd->first_child >= 0) {
+            if (nd->first_child <= i || nd->nchildren < 1 || nd->nchildren > 8 ||
+                nd->first_child + nd->nchildren > t->nnodes)
+                ok_children = 0;
+            /* children's reference ranges tile the parent's */
+            int at = nd->first_prim;
+            for (int c = 0; c < nd->nchildren && ok_children; c++) {
+                const rt_node *ch = &t->nodes[nd->first_child + c];
+                if (ch->first_prim != at) ok_ranges = 0;
+                at += ch->nprims;
+            }
+            if (at != nd->first_prim + nd->nprims) ok_ranges = 0;
+        }
+        if (nd->first_prim < 0 || nd->first_prim + nd->nprims > t->nleaf_prims) ok_ranges = 0;
+    }
+    for (int j = 0; j < t->nleaf_prims; j++)
+        if (t->leaf_prims[j] < 0 || t->leaf_prims[j] >= n) ok_refs = 0;
+    CHECK(ok_children);
+    CHECK(ok_ranges);
+    CHECK(ok_refs);
+    CHECK(t->nodes[0].first_prim == 0 && t->nodes[0].nprims == t->nleaf_prims);
+    int d, s = need(t, 0, &d);
+    CHECK(t->stack_depth == (s > 1 ? s : 1));
+    CHECK(t->depth == d);
+    CHECK(t->bytes == sizeof(rt_node) * (size_t)t->nnodes + sizeof(int) * (size_t)t->nleaf_prims);
+}
+
+static void random_boxes(rt_bounds *b, int n, double size)
+{
+    for (int i = 0; i < n; i++)
+        for (int k = 0; k < 3; k++) {
+            double c = urand() * 2 - 1, e = size * (0.2 + urand());
+            b[i].lo[k] = (float)(c - e), b[i].hi[k] = (float)(c + e);
+        }
+}
+
+static void test_random(rt_accel kind)
+{
+    enum { N = 3000 };
+    rt_bounds *b = malloc(sizeof *b * N);
+    random_boxes(b, N, 0.03);
+    rt_bounds s = scene_of(b, N);
+    rt_accel_tree t;
+    CHECK(rt_accel_build(b, N, &s, kind, 20, 4, &t) == 0);
+    check_tree(&t, N);
+    if (kind == RT_ACCEL_BBOX) {
+        int *seen = calloc(N, sizeof(int)), once = 1;
+        CHECK(t.nleaf_prims == N);
+        for (int j = 0; j < t.nleaf_prims; j++) seen[t.leaf_prims[j]]++;
+        for (int i = 0; i < N; i++) once &= seen[i] == 1;
+        CHECK(once);
+        free(seen);
+    }
+    /* coverage: a point of a primitive's bounds lies in a leaf that holds it */
+    int covered = 1;
+    for (int q = 0; q < 2000; q++) {
+        int i = (int)(urand() * N) % N;
+        double p[3];
+        for (int k = 0; k < 3; k++) p[k] = b[i].lo[k] + urand() * (b[i].hi[k] - b[i].lo[k]);
+        if (!found_at(&t, 0, p, i)) covered = 0;
+    }
+    CHECK(covered);
+    CHECK(t.nleaf_prims <= 8 * N + 4096);
+    rt_accel_free(&t);
+    free(b);
+}
+
+/* n boxes made by fill(i, box); the build must stay small and quick */
+static void bounded(const char *what, rt_bounds *b, int n, double max_s)
+{
+    rt_bounds s = scene_of(b, n);
+    for (int kind = RT_ACCEL_BBOX; kind <= RT_ACCEL_OCTREE; kind++) {
+        rt_accel_tree t;
+        double t0 = now();
+        int r = rt_accel_build(b, n, &s, (rt_accel)kind, 20, 4, &t);
+        double dt = now() - t0;
+        CHECK(r == 0);
+        check_tree(&t, n);
+        CHECK(dt < max_s);
+        CHECK(t.nleaf_prims <= 8 * n + 4096);
+        CHECK(t.nnodes <= 2 * t.nleaf_prims + 1);
+        if (dt >= max_s || t.nleaf_prims > 8 * n + 4096)
+            fprintf(stderr, "%s (%s): %.3f s, %d nodes, %d refs\n", what, kind == RT_ACCEL_BBOX ? "bbox" : "octree",
+                    dt, t.nnodes, t.nleaf_prims);
+        rt_accel_free(&t);
+    }
+}
+
+static void test_degenerate(void)
+{
+    enum { N = 100000 };
+    rt_bounds *b = malloc(sizeof *b * N);
+    /* 100k copies of one sphere */
+    for (int i = 0; i < N; i++)
+        for (int k = 0; k < 3; k++) b[i].lo[k] = -1, b[i].hi[k] = 1;
+    bounded("copies", b, N, 1.0);
+    /* all at one point (zero-size boxes) */
+    for (int i = 0; i < N; i++)
+        for (int k = 0; k < 3; k++) b[i].lo[k] = b[i].hi[k] = 0.25f;
+    bounded("one point", b, N, 1.0);
+    /* a ground plane of two huge flat triangles over 100k small boxes, and zero-area ones */
+    random_boxes(b, N, 0.005);
+    for (int i = 0; i < 2; i++)
+        for (int k = 0; k < 3; k++) b[i].lo[k] = k == 2 ? -1 : -1e6f, b[i].hi[k] = k == 2 ? -1 : 1e6f;
+    for (int i = 2; i < 1000; i++) b[i].hi[i % 3] = b[i].lo[i % 3]; /* flat */
+    bounded("ground", b, N, 3.0);
+    /* a few huge boxes spanning everything over a tiny cluster ("teapot in a stadium") */
+    random_boxes(b, N, 1e-4);
+    for (int i = 0; i < 10; i++)
+        for (int k = 0; k < 3; k++) b[i].lo[k] = -1000.0f - i, b[i].hi[k] = 1000.0f + i;
+    bounded("stadium", b, N, 3.0);
+    free(b);
+}
+
+static void test_empty(void)
+{
+    rt_bounds s = {{0, 0, 0}, {0, 0, 0}};
+    for (int kind = 0; kind <= RT_ACCEL_OCTREE; kind++) {
+        rt_accel_tree t;
+        CHECK(rt_accel_build(NULL, 0, &s, (rt_accel)kind, 10, 4, &t) == 0);
+        CHECK(t.nnodes == 1 && t.nleaf_prims == 0 && t.stack_depth == 1);
+        rt_accel_free(&t);
+    }
+}
+
+int main(void)
+{
+    test_random(RT_ACCEL_BBOX);
+    test_random(RT_ACCEL_OCTREE);
+    test_random(RT_ACCEL_NONE);
+    test_degenerate();
+    test_empty();
+    printf("test_accel: %d passed, %d failed\n", passed, failed);
+    return failed ? 1 : 0;
+}
