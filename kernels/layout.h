@@ -26,7 +26,8 @@ typedef float rt_f32;
 #define RT_PRIM_CYLINDER 3
 #define RT_PRIM_CONE 4
 #define RT_PRIM_TORUS 5
-#define RT_PRIM_TYPES 6
+#define RT_PRIM_CSG 6 /* a CSG object: d[0] holds its root rt_csg_node index (int bits) */
+#define RT_PRIM_TYPES 7
 
 /* rt_prim.flags */
 #define RT_PF_CLOSED 1   /* cylinder/cone caps */
@@ -48,7 +49,11 @@ typedef float rt_f32;
  *   cylinder b.xyz r len
  *   cone     b.xyz r h
  *   torus    c.xyz R r
- */
+ *   csg      d[0] = the root node's index as int bits (kernel: as_int), rest 0
+ *
+ * The top-level objects come first (rt_frame.nprims of them: what the
+ * acceleration structure holds); the member primitives of CSG objects follow
+ * them, each object's members contiguous (rt_csg_node.first_prim). */
 typedef struct rt_prim {
     rt_i32 type;
     rt_i32 material;      /* index into materials */
@@ -115,7 +120,7 @@ typedef struct rt_frame {
     rt_i32 jitter;       /* -j as given (<= 1: one centre sample) */
     rt_i32 shadow_rays;  /* -h */
     rt_i32 blur_rays;    /* -f */
-    rt_i32 nprims;
+    rt_i32 nprims;       /* top-level objects (CSG members after them are not counted) */
     rt_i32 nlights;
     rt_i32 nnodes;
     rt_i32 flags;        /* RT_FRAME_* */
@@ -126,6 +131,31 @@ typedef struct rt_frame {
  * generic kernel honours them too; the defines only decide what code exists. */
 #define RT_FRAME_COLOR_SHADOWS 1 /* -k */
 #define RT_FRAME_STRATIFIED 2    /* --sampler stratified */
+#define RT_FRAME_BUMP 4          /* -b: bump maps apply */
+
+/* Maps (extensions.md 4, 8.5). An image: texels[offset .. offset + width *
+ * height) of the scene's one texel buffer, 3 floats (RGB) per texel, row 0
+ * the top of the picture. */
+typedef struct rt_dev_texture {
+    rt_i32 offset; /* first texel */
+    rt_i32 width, height;
+    rt_i32 pad;
+} rt_dev_texture; /* 16 bytes */
+
+/* A procedural (-p) pattern: the octave sum of 3-D noise at q = scale * p +
+ * (offset, offset, offset), p in object coordinates, through summation
+ * function `expr` (RT_PF_EXPR_<expr>(x), -1 = identity), looked up in
+ * gradient keys gradients[first_key .. first_key + nkeys), each (t r g b),
+ * sorted by t. */
+typedef struct rt_dev_pattern {
+    rt_i32 octaves;
+    rt_f32 persistence;
+    rt_f32 scale;
+    rt_f32 offset;
+    rt_i32 first_key, nkeys;
+    rt_i32 expr;
+    rt_i32 pad;
+} rt_dev_pattern; /* 32 bytes */
 
 /* Acceleration node (octree or bounding-box hierarchy, flattened).
  * Interior: first_child >= 0 and nchildren children stored contiguously
@@ -140,6 +170,36 @@ typedef struct rt_node {
     rt_i32 nprims;
     rt_i32 pad[2];
 } rt_node; /* 48 bytes */
+
+/* CSG tree node (extensions.md 5; kernels/csg.cl). A CSG object's nodes are
+ * csg_nodes[first_node .. root] (the root last) in evaluation order: every
+ * node after the nodes of its subtrees, so one pass with a small stack of
+ * values evaluates the tree. child[]: >= 0 a node index, -1 the empty set
+ * (an empty group as operand), <= -2 the member primitive -2 - child
+ * (RT_CSG_MEMBER). RT_CSG_SWAP in op: child[1]'s subtree is evaluated
+ * before child[0]'s (the host orders them so the stack stays shallow).
+ * RT_CSG_OP_INV has child[1] = -1. first_prim / nprims: the members of the subtree
+ * (contiguous prims); loop: the bound on re-casts for a ray through the
+ * subtree (2 per convex member, 4 per torus, 1 per triangle, plus 2). */
+#define RT_CSG_OP_UNION 0
+#define RT_CSG_OP_INTERSECTION 1
+#define RT_CSG_OP_DIFFERENCE 2
+#define RT_CSG_OP_XOR 3
+#define RT_CSG_OP_INV 4
+#define RT_CSG_OP_MASK 7
+#define RT_CSG_SWAP 8
+#define RT_CSG_EMPTY (-1)
+#define RT_CSG_MEMBER(prim) (-2 - (prim)) /* its own inverse */
+#define RT_CSG_STACK 32                   /* values the evaluation stack holds (2 bits each in a 64-bit word) */
+
+typedef struct rt_csg_node {
+    rt_i32 op;       /* RT_CSG_OP_* (the scene model's rt_csg_op values) | RT_CSG_SWAP */
+    rt_i32 child[2];
+    rt_i32 first_node;
+    rt_i32 first_prim, nprims;
+    rt_i32 loop;
+    rt_i32 pad;
+} rt_csg_node; /* 32 bytes */
 
 /* Per-work-item counters written by the kernels (one row of RT_STATS_PER_PIXEL
  * uints per pixel of a launch, summed by the host for --stats). */

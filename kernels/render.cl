@@ -50,17 +50,23 @@ static RT_INLINE long4 fix_from_real(real3 c) { return (long4)(fix1(c.x), fix1(c
 #include "prim_torus.cl"
 #endif
 #include "scene.cl"
+#ifdef RT_HAS_CSG
+#include "csg.cl"
+#endif
 #include "camera.cl"
 #include "shade.cl"
 
 __kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *xforms,
                         __global const rt_dev_material *materials, __global const rt_dev_light *lights,
                         __global const rt_node *nodes, __global const int *leaf_prims,
-                        __constant const rt_frame *frame, int first_pixel, int npixels, int sample_first,
+                        __constant const rt_frame *frame, __global const rt_dev_texture *textures,
+                        __global const float *texels, __global const rt_dev_pattern *patterns,
+                        __global const float4 *gradients, __global const rt_csg_node *csg_nodes, int first_pixel, int npixels, int sample_first,
                         int sample_count, __global long4 *out, __global uint *stats)
 {
     int gid = get_global_id(0);
     if (gid >= npixels) return;
+    stats_t st = {0, 0, 0, 0, 0, 0, 0, 0};
     scene_t S;
     S.prims = prims;
     S.xforms = xforms;
@@ -69,7 +75,12 @@ __kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *
     S.nodes = nodes;
     S.leaf_prims = leaf_prims;
     S.frame = frame;
-    stats_t st = {0, 0, 0, 0, 0, 0, 0, 0};
+    S.textures = textures;
+    S.texels = texels;
+    S.patterns = patterns;
+    S.gradients = gradients;
+    S.loop_limit = &st.loop_limit;
+    S.csg_nodes = csg_nodes;
 
     int pix = first_pixel + gid;
     int px = pix % frame->width, py = pix / frame->width;

@@ -9,6 +9,12 @@ typedef struct scene_t {
     __global const rt_node *nodes;
     __global const int *leaf_prims;
     __constant const rt_frame *frame;
+    __global const rt_dev_texture *textures; /* maps (maps.cl) */
+    __global const float *texels;
+    __global const rt_dev_pattern *patterns;
+    __global const float4 *gradients;
+    uint *loop_limit; /* the ray's stats_t.loop_limit (cut-out loops in prim_hit, CSG loops in csg.cl) */
+    __global const rt_csg_node *csg_nodes; /* CSG trees (csg.cl) */
 } scene_t;
 
 typedef struct stats_t {
@@ -40,10 +46,13 @@ static RT_INLINE real3 xf_normal(__global const float *m, real3 n)
                    m[2] * n.x + m[6] * n.y + m[10] * n.z);
 }
 
-/* Nearest hit of primitive i in (tmin, tmax); *n unnormalised world normal;
- * *id the primitive whose surface was hit (i itself, or a CSG member). */
-static RT_INLINE bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n,
-                               int *id)
+#include "maps.cl"
+
+/* Nearest hit of primitive i (not a CSG object) in (tmin, tmax); *n
+ * unnormalised world normal. A cut-out point (RT_PF_CUTOUT, maps.cl) is no
+ * hit: the search goes on past it within the primitive. */
+static RT_INLINE bool prim_surface_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t,
+                                       real3 *n)
 {
     __global const rt_prim *p = S->prims + i;
     __global const float *g = p->d;
@@ -56,6 +65,9 @@ static RT_INLINE bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real t
     }
 #endif
     bool h = false;
+#ifdef RT_CUTOUT
+    for (int cut = 0;; cut++) {
+#endif
     switch (p->type) {
 #ifdef RT_HAS_SPHERE
     case RT_PRIM_SPHERE: h = sphere_hit(g, o, d, tmin, tmax, t, n); break;
@@ -77,10 +89,36 @@ static RT_INLINE bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real t
 #endif
     default: break;
     }
+#ifdef RT_CUTOUT
+    if (!h || !(p->flags & RT_PF_CUTOUT) || !map_cut(S, p, o + *t * d, *n)) break;
+    h = false;
+    if (cut == RT_CUT_LOOPS) {
+        (*S->loop_limit)++;
+        break;
+    }
+    tmin = *t + *t * RT_CUT_ADVANCE;
+    }
+#endif
 #ifdef RT_HAS_XFORM
     if (h && m) *n = xf_normal(m, *n);
 #endif
     return h;
+}
+
+#ifdef RT_HAS_CSG
+static bool csg_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n, int *id);
+#endif
+
+/* Nearest hit of top-level object i in (tmin, tmax); *n unnormalised world
+ * normal; *id the primitive whose surface was hit (i itself, or for a CSG
+ * object the member, csg.cl). */
+static RT_INLINE bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n,
+                               int *id)
+{
+#ifdef RT_HAS_CSG
+    if (S->prims[i].type == RT_PRIM_CSG) return csg_hit(S, i, o, d, tmin, tmax, t, n, id);
+#endif
+    return prim_surface_hit(S, i, o, d, tmin, tmax, t, n);
 }
 
 static RT_INLINE void stats_ray(stats_t *st, uint visits, uint tests)

@@ -42,8 +42,12 @@ static real3 shadow_factor(const scene_t *S, real3 p, real3 L, real dist, stats_
     for (int k = 0; k < RT_SHADOW_CROSSINGS; k++) {
         hit_t h;
         if (!scene_intersect(S, p, L, tmin, dist, &h, st)) return ch;
+#ifdef RT_MAPS
+        ch *= map_shadow_filter(S, h.prim, p + h.t * L, h.n); /* CD * kt after texture and transparency maps */
+#else
         __global const rt_dev_material *m = S->materials + S->prims[h.prim].material;
         ch *= ld3(m->diffuse) * (real)m->ktrans;
+#endif
         if (max3(ch) <= 0) return (real3)(0, 0, 0);
         tmin = h.t + ray_offset(S->frame, p, h.t, p + h.t * L);
     }
@@ -77,13 +81,11 @@ static real3 light_visibility(const scene_t *S, __global const rt_dev_light *lt,
         real3 a, b;
         basis(L, &a, &b); /* the disk faces the point */
         real3 sum = (real3)(0, 0, 0);
-        int g = (int)ceil(sqrt((float)n));
         for (int k = 0; k < n; k++) {
             real u = rng_next(rng), v = rng_next(rng);
             if (S->frame->flags & RT_FRAME_STRATIFIED) {
-                int cell = k % (g * g);
-                u = ((real)(cell % g) + u) / (real)g;
-                v = ((real)(cell / g) + v) / (real)g;
+                real2 w = rng_stratum(u, v, k, n);
+                u = w.x, v = w.y;
             }
             real r = radius * sqrt(u), phi = R(2) * RT_PI * v;
             real3 q = c + r * (cos(phi) * a + sin(phi) * b);
@@ -195,6 +197,12 @@ static real3 trace(const scene_t *S, real3 o0, real3 d0, rng_t *rng, stats_t *st
         sf.CS = ld3(m->specular);
         sf.kt = (real)m->ktrans;
         sf.refind = (real)m->refind;
+#ifdef RT_MAPS
+        if (pr->flags & (RT_PF_TEXTURE | RT_PF_BUMP | RT_PF_ALPHA)) {
+            real3 nb = map_surface(S, pr, m, sf.p, h.n, true, &sf.CA, &sf.CD, &sf.kt);
+            sf.N = dot(h.n, r.d) > 0 ? -nb : nb;
+        }
+#endif
         color += r.w * shade_local(S, &sf, r.d, m, rng, st);
 #if RT_MAX_DEPTH > 0
         if (r.depth >= F->depth) continue;

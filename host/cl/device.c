@@ -122,6 +122,10 @@ int rt_cl_open(rt_cl *cl, const char *spec, char *err, size_t errlen)
     clGetDeviceInfo(cl->device, CL_DRIVER_VERSION, sizeof cl->driver_version, cl->driver_version, NULL);
     clGetDeviceInfo(cl->device, CL_DEVICE_GLOBAL_MEM_SIZE, sizeof cl->global_mem, &cl->global_mem, NULL);
     clGetDeviceInfo(cl->device, CL_DEVICE_MAX_MEM_ALLOC_SIZE, sizeof cl->max_alloc, &cl->max_alloc, NULL);
+    /* test hooks (tests/test_hardening.py): a device with less memory */
+    const char *t = getenv("RT_TEST_MAX_ALLOC");
+    if (t && *t) cl->max_alloc = strtoull(t, NULL, 10);
+    if ((t = getenv("RT_TEST_GLOBAL_MEM")) && *t) cl->global_mem = strtoull(t, NULL, 10);
     cl_int e;
     cl->ctx = clCreateContext(NULL, 1, &cl->device, NULL, NULL, &e);
     if (e != CL_SUCCESS) {

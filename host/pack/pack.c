@@ -1,7 +1,9 @@
 #define _DEFAULT_SOURCE
 #include "pack/pack.h"
+#include "pack/maps.h"
 
 #include <float.h>
+#include <limits.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -12,6 +14,9 @@ _Static_assert(sizeof(rt_dev_material) == 96, "rt_dev_material layout");
 _Static_assert(sizeof(rt_dev_light) == 96, "rt_dev_light layout");
 _Static_assert(sizeof(rt_frame) == 176, "rt_frame layout");
 _Static_assert(sizeof(rt_node) == 48, "rt_node layout");
+_Static_assert(sizeof(rt_csg_node) == 32, "rt_csg_node layout");
+_Static_assert(sizeof(rt_dev_texture) == 16, "rt_dev_texture layout");
+_Static_assert(sizeof(rt_dev_pattern) == 32, "rt_dev_pattern layout");
 
 #define RT_DEFAULT_MAX_PRIMS (1 << 25)
 
@@ -24,6 +29,9 @@ typedef struct packer {
     const rt_scene **scenes;
     int *scene_offsets;
     int nscenes;
+    /* CSG objects met, packed after the top-level objects (csg_pack) */
+    struct csg_pending *csg;
+    int ncsg, cap_csg;
 } packer;
 
 static int grow(void **p, int *cap, int need, size_t elem)
@@ -46,6 +54,14 @@ static int all_finite(const float *v, int n)
 {
     for (int i = 0; i < n; i++)
         if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* world bounds round outward: an extent past the float range ends at +-FLT_MAX */
+static int inside_float_range(const float *v, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (!(fabsf(v[i]) < FLT_MAX)) return 0;
     return 1;
 }
 
@@ -91,6 +107,7 @@ static int material_offset(packer *pk, const rt_scene *s)
         d->refind = (float)m->refind;
         d->pattern = -1;
         d->tex_map = d->bump_map = d->alpha_map = d->cut_map = -1;
+        if (rt_pack_material_maps(o, s, m, d, pk->diag)) return -2;
         rt_features *f = &o->features;
         if (m->specular[0] > 0 || m->specular[1] > 0 || m->specular[2] > 0) f->any_reflect = 1;
         if (m->ktrans > 0) f->any_transmit = 1;
@@ -297,7 +314,7 @@ static int add_primitive(packer *pk, const rt_scene *sc, const rt_shape *s, cons
     object_bounds(p, lo, hi);
     rt_bounds *wb = &o->bounds[o->nprims];
     world_bounds(lo, hi, (identity || p->type == RT_PRIM_TRIANGLE) ? NULL : o2w, wb);
-    if (!all_finite(p->d, 16) || !isfinite(p->bump) || !all_finite(wb->lo, 3) || !all_finite(wb->hi, 3) ||
+    if (!all_finite(p->d, 16) || !isfinite(p->bump) || !inside_float_range(wb->lo, 3) || !inside_float_range(wb->hi, 3) ||
         (!identity && !all_finite(o->xforms[o->nxforms - 1].m, 12))) {
         rt_diag_error(pk->diag, s->loc.file, s->loc.line, s->loc.col,
                       "a number of this shape, its extent or its group transform is " RT_TOO_LARGE);
@@ -311,12 +328,343 @@ static int add_primitive(packer *pk, const rt_scene *sc, const rt_shape *s, cons
     if (s->alpha && (m->alpha || m->procedural)) o->features.any_alpha = 1;
     if (s->cutout && (m->cut || m->procedural)) o->features.any_cutout = 1;
     if (m->procedural) o->features.any_procedural = 1;
+    if (m->procedural) {
+        rt_features *f = &o->features;
+        if (s->texture && !m->tex) f->pattern_maps |= RT_MAP_TEXTURE;
+        if (s->bump != 0 && !m->bump) f->pattern_maps |= RT_MAP_BUMP;
+        if (s->alpha && !m->alpha) f->pattern_maps |= RT_MAP_ALPHA;
+        if (s->cutout && !m->cut) f->pattern_maps |= RT_MAP_CUTOUT;
+    }
     o->nprims++;
     return 0;
 }
 
 static int pack_items(packer *pk, const rt_scene *sc, rt_shape *const *items, int n, const rt_mat4 *o2w,
                       int depth);
+
+/* ---- CSG (extensions.md 5) ----
+ * A CSG object is one top-level prim of type RT_PRIM_CSG (added where the
+ * #csg_begin stands, so it takes part in the acceleration structure like any
+ * object). Its member primitives are packed after every top-level object
+ * (rt_pack_scene), each object's members contiguous, with prim.csg their
+ * parent node; the tree goes to csg_nodes in evaluation order (layout.h
+ * rt_csg_node). An operand holding several shapes (a group, a macro or a
+ * rayfile instance) is their union, as a balanced tree of union nodes.
+ *
+ * The object's bounds are those of what can be visible: a visible point is on
+ * a member's surface, so with V(X) the box of X's visible surface and S(X) the
+ * box of X's solid (a triangle's is empty: no inside; inv's is unbounded):
+ *   union, xor    V = V(a) u V(b)                  S = S(a) u S(b) (xor: a superset)
+ *   intersection  V = V(a) n S(b)  u  V(b) n S(a)  S = S(a) n S(b)
+ *   difference    V = V(a)  u  V(b) n S(a)         S = S(a)
+ *   inv           V = V(a)                         S = everything
+ * so an inverted solid is bounded by its members' surfaces too. */
+
+typedef struct csg_pending {
+    const rt_scene *sc;
+    const rt_shape *s;
+    rt_mat4 o2w;
+    int depth;
+    int prim; /* its top-level prim */
+} csg_pending;
+
+typedef struct csg_box {
+    double lo[3], hi[3];
+    int empty, all; /* all: unbounded */
+} csg_box;
+
+typedef struct csg_tmp {
+    int op, c[2]; /* c: a csg_tmp index >= 0, RT_CSG_EMPTY or RT_CSG_MEMBER(prim) */
+    int need;     /* evaluation stack entries (Sethi-Ullman: the deeper subtree first) */
+    int loop;     /* crossings a ray can make with the members */
+    int first_prim, end_prim;
+    csg_box vis, solid;
+    int out;      /* index in csg_nodes */
+} csg_tmp;
+
+typedef struct csg_builder {
+    packer *pk;
+    csg_tmp *t;
+    int n, cap;
+} csg_builder;
+
+static csg_box box_none(void)
+{
+    csg_box b;
+    memset(&b, 0, sizeof b);
+    b.empty = 1;
+    return b;
+}
+
+static csg_box box_union(csg_box a, csg_box b)
+{
+    if (a.all || b.empty) return a;
+    if (b.all || a.empty) return b;
+    for (int k = 0; k < 3; k++) a.lo[k] = fmin(a.lo[k], b.lo[k]), a.hi[k] = fmax(a.hi[k], b.hi[k]);
+    return a;
+}
+
+static csg_box box_inter(csg_box a, csg_box b)
+{
+    if (a.all || b.empty) return b;
+    if (b.all || a.empty) return a;
+    for (int k = 0; k < 3; k++) {
+        a.lo[k] = fmax(a.lo[k], b.lo[k]), a.hi[k] = fmin(a.hi[k], b.hi[k]);
+        if (a.lo[k] > a.hi[k]) return box_none();
+    }
+    return a;
+}
+
+/* what a child reference contributes */
+typedef struct csg_info {
+    csg_box vis, solid;
+    int need, loop, first_prim, end_prim, is_node;
+} csg_info;
+
+static csg_info csg_child(const csg_builder *B, int c)
+{
+    csg_info r;
+    memset(&r, 0, sizeof r);
+    r.vis = r.solid = box_none();
+    r.first_prim = INT_MAX, r.end_prim = INT_MIN;
+    if (c >= 0) {
+        const csg_tmp *t = &B->t[c];
+        r.vis = t->vis, r.solid = t->solid, r.need = t->need, r.loop = t->loop;
+        r.first_prim = t->first_prim, r.end_prim = t->end_prim, r.is_node = 1;
+    } else if (c != RT_CSG_EMPTY) {
+        int m = RT_CSG_MEMBER(c);
+        const rt_packed *o = B->pk->out;
+        const rt_bounds *b = &o->bounds[m];
+        r.vis.empty = 0;
+        for (int k = 0; k < 3; k++) r.vis.lo[k] = b->lo[k], r.vis.hi[k] = b->hi[k];
+        int type = o->prims[m].type;
+        r.solid = type == RT_PRIM_TRIANGLE ? box_none() : r.vis; /* a triangle has no inside */
+        r.loop = type == RT_PRIM_TORUS ? 4 : type == RT_PRIM_TRIANGLE ? 1 : 2;
+        r.first_prim = m, r.end_prim = m + 1;
+    }
+    return r;
+}
+
+/* A new node over children a, b (b = RT_CSG_EMPTY for inv); returns its index or -1 (out of memory). */
+static int csg_node(csg_builder *B, int op, int a, int b)
+{
+    if (grow((void **)&B->t, &B->cap, B->n + 1, sizeof(csg_tmp))) return -1;
+    csg_info A = csg_child(B, a), Bc = csg_child(B, b);
+    csg_tmp *t = &B->t[B->n];
+    memset(t, 0, sizeof *t);
+    t->op = op, t->c[0] = a, t->c[1] = b;
+    switch (op) {
+    case RT_CSG_OP_INTERSECTION:
+        t->vis = box_union(box_inter(A.vis, Bc.solid), box_inter(Bc.vis, A.solid));
+        t->solid = box_inter(A.solid, Bc.solid);
+        break;
+    case RT_CSG_OP_DIFFERENCE:
+        t->vis = box_union(A.vis, box_inter(Bc.vis, A.solid));
+        t->solid = A.solid;
+        break;
+    case RT_CSG_OP_INV:
+        t->vis = A.vis;
+        t->solid = box_none();
+        t->solid.empty = 0, t->solid.all = 1;
+        break;
+    default: /* union, xor */
+        t->vis = box_union(A.vis, Bc.vis);
+        t->solid = box_union(A.solid, Bc.solid);
+    }
+    if (A.is_node && Bc.is_node) {
+        int hi = A.need > Bc.need ? A.need : Bc.need, lo = A.need > Bc.need ? Bc.need : A.need;
+        t->need = hi > lo + 1 ? hi : lo + 1;
+    } else {
+        t->need = A.is_node ? A.need : Bc.is_node ? Bc.need : 1;
+    }
+    t->loop = A.loop + Bc.loop;
+    t->first_prim = A.first_prim < Bc.first_prim ? A.first_prim : Bc.first_prim;
+    t->end_prim = A.end_prim > Bc.end_prim ? A.end_prim : Bc.end_prim;
+    return B->n++;
+}
+
+static int csg_build(csg_builder *B, const rt_scene *sc, const rt_shape *s, const rt_mat4 *o2w, int depth, int *ref);
+
+/* The union of shape items (RT_CSG_EMPTY for none), as a balanced tree. */
+static int csg_items(csg_builder *B, const rt_scene *sc, rt_shape *const *items, int n, const rt_mat4 *o2w,
+                     int depth, int *ref)
+{
+    *ref = RT_CSG_EMPTY;
+    if (n <= 0) return 0;
+    int *refs = malloc(sizeof(int) * (size_t)n);
+    if (!refs) {
+        rt_diag_error(B->pk->diag, items[0]->loc.file, items[0]->loc.line, items[0]->loc.col, "out of memory");
+        return 2;
+    }
+    int m = 0;
+    for (int i = 0; i < n; i++) {
+        int r = csg_build(B, sc, items[i], o2w, depth, &refs[m]);
+        if (r) {
+            free(refs);
+            return r;
+        }
+        if (refs[m] != RT_CSG_EMPTY) m++;
+    }
+    while (m > 1) {
+        int k = 0;
+        for (int i = 0; i < m; i += 2) {
+            if (i + 1 == m) {
+                refs[k++] = refs[i];
+                continue;
+            }
+            int u = csg_node(B, RT_CSG_OP_UNION, refs[i], refs[i + 1]);
+            if (u < 0) {
+                free(refs);
+                rt_diag_error(B->pk->diag, items[0]->loc.file, items[0]->loc.line, items[0]->loc.col, "out of memory");
+                return 2;
+            }
+            refs[k++] = u;
+        }
+        m = k;
+    }
+    if (m == 1) *ref = refs[0];
+    free(refs);
+    return 0;
+}
+
+static int csg_build(csg_builder *B, const rt_scene *sc, const rt_shape *s, const rt_mat4 *o2w, int depth, int *ref)
+{
+    packer *pk = B->pk;
+    if (depth > 256) {
+        rt_diag_error(pk->diag, s->loc.file, s->loc.line, s->loc.col, "shapes nested more than 256 deep");
+        return 2;
+    }
+    switch (s->kind) {
+    case RT_SHAPE_GROUP: {
+        rt_mat4 m;
+        rt_mat4_mul(o2w, &s->xform, &m);
+        return csg_items(B, sc, s->children, s->nchildren, &m, depth + 1, ref);
+    }
+    case RT_SHAPE_MACRO_INSTANCE: {
+        const rt_macro *mac = &sc->macros[s->ref];
+        return csg_items(B, sc, mac->children, mac->nchildren, o2w, depth + 1, ref);
+    }
+    case RT_SHAPE_RAYFILE_INSTANCE: {
+        const rt_scene *inc = sc->includes[s->ref].scene;
+        return csg_items(B, inc, inc->shapes, inc->nshapes, o2w, depth + 1, ref);
+    }
+    case RT_SHAPE_CSG: {
+        int a = RT_CSG_EMPTY, b = RT_CSG_EMPTY;
+        int r = s->nchildren > 0 ? csg_build(B, sc, s->children[0], o2w, depth + 1, &a) : 0;
+        if (!r && s->csg_op != RT_CSG_INV && s->nchildren > 1) r = csg_build(B, sc, s->children[1], o2w, depth + 1, &b);
+        if (r) return r;
+        *ref = csg_node(B, (int)s->csg_op, a, b);
+        if (*ref < 0) {
+            rt_diag_error(pk->diag, s->loc.file, s->loc.line, s->loc.col, "out of memory");
+            return 2;
+        }
+        return 0;
+    }
+    default: {
+        int base = material_offset(pk, sc);
+        if (base < 0) {
+            if (base == -1) rt_diag_error(pk->diag, s->loc.file, s->loc.line, s->loc.col, "out of memory");
+            return 2;
+        }
+        int r = add_primitive(pk, sc, s, o2w, base);
+        if (r) return r;
+        *ref = RT_CSG_MEMBER(pk->out->nprims - 1);
+        return 0;
+    }
+    }
+}
+
+/* Appends node i's subtree to csg_nodes in evaluation order; returns its index or -1. */
+static int csg_emit(csg_builder *B, int i, int *cap)
+{
+    rt_packed *o = B->pk->out;
+    int first = o->ncsg_nodes;
+    int c0 = B->t[i].c[0], c1 = B->t[i].c[1];
+    int swap = c0 >= 0 && c1 >= 0 && B->t[c1].need > B->t[c0].need;
+    int order[2] = {swap ? c1 : c0, swap ? c0 : c1};
+    for (int k = 0; k < 2; k++)
+        if (order[k] >= 0 && csg_emit(B, order[k], cap) < 0) return -1;
+    if (grow((void **)&o->csg_nodes, cap, o->ncsg_nodes + 1, sizeof(rt_csg_node))) return -1;
+    const csg_tmp *t = &B->t[i];
+    int me = o->ncsg_nodes++;
+    rt_csg_node *nd = &o->csg_nodes[me];
+    memset(nd, 0, sizeof *nd);
+    nd->op = t->op | (swap ? RT_CSG_SWAP : 0);
+    for (int k = 0; k < 2; k++) {
+        int c = t->c[k];
+        nd->child[k] = c >= 0 ? B->t[c].out : c;
+        if (c < RT_CSG_EMPTY) o->prims[RT_CSG_MEMBER(c)].csg = me;
+    }
+    nd->first_node = first;
+    nd->first_prim = t->end_prim > t->first_prim ? t->first_prim : 0;
+    nd->nprims = t->end_prim > t->first_prim ? t->end_prim - t->first_prim : 0;
+    nd->loop = t->loop + 2; /* the margin */
+    B->t[i].out = me;
+    return me;
+}
+
+/* Packs the members and the tree of the CSG object whose top-level prim is c->prim. */
+static int csg_pack(packer *pk, const csg_pending *c, int *cap_nodes)
+{
+    csg_builder B = {.pk = pk};
+    int root;
+    int r = csg_build(&B, c->sc, c->s, &c->o2w, c->depth, &root);
+    const rt_loc *l = &c->s->loc;
+    if (!r && B.t[root].need > RT_CSG_STACK) {
+        rt_diag_error(pk->diag, l->file, l->line, l->col, "CSG tree too large to evaluate (more than %d levels)",
+                      RT_CSG_STACK);
+        r = 2;
+    }
+    int out = -1;
+    if (!r && (out = csg_emit(&B, root, cap_nodes)) < 0) {
+        rt_diag_error(pk->diag, l->file, l->line, l->col, "out of memory");
+        r = 2;
+    }
+    if (!r) {
+        rt_packed *o = pk->out;
+        rt_prim *p = &o->prims[c->prim];
+        memcpy(&p->d[0], &out, sizeof out);
+        rt_bounds *b = &o->bounds[c->prim];
+        const csg_box *v = &B.t[root].vis;
+        for (int k = 0; k < 3; k++) {
+            /* nothing can be visible: a point box (a ray through it finds no boundary) */
+            b->lo[k] = v->empty ? 0.0f : (float)v->lo[k];
+            b->hi[k] = v->empty ? 0.0f : (float)v->hi[k];
+        }
+    }
+    free(B.t);
+    return r;
+}
+
+/* The top-level prim of a CSG object; its members come later (csg_pack). */
+static int add_csg_object(packer *pk, const rt_scene *sc, const rt_shape *s, const rt_mat4 *o2w, int depth)
+{
+    rt_packed *o = pk->out;
+    if (o->nprims >= pk->max_prims) {
+        rt_diag_error(pk->diag, s->loc.file, s->loc.line, s->loc.col,
+                      "scene expands to more than %d primitives (macro or rayfile instancing?)", pk->max_prims);
+        return 2;
+    }
+    int cap = pk->cap_prims;
+    if (grow((void **)&o->prims, &pk->cap_prims, o->nprims + 1, sizeof(rt_prim)) ||
+        grow((void **)&o->bounds, &cap, o->nprims + 1, sizeof(rt_bounds)) ||
+        grow((void **)&pk->csg, &pk->cap_csg, pk->ncsg + 1, sizeof(csg_pending))) {
+        rt_diag_error(pk->diag, s->loc.file, s->loc.line, s->loc.col, "out of memory");
+        return 2;
+    }
+    rt_prim *p = &o->prims[o->nprims];
+    memset(p, 0, sizeof *p);
+    p->type = RT_PRIM_CSG;
+    p->xform = p->pattern_xform = p->csg = -1;
+    memset(&o->bounds[o->nprims], 0, sizeof(rt_bounds));
+    csg_pending *c = &pk->csg[pk->ncsg++];
+    c->sc = sc, c->s = s, c->o2w = *o2w, c->depth = depth, c->prim = o->nprims;
+    o->features.prim_types[RT_PRIM_CSG]++;
+    o->features.any_csg = 1;
+    o->nprims++;
+    return 0;
+}
+
 
 static int pack_item(packer *pk, const rt_scene *sc, const rt_shape *s, const rt_mat4 *o2w, int depth)
 {
@@ -344,9 +692,7 @@ static int pack_item(packer *pk, const rt_scene *sc, const rt_shape *s, const rt
         return pack_items(pk, inc, inc->shapes, inc->nshapes, o2w, depth + 1);
     }
     case RT_SHAPE_CSG:
-        /* Rendered as its plain operands until CSG evaluation lands (issue 5). */
-        pk->out->features.any_csg = 1;
-        return pack_items(pk, sc, s->children, s->nchildren, o2w, depth + 1);
+        return add_csg_object(pk, sc, s, o2w, depth);
     default:
         return add_primitive(pk, sc, s, o2w, base);
     }
@@ -388,6 +734,31 @@ static int pack_lights(const rt_scene *s, const rt_pack_opts *opts, rt_packed *o
     return 0;
 }
 
+/* What a list of shape items expands to, counted up to just past the
+ * limits before anything is allocated: macros that instance one another
+ * many times over would otherwise fill memory before the primitive limit
+ * is reached or, empty, take forever (issue 9). */
+typedef struct expansion {
+    double prims, items, max_prims, max_items;
+} expansion;
+
+static void count_expansion(const rt_scene *sc, rt_shape *const *items, int n, int depth, expansion *e)
+{
+    for (int i = 0; i < n && e->prims <= e->max_prims && e->items <= e->max_items && depth <= 256; i++) {
+        const rt_shape *s = items[i];
+        e->items++;
+        if (s->kind == RT_SHAPE_GROUP || s->kind == RT_SHAPE_CSG)
+            count_expansion(sc, s->children, s->nchildren, depth + 1, e);
+        else if (s->kind == RT_SHAPE_MACRO_INSTANCE)
+            count_expansion(sc, sc->macros[s->ref].children, sc->macros[s->ref].nchildren, depth + 1, e);
+        else if (s->kind == RT_SHAPE_RAYFILE_INSTANCE)
+            count_expansion(sc->includes[s->ref].scene, sc->includes[s->ref].scene->shapes,
+                            sc->includes[s->ref].scene->nshapes, depth + 1, e);
+        else
+            e->prims++;
+    }
+}
+
 int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag, rt_packed *out)
 {
     memset(out, 0, sizeof *out);
@@ -395,9 +766,24 @@ int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag
     pk.max_prims = opts && opts->max_prims > 0 ? opts->max_prims : RT_DEFAULT_MAX_PRIMS;
     rt_pack_opts defaults = {.light_radius = 0.1};
     if (!opts) opts = &defaults;
+    expansion ex = {0, 0, pk.max_prims, 4.0 * pk.max_prims};
+    for (int i = 0; i < scene->nshapes; i++) {
+        count_expansion(scene, scene->shapes + i, 1, 0, &ex);
+        if (ex.prims > ex.max_prims || ex.items > ex.max_items) {
+            const rt_loc *at = &scene->shapes[i]->loc;
+            rt_diag_error(diag, at->file, at->line, at->col, "scene expands to more than %.0f %s (macro or rayfile instancing?)",
+                          ex.prims > ex.max_prims ? ex.max_prims : ex.max_items,
+                          ex.prims > ex.max_prims ? "primitives" : "shape items");
+            return 2;
+        }
+    }
     rt_mat4 id;
     rt_mat4_identity(&id);
     int r = material_offset(&pk, scene) < 0 ? 2 : pack_items(&pk, scene, scene->shapes, scene->nshapes, &id, 0);
+    out->nobjects = out->nprims;
+    int cap_csg_nodes = 0;
+    for (int i = 0; !r && i < pk.ncsg; i++) r = csg_pack(&pk, &pk.csg[i], &cap_csg_nodes);
+    free(pk.csg);
     const rt_camera *c = &scene->camera;
     if (!r && (!fit_float(c->eye, 3) || !fit_float(scene->background, 3) || !fit_float(scene->ambient, 3) ||
                (scene->has_focal_blur && (!fit_float(&scene->focus, 1) || !fit_float(&scene->aperture, 1))))) {
@@ -412,11 +798,11 @@ int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag
         return r;
     }
     rt_bounds *sb = &out->scene_bounds;
-    if (out->nprims == 0) {
+    if (out->nobjects == 0) {
         memset(sb, 0, sizeof *sb);
     } else {
         *sb = out->bounds[0];
-        for (int i = 1; i < out->nprims; i++)
+        for (int i = 1; i < out->nobjects; i++)
             for (int k = 0; k < 3; k++) {
                 sb->lo[k] = fminf(sb->lo[k], out->bounds[i].lo[k]);
                 sb->hi[k] = fmaxf(sb->hi[k], out->bounds[i].hi[k]);
@@ -427,6 +813,11 @@ int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag
     if (!out->bounds) out->bounds = calloc(1, sizeof(rt_bounds));
     if (!out->xforms) out->xforms = calloc(1, sizeof(rt_xform));
     if (!out->materials) out->materials = calloc(1, sizeof(rt_dev_material));
+    if (!out->csg_nodes) out->csg_nodes = calloc(1, sizeof(rt_csg_node));
+    if (!out->textures) out->textures = calloc(1, sizeof(rt_dev_texture));
+    if (!out->texels) out->texels = calloc(3, sizeof(float));
+    if (!out->patterns) out->patterns = calloc(1, sizeof(rt_dev_pattern));
+    if (!out->gradient_keys) out->gradient_keys = calloc(4, sizeof(float));
     return 0;
 }
 
@@ -437,5 +828,7 @@ void rt_packed_free(rt_packed *p)
     free(p->xforms);
     free(p->materials);
     free(p->lights);
+    free(p->csg_nodes);
+    rt_pack_maps_free(p);
     memset(p, 0, sizeof *p);
 }

@@ -28,15 +28,33 @@ typedef struct rt_features {
     int any_reflect;               /* some material has specular > 0 */
     int any_transmit;              /* some material has ktrans > 0 */
     int any_csg, any_texture, any_bump, any_alpha, any_cutout, any_procedural;
+    int pattern_maps;              /* RT_MAP_* bits of the maps some shape takes from a -p pattern */
 } rt_features;
+
+/* rt_features.pattern_maps */
+#define RT_MAP_TEXTURE 1
+#define RT_MAP_BUMP 2
+#define RT_MAP_ALPHA 4
+#define RT_MAP_CUTOUT 8
 
 typedef struct rt_packed {
     rt_prim *prims;         int nprims;
-    rt_bounds *bounds;      /* world bounds, one per prim */
+    int nobjects;           /* top-level objects: prims[0 .. nobjects); CSG members follow them */
+    rt_bounds *bounds;      /* world bounds, one per prim (a CSG object's: what of it can be visible) */
+    rt_csg_node *csg_nodes; int ncsg_nodes; /* CSG trees (layout.h) */
     rt_xform *xforms;       int nxforms;
     rt_dev_material *materials; int nmaterials;
     rt_dev_light *lights;    int nlights;
-    rt_bounds scene_bounds; /* union of all prim bounds (empty scene: the origin) */
+    /* map sources (host/pack/maps.c): images (each once) with their texels
+     * (RGB, 3 floats each), -p patterns with their gradient keys (t r g b),
+     * and the OpenCL C of each distinct -pf expression (RT_PF_EXPR_<k>) */
+    rt_dev_texture *textures; int ntextures;
+    float *texels;           size_t ntexels;
+    rt_dev_pattern *patterns; int npatterns;
+    float *gradient_keys;    int ngradient_keys;
+    char **exprs;            int nexprs;
+    const rt_image **texture_images; /* source of each texture (borrowed from the scene) */
+    rt_bounds scene_bounds; /* union of the top-level objects' bounds (empty scene: the origin) */
     rt_features features;
 } rt_packed;
 

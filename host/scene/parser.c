@@ -937,6 +937,9 @@ static int parse_include(parser *p, const rt_token *dir)
     if (p->depth + 1 > p->ld->max_depth)
         return error_at(p, fp->line, fp->col, "include depth exceeds %d (including '%s')", p->ld->max_depth,
                         fp->text);
+    if (++p->ld->nincluded > RT_MAX_INCLUDED_FILES)
+        return error_at(p, fp->line, fp->col, "more than %d included files read for one scene (including '%s'; "
+                        "files that include the same file over and over?)", RT_MAX_INCLUDED_FILES, fp->text);
     p->frame.include_loc = (rt_loc){p->file, fp->line, fp->col};
     rt_file_id id = rt_file_identity(path);
     for (const rt_parse_frame *fr = &p->frame; fr; fr = fr->parent)

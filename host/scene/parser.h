@@ -27,7 +27,12 @@ typedef struct rt_loader {
     rt_diag *diag;
     rt_scene *root;    /* owns the interned file names of every scene */
     int max_depth;     /* of includes */
+    int nincluded;     /* files read for #rayfile_include, at most RT_MAX_INCLUDED_FILES */
 } rt_loader;
+
+/* Each include is read and kept anew, so a few files that include one
+ * another twice over would make 2^32 scenes at depth 32: a load stops here. */
+#define RT_MAX_INCLUDED_FILES 4096
 
 /* Parses and links the text of one file into `scene` (zero-initialised).
  * `file` is interned in ld->root. `parent` is NULL for the top file, which

@@ -155,7 +155,7 @@ static int load(const char *text, size_t len, const char *name, rt_file_id id,
         return 2;
     }
     rt_loader ld = {diag, s, opts && opts->max_include_depth > 0 ? opts->max_include_depth
-                                                                 : DEFAULT_MAX_INCLUDE_DEPTH};
+                                                                 : DEFAULT_MAX_INCLUDE_DEPTH, 0};
     if (rt_parse_file_text(&ld, s, text, len, file, id, NULL) != 0) {
         rt_scene_free(s);
         return 2;

@@ -1,0 +1,703 @@
+"""rtcl.farm: render a scene on a Dask cluster (dask.distributed).
+
+    from rtcl import farm
+    img = farm.render("scene.ray", "-z", 1920, 1080, "-j", 64, scheduler="tcp://host:8786")
+    img = farm.render("scene.ray", "-z", 64, 48, workers=2)          # a LocalCluster for the call
+    imgs = farm.map_renders(client, [("a.ray", ["-j", 4]), ("a.ray", ["-j", 16])])
+
+    python -m rtcl.farm SCENE -d OUT [--scheduler ADDR | --workers N]
+                        [--tile-pixels K] [--passes P] [--retries R] [rt options...]
+
+The image is cut into tasks by tiles (row-major pixel ranges) and sample
+passes (disjoint ranges of the counter-based sample index). Each task returns
+the kernel's fixed-point int64 sums (2^-32 units) of its samples for its
+pixels; the client adds them up and divides once (renderer.fix_mean), so the
+image is bit-identical to a single-process render of the same scene, options
+and seed on the same kind of device, whatever the split. The client adds a
+tile's passes in pass order, but int64 addition is exact, associative and
+commutative (even where it wraps), so no arrival order could change a bit.
+
+Workers need no shared disk: the scene file and every file it includes
+(#rayfile_include -f) or maps (#material -t -u -a -x), recursively, are read on
+the client into a SceneFiles bundle (same relative layout; absolute paths
+rewritten to relative ones) that is uploaded to the cluster once. A worker
+writes the bundle into a temporary directory, opens a Session on it, deletes
+the directory, and keeps the Session (and its OpenCL context, queue and the
+kernel program built for the scene's build options) for later tasks. The scene
+is opened on the client first, so a scene error is raised there once, before
+any task is sent (or any cluster started).
+
+A worker that dies mid-render loses nothing: the scheduler re-runs its tasks on
+another worker (and `retries` re-runs tasks that raised); the result is the
+same bits.
+"""
+import contextlib
+import ctypes
+import hashlib
+import math
+import os
+import re
+import shutil
+import sys
+import tempfile
+import threading
+import time
+import uuid
+from collections import OrderedDict
+
+import numpy as np
+
+from ._lib import lib as _librt
+from .renderer import LOCAL_SIZE, build, fix_mean, render_sums
+from .session import RenderError, SceneError, Session
+
+__all__ = ["SceneFiles", "pack_scene", "render", "map_renders", "main"]
+
+DEFAULT_RETRIES = 2
+TASKS_PER_WORKER = 4  # automatic split: about this many tasks per worker (load balance vs per-task cost)
+MIN_TILE_PIXELS = 1024  # automatic split: smaller tiles cost more in overhead than they gain
+MAX_TILE_PIXELS = 1 << 20  # automatic split: a task's result is 24 bytes a pixel (24 MiB here)
+
+# ---------------------------------------------------------------------------
+# The files a scene needs
+
+_TOKEN = re.compile(rb"[^ \t\n\r\v\f]+")  # rt's lexer: runs of non-space bytes (C locale isspace)
+_MAP_FLAGS = {b"-t", b"-u", b"-a", b"-x"}  # #material flags naming image files
+_MATERIAL_VALUE_FLAGS = {b"-n", b"-po", b"-pp", b"-pg", b"-pf", b"-ps", b"-pa"}  # take a (non-file) value
+
+
+def _tokens(text):
+    """(offset, token) of each token rt's lexer returns, comments removed (host/scene/lexer.c):
+    a token beginning with // drops the rest of its line; a token beginning with /* skips up to
+    and including the next token beginning with */."""
+    pos, n = 0, len(text)
+    while True:
+        m = _TOKEN.search(text, pos)
+        if not m:
+            return
+        tok, pos = m.group(), m.end()
+        if tok.startswith(b"//"):
+            nl = text.find(b"\n", pos)
+            pos = n if nl < 0 else nl
+            continue
+        if tok.startswith(b"/*"):
+            while True:
+                m = _TOKEN.search(text, pos)
+                if not m:
+                    return  # unterminated: rt reports it
+                pos = m.end()
+                if m.group().startswith(b"*/"):
+                    break
+            continue
+        yield m.start(), tok
+
+
+def _references(text):
+    """[(offset, path token, kind)] of the files a RAY text names; kind "include" or "map".
+    As the parser: nothing before #version or after #rayfile_end; flags up to a token
+    beginning with --."""
+    toks = list(_tokens(text))
+    i = 0
+    while i < len(toks) and toks[i][1] != b"#version":
+        i += 1
+    out = []
+    while i < len(toks):
+        word = toks[i][1]
+        i += 1
+        if word == b"#rayfile_end":
+            break
+        if word not in (b"#material", b"#rayfile_include"):
+            continue
+        include = word == b"#rayfile_include"
+        paths = {b"-f"} if include else _MAP_FLAGS
+        values = {b"-n"} if include else _MATERIAL_VALUE_FLAGS
+        while i < len(toks) and not toks[i][1].startswith(b"--"):
+            flag = toks[i][1]
+            if (flag in paths or flag in values) and i + 1 < len(toks):
+                if flag in paths:
+                    out.append((toks[i + 1][0], toks[i + 1][1], "include" if include else "map"))
+                i += 2
+            else:
+                i += 1
+    return out
+
+
+def _c_join(base_file, token):
+    """The path librt opens for `token` named in `base_file` (parser.c join_path)."""
+    if token.startswith("/"):
+        return token
+    d = os.path.dirname(base_file)
+    if not d:
+        return token
+    while token.startswith("./"):
+        token = token[2:]
+    return d + ("" if d.endswith("/") else "/") + token
+
+
+class SceneFiles:
+    """A scene and every file it includes or maps, as bytes, in their relative layout.
+
+    files: {relative posix path: bytes}; main: the relative path of the top .ray file;
+    digest: sha256 of the whole; origin: the path it was packed from (for messages).
+    Plain data: picklable, sent to workers once per render."""
+
+    def __init__(self, main, files, origin=None):
+        for rel in files:
+            parts = rel.split("/")
+            if rel.startswith("/") or ".." in parts or "" in parts:
+                raise ValueError(f"bad path in a scene bundle: {rel!r}")
+        if main not in files:
+            raise ValueError(f"{main!r} is not in the bundle")
+        self.main, self.files, self.origin = main, dict(files), origin
+        h = hashlib.sha256(main.encode())
+        for rel in sorted(self.files):
+            data = self.files[rel]
+            h.update(b"\0%d:%s\0" % (len(data), rel.encode()))
+            h.update(data)
+        self.digest = h.hexdigest()
+
+    @property
+    def size(self):
+        return sum(len(d) for d in self.files.values())
+
+    def materialize(self, root):
+        """Writes the files under `root`; returns the path of the top .ray file."""
+        for rel, data in self.files.items():
+            p = os.path.join(root, *rel.split("/"))
+            os.makedirs(os.path.dirname(p), exist_ok=True)
+            with open(p, "wb") as f:
+                f.write(data)
+        return os.path.join(root, *self.main.split("/"))
+
+    @contextlib.contextmanager
+    def materialized(self):
+        """with bundle.materialized() as path: a temporary copy, deleted afterwards."""
+        tmp = tempfile.mkdtemp(prefix="rtcl-scene-")
+        try:
+            yield self.materialize(tmp)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+    def __repr__(self):
+        return f"SceneFiles({self.origin or self.main!r}: {len(self.files)} files, {self.size} bytes)"
+
+
+def pack_scene(scene):
+    """Reads `scene` and, recursively, every file it includes (#rayfile_include -f) or maps
+    (#material -t -u -a -x) into a SceneFiles. Paths are resolved as librt does (relative to
+    the naming file's directory). Files that do not exist are left out (librt warns about a
+    missing map and fails on a missing include the same way with or without them). The layout
+    is relative to the deepest directory holding them all; a reference that would not reach
+    its file in that layout (an absolute path, `..` through a symlink) is rewritten."""
+    scene = os.fspath(scene)
+    texts, binaries, refs = {}, {}, {}  # real path -> bytes; real path -> [(offset, token, target)]
+    top = os.path.realpath(scene)
+    stack = [(scene, top)]
+    while stack:
+        cpath, real = stack.pop()
+        if real in texts:
+            continue
+        with open(cpath, "rb") as f:
+            texts[real] = f.read()
+        binaries.pop(real, None)
+        refs[real] = []
+        for off, tok, kind in _references(texts[real]):
+            target_c = _c_join(cpath, os.fsdecode(tok))
+            if not os.path.isfile(target_c):
+                continue
+            target = os.path.realpath(target_c)
+            refs[real].append((off, tok, target))
+            if kind == "include":
+                stack.append((target_c, target))
+            elif target not in texts and target not in binaries:
+                with open(target_c, "rb") as f:
+                    binaries[target] = f.read()
+    everything = {**binaries, **texts}
+    root = os.path.commonpath([os.path.dirname(p) for p in everything])
+    rel = {p: os.path.relpath(p, root).replace(os.sep, "/") for p in everything}
+    files = {rel[p]: data for p, data in binaries.items()}
+    for p, data in texts.items():
+        here = os.path.dirname(rel[p])
+        for off, tok, target in sorted(refs[p], reverse=True):
+            tok_s = os.fsdecode(tok)
+            if not tok_s.startswith("/") and os.path.normpath(os.path.join(here, tok_s)) == rel[target]:
+                continue  # reaches its file in the shipped layout as written
+            new = os.path.relpath(rel[target], here or ".").encode()
+            data = data[:off] + new + data[off + len(tok):]
+        files[rel[p]] = data
+    return SceneFiles(rel[top], files, origin=scene)
+
+
+# ---------------------------------------------------------------------------
+# Client side: check the scene, plan tasks
+
+
+def _packed_digest(session):
+    """sha256 of what the kernel gets: its defines and every buffer librt packed."""
+    h = hashlib.sha256(session.defines.encode())
+    for name in session.kernel_buffers():
+        data = session.buffer(name)
+        h.update(b"\0%d:%s\0" % (len(data), name.encode()))
+        h.update(data)
+    return h.hexdigest()
+
+
+class _Job:
+    """One scene + options, opened on the client: the facts tasks are checked against."""
+
+    def __init__(self, scene, options):
+        self.options = tuple(str(o) for o in options)
+        if isinstance(scene, SceneFiles):
+            self.bundle = scene
+            with scene.materialized() as path:
+                self._open(path)
+        else:
+            self._open(scene)  # the user's own paths in any error message
+            self.bundle = pack_scene(scene)
+
+    def _open(self, path):
+        with Session(path, *self.options) as s:  # SceneError here: before any task
+            self.width, self.height, self.samples = s.width, s.height, s.samples
+            self.diagnostics = list(s.diagnostics)
+            self.nwarnings = len(s.warnings)
+            self.packed = _packed_digest(s)
+
+    @property
+    def npixels(self):
+        return self.width * self.height
+
+
+def _ranges(total, parts):
+    """`parts` contiguous near-equal ranges (first, count) of range(total)."""
+    parts = max(1, min(parts, total))
+    bounds = [total * i // parts for i in range(parts + 1)]
+    return [(bounds[i], bounds[i + 1] - bounds[i]) for i in range(parts)]
+
+
+def plan(npixels, samples, nworkers=1, tile_pixels=None, passes=None):
+    """(tiles, passes): lists of (first, count) pixel ranges and sample ranges. None picks
+    about TASKS_PER_WORKER tasks per worker: tiles of MIN_TILE_PIXELS to MAX_TILE_PIXELS (a
+    multiple of the 64-wide work-group), then sample passes if the image has too few tiles."""
+    want = TASKS_PER_WORKER * max(1, nworkers)
+    if tile_pixels is None:
+        k = min(MAX_TILE_PIXELS, max(MIN_TILE_PIXELS, math.ceil(npixels / want)))
+        tile_pixels = (k + LOCAL_SIZE - 1) // LOCAL_SIZE * LOCAL_SIZE
+    if tile_pixels < 1:
+        raise ValueError("tile_pixels must be >= 1")
+    tiles = [(p, min(tile_pixels, npixels - p)) for p in range(0, npixels, tile_pixels)]
+    if passes is None:
+        passes = math.ceil(want / len(tiles))
+    if passes < 1:
+        raise ValueError("passes must be >= 1")
+    return tiles, _ranges(samples, passes)
+
+
+# ---------------------------------------------------------------------------
+# Worker side
+
+_worker_lock = threading.Lock()  # one render at a time per worker process (one device)
+_device = None  # (ctx, queue) of this worker process
+_sessions = OrderedDict()  # (bundle digest, options) -> (Session, packed digest), a few recent ones
+MAX_SESSIONS = 4
+
+
+def _worker_device():
+    global _device
+    if _device is None:
+        import pyopencl as cl
+
+        ctx = cl.create_some_context(interactive=False)  # PYOPENCL_CTX picks the device
+        _device = (ctx, cl.CommandQueue(ctx))
+    return _device
+
+
+def _worker_session(bundle, options):
+    key = (bundle.digest, options)
+    if key in _sessions:
+        _sessions.move_to_end(key)
+        return _sessions[key]
+    tmp = tempfile.mkdtemp(prefix="rtcl-farm-")
+    try:
+        s = Session(bundle.materialize(tmp), *options)  # librt reads everything here
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    _sessions[key] = (s, _packed_digest(s))
+    while len(_sessions) > MAX_SESSIONS:
+        _sessions.popitem(last=False)[1][0].close()
+    return _sessions[key]
+
+
+def _identity(x):
+    return x
+
+
+def _render_task(bundle, options, packed, nwarnings, first_pixel, npixels, sample_first, sample_count):
+    """Runs on a worker: int64 sums (npixels, 3) and a dict of timings."""
+    import socket
+
+    with _worker_lock:
+        t0 = time.perf_counter()
+        s, digest = _worker_session(bundle, options)
+        if digest != packed:
+            raise RenderError(f"worker {socket.gethostname()}:{os.getpid()} packs {bundle.origin or bundle.main} "
+                              "differently from the client (a different rt build?): its image would differ")
+        if len(s.warnings) != nwarnings:
+            raise RenderError(f"worker {socket.gethostname()}:{os.getpid()} sees the scene differently "
+                              f"(a file not shipped?): {s.warnings}")
+        ctx, queue = _worker_device()
+        t1 = time.perf_counter()
+        build(ctx, s.build_options)  # cached per (context, build options)
+        t2 = time.perf_counter()
+        sums, _ = render_sums(s, ctx, queue, first_pixel, npixels, sample_first, sample_count)
+        t3 = time.perf_counter()
+    return sums, {"host": socket.gethostname(), "pid": os.getpid(), "setup_seconds": t1 - t0,
+                  "build_seconds": t2 - t1, "render_seconds": t3 - t2, "warnings": list(s.warnings)}
+
+
+# ---------------------------------------------------------------------------
+# Submitting
+
+
+@contextlib.contextmanager
+def connect(client=None, scheduler=None, workers=None, quiet=True):
+    """A dask Client: `client` as is; else one connected to `scheduler` (an address);
+    else a LocalCluster of `workers` (default: CPU count) processes, one thread each.
+    Those made here are closed on exit."""
+    if client is not None:
+        yield client
+        return
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        with Client(scheduler) as c:
+            yield c
+        return
+    kw = {"silence_logs": logging.ERROR} if quiet else {}
+    with LocalCluster(n_workers=workers or os.cpu_count() or 1, processes=True, threads_per_worker=1,
+                      dashboard_address=None, **kw) as cluster, Client(cluster) as c:
+        yield c
+
+
+def _nworkers(client):
+    try:
+        return max(1, len(client.scheduler_info()["workers"]))
+    except Exception:
+        return 1
+
+
+def _upload(client, bundles):
+    """One cluster-side copy of each bundle: a task returning it, so that the scheduler can
+    recompute it if the workers holding it die (scattered data could not be)."""
+    import warnings
+
+    out = {}
+    for b in bundles:
+        if b.digest not in out:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # "large object in task graph": that is the point
+                out[b.digest] = client.submit(_identity, b, pure=False, key=f"rtcl-scene-{uuid.uuid4().hex[:12]}")
+    return out
+
+
+def _gather(client, futures, on_result, progress, total):
+    """Calls on_result(tag, result) as tasks finish; cancels the rest on an error."""
+    from distributed import as_completed
+
+    done = 0
+    if progress:
+        progress(0, total)
+    try:
+        for fut, result in as_completed(list(futures), with_results=True):
+            on_result(futures.pop(fut), result)
+            done += 1
+            if progress:
+                progress(done, total)
+    finally:
+        if futures:
+            client.cancel(list(futures))
+
+
+def render(scene, *options, client=None, scheduler=None, workers=None, tile_pixels=None, passes=None,
+           retries=DEFAULT_RETRIES, progress=None, return_info=False):
+    """Renders `scene` (a path or a SceneFiles) with rt's `options` on a Dask cluster.
+
+    client / scheduler / workers: see connect(). tile_pixels: pixels per task (row-major
+    ranges); passes: sample passes per tile; None for either: automatic (plan()).
+    retries: re-runs of a task that raised (tasks of a lost worker are re-run by the
+    scheduler in any case). progress(done, total): called on the client as tasks finish.
+    Returns the (H, W, 3) float32 image, bit-identical to renderer.render of the same scene
+    and options, or (image, info) with return_info."""
+    t_start = time.perf_counter()
+    job = _Job(scene, options)  # SceneError: raised here, before any cluster or task
+    with connect(client, scheduler, workers) as c:
+        img, info = _render_job(c, job, tile_pixels, passes, retries, progress)
+    info["wall_seconds"] = time.perf_counter() - t_start
+    return (img, info) if return_info else img
+
+
+def _render_job(c, job, tile_pixels, passes, retries, progress):
+    tiles, sample_ranges = plan(job.npixels, job.samples, _nworkers(c), tile_pixels, passes)
+    total = np.zeros((job.npixels, 3), np.int64)
+    pending = [dict() for _ in tiles]  # per tile: finished passes not yet added
+    next_pass = [0] * len(tiles)
+    task_info = []
+
+    def on_result(tag, result):
+        t, p = tag
+        sums, info = result
+        task_info.append(info)
+        pending[t][p] = sums
+        p0, n = tiles[t]
+        while next_pass[t] in pending[t]:  # a tile's passes are added in pass order
+            total[p0:p0 + n] += pending[t].pop(next_pass[t])
+            next_pass[t] += 1
+
+    bundle_future = _upload(c, [job.bundle])[job.bundle.digest]
+    run = uuid.uuid4().hex[:12]
+    futures = {}
+    for t, (p0, n) in enumerate(tiles):
+        for p, (s0, sc) in enumerate(sample_ranges):
+            f = c.submit(_render_task, bundle_future, job.options, job.packed, job.nwarnings, p0, n, s0, sc,
+                         key=f"rtcl-render-{run}-t{t}-p{p}", pure=False, retries=retries)
+            futures[f] = (t, p)
+    ntasks = len(futures)
+    try:
+        _gather(c, futures, on_result, progress, ntasks)
+    finally:
+        bundle_future.release()
+    assert all(n == len(sample_ranges) for n in next_pass)
+    img = fix_mean(total, job.samples).reshape(job.height, job.width, 3)
+    info = {
+        "width": job.width, "height": job.height, "samples": job.samples,
+        "tiles": len(tiles), "passes": len(sample_ranges), "tasks": ntasks, "workers": _nworkers(c),
+        "tile_pixels": tiles[0][1], "scene_files": sorted(job.bundle.files), "scene_bytes": job.bundle.size,
+        "diagnostics": job.diagnostics,
+        "worker_warnings": sorted({w for i in task_info for w in i["warnings"]}),
+        "worker_processes": len({(i["host"], i["pid"]) for i in task_info}),
+        "setup_seconds": sum(i["setup_seconds"] for i in task_info),
+        "build_seconds": sum(i["build_seconds"] for i in task_info),
+        "render_seconds": sum(i["render_seconds"] for i in task_info),
+    }
+    return img, info
+
+
+def map_renders(client, jobs, retries=DEFAULT_RETRIES, progress=None, return_info=False):
+    """Renders each (scene, options) of `jobs` as one task on `client`'s cluster (a sweep:
+    the tradeoff tool's points). Every scene is opened on the client first, so a scene error
+    is raised before any task is sent; each distinct scene is uploaded once. Returns the
+    (H, W, 3) float32 images in the order of `jobs` (each as renderer.render gives it), or
+    (image, info) pairs with return_info (info: the worker's timings: setup_seconds,
+    build_seconds (kernel build, 0 when cached), render_seconds, host, pid)."""
+    prepared = [_Job(scene, options) for scene, options in jobs]
+    uploads = _upload(client, [j.bundle for j in prepared])
+    out = [None] * len(prepared)
+    run = uuid.uuid4().hex[:12]
+    futures = {}
+    for i, j in enumerate(prepared):
+        f = client.submit(_render_task, uploads[j.bundle.digest], j.options, j.packed, j.nwarnings,
+                          0, j.npixels, 0, j.samples, key=f"rtcl-job-{run}-{i}", pure=False, retries=retries)
+        futures[f] = i
+
+    def on_result(i, result):
+        sums, info = result
+        img = fix_mean(sums, prepared[i].samples).reshape(prepared[i].height, prepared[i].width, 3)
+        out[i] = (img, info) if return_info else img
+
+    try:
+        _gather(client, futures, on_result, progress, len(prepared))
+    finally:
+        for f in uploads.values():
+            f.release()
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Writing images (librt's writer: the same bytes as rt)
+
+_librt.rt_image_write.restype = ctypes.c_int
+_librt.rt_image_write.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_char_p,
+                                  ctypes.c_size_t]
+_librt.rt_image_format_from_path.restype = ctypes.c_int
+_librt.rt_image_format_from_path.argtypes = [ctypes.c_char_p]
+
+
+def image_format_ok(path):
+    """Whether librt can write `path` (.bmp .ppm .png .pfm, any case)."""
+    return _librt.rt_image_format_from_path(os.fsencode(path)) >= 0
+
+
+def write_image(path, img):
+    """Writes (H, W, 3) float32 linear radiance as rt does (format by extension; atomic)."""
+    img = np.ascontiguousarray(img, dtype=np.float32)
+    h, w, _ = img.shape
+    err = ctypes.create_string_buffer(1024)
+    if _librt.rt_image_write(os.fsencode(path), w, h, img.ctypes.data, err, len(err)):
+        raise OSError(err.value.decode(errors="replace") or f"cannot write {path}")
+
+
+# ---------------------------------------------------------------------------
+# Command line
+
+USAGE = """usage: python -m rtcl.farm SCENE -d OUT [--scheduler ADDR | --workers N]
+                        [--tile-pixels K] [--passes P] [--retries R] [-Q] [rt options...]
+
+Renders SCENE on a Dask cluster and writes OUT as rt does (.bmp .ppm .png .pfm).
+  -d, --dest FILE      the image to write
+  --scheduler ADDR     a running dask scheduler (tcp://host:8786)
+  --workers N          else: a local cluster of N worker processes (default: CPU count)
+  --tile-pixels K      pixels per task (default: automatic, ~%d tasks per worker)
+  --passes P           sample passes per tile (default: automatic)
+  --retries R          re-runs of a failed task (default %d; a lost worker's tasks always re-run)
+  -Q, --quiet          no progress bar
+  -H, --help           this text
+Every other option is rt's own (rt --help): -z W H, -r, -j, -h, -f, --seed, ...
+
+exit status: 0 done; 1 render, cluster or write error; 2 usage, scene or input error
+""" % (TASKS_PER_WORKER, DEFAULT_RETRIES)
+
+
+class _Usage(Exception):
+    pass
+
+
+def _parse_args(argv):
+    opts = {"scene": None, "dest": None, "scheduler": None, "workers": None, "tile_pixels": None,
+            "passes": None, "retries": DEFAULT_RETRIES, "quiet": False, "help": False}
+    valued = {"-d": "dest", "--dest": "dest", "-s": "scene", "--source": "scene", "--scheduler": "scheduler",
+              "--workers": "workers", "--tile-pixels": "tile_pixels", "--passes": "passes", "--retries": "retries"}
+    ints = {"workers": 1, "tile_pixels": 1, "passes": 1, "retries": 0}  # minimum values
+    rt = []
+    args = list(argv)
+    if args and not args[0].startswith("-"):
+        opts["scene"] = args.pop(0)
+    i = 0
+    while i < len(args):
+        a = args[i]
+        if a in ("-H", "--help"):
+            opts["help"] = True
+        elif a in valued:
+            if i + 1 >= len(args):
+                raise _Usage(f"option {a} needs a value")
+            name, v = valued[a], args[i + 1]
+            if name in ints:
+                try:
+                    v = int(v)
+                except ValueError:
+                    raise _Usage(f"option {a}: '{args[i + 1]}' is not an integer") from None
+                if v < ints[name]:
+                    raise _Usage(f"option {a}: must be >= {ints[name]}")
+            opts[name] = v
+            i += 1
+        elif a in ("-Q", "--quiet"):
+            opts["quiet"] = True
+        elif a in ("-I", "--noninteractive"):
+            pass
+        else:
+            rt.append(a)
+        i += 1
+    if opts["help"]:
+        return opts, rt
+    if opts["scene"] is None:
+        raise _Usage("no scene (python -m rtcl.farm SCENE -d OUT ...)")
+    if opts["dest"] is None:
+        raise _Usage("no destination (-d OUT)")
+    if opts["scheduler"] is not None and opts["workers"] is not None:
+        raise _Usage("--scheduler and --workers exclude each other")
+    return opts, rt
+
+
+def _fmt_time(s):
+    if s < 0 or s > 1e7:
+        return "--:--"
+    t = int(s + 0.5)
+    return f"{t // 3600}:{t // 60 % 60:02d}:{t % 60:02d}" if t >= 3600 else f"{t // 60:02d}:{t % 60:02d}"
+
+
+class ProgressBar:
+    """rt's progress line for finished tasks, on stderr: \\r-updated on a terminal, else a line per 10%."""
+
+    def __init__(self, stream=None, width=30):
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.width, self.start, self.last = width, time.perf_counter(), -100
+
+    def __call__(self, done, total):
+        pct = int(100 * done / total) if total else 100
+        if not self.tty and pct < 100 and pct - self.last < 10:
+            return
+        self.last = pct
+        el = time.perf_counter() - self.start
+        eta = el * (total - done) / done if done else -1
+        fill = int(self.width * done / total) if total else self.width
+        bar = "#" * fill + "." * (self.width - fill)
+        line = f"[{bar}] {pct:3d}%  {done}/{total} tasks  elapsed {_fmt_time(el)}  eta {_fmt_time(eta)}"
+        if self.tty:
+            self.stream.write("\r" + line + ("\n" if done == total else ""))
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    err = sys.stderr
+    try:
+        opts, rt_opts = _parse_args(argv)
+    except _Usage as e:
+        err.write(f"rtcl.farm: error: {e}\n\n{USAGE}")
+        return 2
+    if opts["help"]:
+        sys.stdout.write(USAGE)
+        return 0
+    if not image_format_ok(opts["dest"]):
+        err.write(f"rtcl.farm: error: unsupported image type '{opts['dest']}' (use .bmp, .ppm, .png or .pfm)\n")
+        return 2
+    if opts["quiet"]:
+        rt_opts.append("-Q")
+    try:
+        job = _Job(opts["scene"], rt_opts)
+    except SceneError as e:
+        for d in e.diagnostics or [f"rt: error: {e}"]:
+            err.write(d + "\n")
+        return 2
+    except OSError as e:  # the scene itself opened by librt, but a file it names vanished meanwhile
+        err.write(f"rtcl.farm: error: {e}\n")
+        return 2
+    for d in job.diagnostics:
+        err.write(d + "\n")
+    quiet = opts["quiet"]
+    try:
+        with connect(None, opts["scheduler"], opts["workers"]) as c:
+            nw = _nworkers(c)
+            tiles, passes = plan(job.npixels, job.samples, nw, opts["tile_pixels"], opts["passes"])
+            if not quiet:
+                err.write(f"farm: {job.width}x{job.height}, {job.samples} samples per pixel, {len(tiles)} tiles x "
+                          f"{len(passes)} passes = {len(tiles) * len(passes)} tasks on {nw} workers; scene "
+                          f"{len(job.bundle.files)} files, {job.bundle.size} bytes\n")
+            img, _ = _render_job(c, job, tiles[0][1], len(passes), opts["retries"],
+                                 None if quiet else ProgressBar(err))
+    except KeyboardInterrupt:
+        err.write("rtcl.farm: interrupted\n")
+        return 1
+    except SceneError as e:  # the bundle did not open as the original did (should not happen)
+        err.write(f"rtcl.farm: error: {e}\n")
+        return 2
+    except Exception as e:  # a task that failed past its retries, a lost scheduler, ...
+        err.write(f"rtcl.farm: error: {type(e).__name__}: {e}\n")
+        return 1
+    try:
+        write_image(opts["dest"], img)
+    except OSError as e:
+        err.write(f"rtcl.farm: error: {e}\n")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    # Tasks must refer to rtcl.farm's functions (importable on workers, with their
+    # per-process caches), not to copies of this __main__ module's.
+    from rtcl.farm import main as _main
+
+    sys.exit(_main())

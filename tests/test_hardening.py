@@ -1,0 +1,513 @@
+"""Hardening (issue 9, extensions.md 8.6): the exit codes, each limit with a
+clear error, device faults (no platform, no device, a kernel that does not
+build, CL_OUT_OF_RESOURCES at launch, a scene larger than the device's
+memory), absurd numbers, interrupted renders (SIGINT/SIGTERM, --partial) and
+the fuzz regression corpus replayed through rt."""
+import concurrent.futures
+import os
+import pathlib
+import shutil
+import signal
+import struct
+import subprocess
+import time
+import zlib
+
+import numpy as np
+import pytest
+
+from rtutil import EXTERNAL, RT, ROOT, read_pfm, run_rt
+
+FUZZ = ROOT / "tests" / "fuzz"
+SPHERE = EXTERNAL / "hmc-rayFiles-2015" / "1.sphere.ray"
+
+HEAD = """#version HMCCS155FALL2005
+#background 0.2 0.3 0.4
+#ambient 0.2 0.2 0.2
+#camera 0 0 10  0 0 -1  0 1 0  30
+#light_point -- 1 1 1  5 5 10  1 0 0
+#material -n m -- 0.2 0.2 0.2  0.6 0.5 0.4  0.3 0.3 0.3  0 0 0  0.5 0 1
+"""
+
+# Every pixel hits the big mirror-like sphere, lit by two soft lights: a render
+# whose cost is the same all over the image (a few seconds at the sizes below).
+SLOW = HEAD + """#light_point -r 0.5 -- 0.5 0.5 0.5  -3 2 8  1 0 0
+#sphere -m m -- 0 0 -30 34
+#sphere -m m -- 1 0 2 0.5
+#sphere -m m -- -1 0.5 2 0.5
+"""
+SLOW_ARGS = ["-z", 320, 240, "-j", 16, "-h", 8, "-r", 3]
+
+
+def rt(*args, timeout=300, **env):
+    """run_rt with extra environment variables."""
+    e = dict(os.environ)
+    e.setdefault("POCL_WORK_GROUP_SPECIALIZATION", "0")
+    e.update(env)
+    return subprocess.run([str(RT), *map(str, args)], capture_output=True, text=True, timeout=timeout, env=e,
+                          stdin=subprocess.DEVNULL)
+
+
+def write(path, text):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+def files_in(d):
+    return sorted(p.name for p in d.iterdir())
+
+
+# ---- exit codes (extensions.md 8.6: 0 done; 1 device, render or write error; 2 usage, scene or input) ----
+
+@pytest.mark.parametrize("case, code, needle", [
+    ("render", 0, None),
+    ("help", 0, "usage"),
+    ("usage", 2, "unrecognized option"),
+    ("no-source", 2, "requires -s"),
+    ("scene-error", 2, "no #camera"),
+    ("missing-scene", 2, "cannot open scene file"),
+    ("missing-include", 2, "cannot open included rayfile"),
+    ("unwritable", 1, "does not exist"),
+    ("no-device", 1, "no OpenCL device matches"),
+])
+def test_exit_codes(tmp_path, case, code, needle):
+    out = tmp_path / "out" / "o.png"
+    out.parent.mkdir()
+    scene = write(tmp_path / "s.ray", HEAD + "#sphere -m m -- 0 0 0 1\n")
+    args = {
+        "render": ["-I", "-s", scene, "-d", out, "-z", 8, 6],
+        "help": ["--help"],
+        "usage": ["-I", "-s", scene, "-d", out, "--bogus"],
+        "no-source": ["-I", "-d", out],
+        "scene-error": ["-I", "-s", write(tmp_path / "e.ray", "#version HMCCS155FALL2005\n"), "-d", out],
+        "missing-scene": ["-I", "-s", tmp_path / "nope.ray", "-d", out],
+        "missing-include": ["-I", "-s", write(tmp_path / "i.ray", HEAD + "#rayfile_include -n x -f gone.ray --\n"),
+                            "-d", out],
+        "unwritable": ["-I", "-s", scene, "-d", tmp_path / "no" / "such" / "o.png", "-z", 8, 6],
+        "no-device": ["-I", "-s", scene, "-d", out, "-z", 8, 6, "--device", "no-such-device-anywhere"],
+    }[case]
+    r = run_rt(*args)
+    assert r.returncode == code, (r.returncode, r.stderr)
+    if needle:
+        assert needle in r.stdout + r.stderr
+    if code == 0 and case == "render":
+        assert out.exists()
+    else:
+        assert files_in(out.parent) == []
+
+
+# ---- limits: a clear error naming the limit, quickly, and nothing written ----
+
+@pytest.mark.parametrize("opt, needle", [
+    (["-z", 100000, 100000], "[1, 16384]"),
+    (["-z", 16385, 10], "[1, 16384]"),
+    (["-z", 10, 16385], "[1, 16384]"),
+    (["-r", 65], "[0, 64]"),
+    (["-j", 4097], "[0, 4096]"),
+    (["-h", 4097], "[0, 4096]"),
+    (["-f", 4097], "[1, 4096]"),
+    (["-j", 99999999999999999999], "not an integer"),
+    (["-c", "nan"], "not a finite number"),
+    (["-e", "inf"], "not a finite number"),
+    (["--light-radius", "1e999"], "not a finite number"),
+])
+def test_option_limits(tmp_path, opt, needle):
+    t0 = time.monotonic()
+    r = run_rt("-I", "-s", SPHERE, "-d", tmp_path / "o.png", *opt)
+    assert r.returncode == 2, r.stderr
+    assert needle in r.stderr
+    assert time.monotonic() - t0 < 30
+    assert files_in(tmp_path) == []
+
+
+@pytest.mark.parametrize("opt", [["-r", 64], ["-j", 4096], ["-h", 4096], ["-f", 4096], ["-z", 16384, 1]])
+def test_limits_themselves_are_accepted(tmp_path, opt):
+    scene = write(tmp_path / "s.ray", HEAD + "#focal_blur 10 0.1\n#sphere -m m -- 0 0 0 1\n")
+    size = [] if opt[0] == "-z" else ["-z", 1, 1]
+    r = run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "o.pfm", *size, *opt)
+    assert r.returncode == 0, r.stderr
+    assert np.isfinite(read_pfm(tmp_path / "o.pfm")).all()
+
+
+def _chain(tmp_path, n):
+    """main.ray includes c1.ray, which includes c2.ray, ... down to cn.ray: include depth n."""
+    for i in range(1, n + 1):
+        body = f"#rayfile_include -n c -f c{i + 1}.ray --\n#rayfile_instance c\n" if i < n else \
+            "#material -n m -- 0 0 0  1 1 1  0 0 0  0 0 0  0 0 1\n#sphere -m m -- 0 0 0 1\n"
+        write(tmp_path / f"c{i}.ray", "#version HMCCS155FALL2005\n" + body)
+    return write(tmp_path / "main.ray", HEAD + "#rayfile_include -n c -f c1.ray --\n#rayfile_instance c\n")
+
+
+def test_include_depth_32_is_allowed_33_is_an_error(tmp_path):
+    ok = _chain(tmp_path / "ok", 32)
+    r = run_rt("-I", "-Q", "-s", ok, "-d", tmp_path / "o.pfm", "-z", 4, 3)
+    assert r.returncode == 0, r.stderr
+    deep = _chain(tmp_path / "deep", 33)
+    r = run_rt("-I", "-Q", "-s", deep, "-d", tmp_path / "p.pfm", "-z", 4, 3)
+    assert r.returncode == 2
+    assert "c32.ray:2:" in r.stderr and "include depth exceeds 32" in r.stderr
+    assert not (tmp_path / "p.pfm").exists()
+
+
+def test_include_cycles_are_errors(tmp_path):
+    write(tmp_path / "a.ray", "#version HMCCS155FALL2005\n#rayfile_include -n b -f b.ray --\n")
+    write(tmp_path / "b.ray", "#version HMCCS155FALL2005\n#rayfile_include -n a -f ./a.ray --\n")
+    main = write(tmp_path / "main.ray", HEAD + "#rayfile_include -n a -f a.ray --\n")
+    r = run_rt("-I", "-Q", "-s", main, "-d", tmp_path / "o.png")
+    assert r.returncode == 2
+    assert "include cycle: " in r.stderr and "a.ray -> " in r.stderr
+    selfref = write(tmp_path / "self.ray", HEAD + "#rayfile_include -n me -f self.ray --\n")
+    r = run_rt("-I", "-Q", "-s", selfref, "-d", tmp_path / "o.png")
+    assert r.returncode == 2 and "include cycle" in r.stderr
+    assert not (tmp_path / "o.png").exists()
+
+
+def test_include_bomb_stops_at_the_file_limit(tmp_path):
+    """Files that include the next file twice: 2^24 parses unchecked; stopped at 4096 files."""
+    n = 24
+    for i in range(n):
+        write(tmp_path / f"f{i}.ray", "#version HMCCS155FALL2005\n"
+              f"#rayfile_include -n a -f f{i + 1}.ray --\n#rayfile_include -n b -f f{i + 1}.ray --\n")
+    write(tmp_path / f"f{n}.ray", "#version HMCCS155FALL2005\n")
+    main = write(tmp_path / "main.ray", HEAD + "#rayfile_include -n top -f f0.ray --\n")
+    t0 = time.monotonic()
+    r = run_rt("-I", "-Q", "-s", main, "-d", tmp_path / "o.png", timeout=60)
+    assert r.returncode == 2
+    assert "more than 4096 included files" in r.stderr
+    assert time.monotonic() - t0 < 30
+
+
+@pytest.mark.parametrize("empty", [False, True])
+def test_macro_bomb_fails_fast(tmp_path, empty):
+    """Macros that instance the previous one 6 times, 12 deep: 2 billion primitives (or,
+    empty, 2 billion instances of nothing): an error before memory or time runs out."""
+    text = HEAD + "#macro_begin -n l0 --\n" + ("" if empty else "#sphere -m m -- 0 0 0 1\n") + "#macro_end\n"
+    for i in range(1, 13):
+        text += f"#macro_begin -n l{i} --\n" + f"#macro_instance l{i - 1}\n" * 6 + "#macro_end\n"
+    scene = write(tmp_path / "s.ray", text + "#macro_instance l12\n")
+    t0 = time.monotonic()
+    r = run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "o.png", timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "scene expands to more than" in r.stderr and ("shape items" if empty else "primitives") in r.stderr
+    assert time.monotonic() - t0 < 60
+    assert not (tmp_path / "o.png").exists()
+
+
+# ---- absurd numbers: an error with file and line, or a finite image ----
+
+ABSURD_ERRORS = {
+    "nan radius": ("#sphere -m m -- 0 0 0 nan\n", ":7:", "expected a number, got 'nan'"),
+    "inf position": ("#sphere -m m -- inf 0 0 1\n", ":7:", "expected a number, got 'inf'"),
+    "1e309": ("#sphere -m m -- 0 0 0 1e309\n", ":7:", "out of range"),
+    "1e308 radius": ("#sphere -m m -- 0 0 0 1e308\n", ":7:", "too large for the renderer's single-precision"),
+    "1e308 position": ("#box -m m -- 1e308 0 0 1 1 1\n", ":7:", "too large"),
+    "torus extent": ("#torus -m m -- 3e38 0 0 3e38 1e38\n", ":7:", "too large"),
+    "triangle vertex": ("#triangle -m m -- 0 0 0 1 0 0 0 -1e308 0\n", ":7:", "too large"),
+    "transform": ("#group_begin -- #scale 1e30 1e30 1e30\n#sphere -m m -- 0 0 0 1e30\n#group_end\n", ":8:",
+                  "too large"),
+    "bump scale": ("#sphere -u 1e308 -m m -- 0 0 0 1\n", ":7:", "too large"),
+    "material colour": ("#material -n c -- 1e308 0 0 0 0 0 0 0 0 0 0 0 0 0 1\n#sphere -m c -- 0 0 0 1\n", ":7:",
+                        "material 'c': a number is too large"),
+    "refraction index": ("#material -n c -- 0 0 0 0 0 0 0 0 0 0 0 0 0 0.5 1e300\n#sphere -m c -- 0 0 0 1\n", ":7:",
+                         "too large"),
+    "light colour": ("#light_point -- 1e308 1 1  0 0 5  1 0 0\n#sphere -m m -- 0 0 0 1\n", ":7:", "light is too large"),
+    "attenuation": ("#light_point -- 1 1 1  0 0 5  1e300 0 0\n#sphere -m m -- 0 0 0 1\n", ":7:", "too large"),
+    "light radius": ("#light_point -r 1e300 -- 1 1 1  0 0 5  1 0 0\n#sphere -m m -- 0 0 0 1\n", ":7:", "too large"),
+    "background": ("#background 1e308 0 0\n#sphere -m m -- 0 0 0 1\n", "s.ray: error", "#background"),
+    "camera": ("#camera 1e300 0 10  0 0 -1  0 1 0  30\n#sphere -m m -- 0 0 0 1\n", "s.ray: error", "#camera"),
+    "focal blur": ("#focal_blur 1e300 1\n#sphere -m m -- 0 0 0 1\n", "s.ray: error", "#focal_blur"),
+    "singular scale": ("#group_begin -- #scale 1e-300 1e-300 1e-300\n#sphere -m m -- 0 0 0 1\n#group_end\n", ":7:",
+                       "singular"),
+    "negative radius": ("#sphere -m m -- 0 0 0 -1e308\n", ":7:", "must be > 0"),
+    "pattern numbers": ("#material -n c -p -ps 1e308 -- 0 0 0 .5 .5 .5 0 0 0 0 0 0 0 0 1\n#sphere -t -m c -- 0 0 0 1\n",
+                        ":7:", "too large"),
+    "gradient": ("#grad_begin -n g -- 1e308 1e308 0 0 -1e308 0 0 1 #grad_end\n"
+                 "#material -n c -p -pg g -- 0.2 0.2 0.2 0.5 0.5 0.5 0 0 0 0 0 0 0 0 1\n#sphere -t -m c -- 0 0 0 1\n",
+                 ":8:", "too large"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ABSURD_ERRORS))
+def test_absurd_numbers_are_scene_errors(tmp_path, name):
+    body, where, needle = ABSURD_ERRORS[name]
+    scene = write(tmp_path / "s.ray", HEAD + body)
+    r = run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "o.pfm", "-z", 8, 6)
+    assert r.returncode == 2, r.stderr
+    assert where in r.stderr and needle in r.stderr, r.stderr
+    assert not (tmp_path / "o.pfm").exists()
+
+
+ABSURD_RENDERS = {
+    "huge sphere": "#sphere -m m -- 0 0 0 1e30\n",
+    "far sphere": "#sphere -m m -- 0 0 -1e20 1e19\n",
+    "huge box": "#box -m m -- 0 0 0 1e30 1e30 1e30\n",
+    "huge cylinder": "#cylinder -c -m m -- 0 0 -1e30 1e30 1e30\n",
+    "huge torus": "#torus -m m -- 0 0 0 1e30 1e29\n",
+    "huge triangle": "#triangle -m m -- -1e30 -1e30 -5 1e30 -1e30 -5 0 1e30 -5\n",
+    "tiny sphere": "#sphere -m m -- 0 0 0 1e-30\n",
+    "scaled up and down": "#group_begin -- #scale 1e-30 1e-30 1e-30\n#sphere -m m -- 0 0 0 1e30\n#group_end\n",
+    "huge rotation": "#group_begin -- #rotate 1e308 1 1 1\n#sphere -m m -- 0 0 0 1\n#group_end\n",
+    "far light": "#light_point -- 1 1 1  1e30 0 5  0 0 0\n#sphere -m m -- 0 0 0 1\n",
+    "huge spot": "#light_spot -- 1 1 1  0 0 5  0 0 -1  1 0 0  1e300 1e300\n#sphere -m m -- 0 0 0 1\n",
+    "huge shine": "#material -n c -- 0 0 0 .5 .5 .5 .5 .5 .5 0 0 0 1e308 1e308 1\n#sphere -m c -- 0 0 0 1\n",
+    "huge index": "#material -n c -- 0 0 0 .5 .5 .5 .5 .5 .5 0 0 0 1 0.9 1e38\n#sphere -m c -- 0 0 0 1\n",
+    "far camera": "#camera 1e30 0 10  0 0 -1  0 1 0  30\n#sphere -m m -- 0 0 0 1\n",
+    "degenerate angle": "#camera 0 0 10  0 0 -1  0 1 0  1e308\n#sphere -m m -- 0 0 0 1\n",
+    "huge pattern": "#material -n c -p -pf exp(x*1e308)/x^1e38 -po 2147483647 -- "
+                    "0.2 0.2 0.2 0.5 0.5 0.5 0 0 0 0 0 0 0 0 1\n#sphere -t -m c -- 0 0 0 1\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(ABSURD_RENDERS))
+def test_absurd_but_representable_numbers_render_finite(tmp_path, name):
+    scene = write(tmp_path / "s.ray", HEAD + ABSURD_RENDERS[name])
+    r = run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "o.pfm", "-z", 16, 12, "-r", 3, "-j", 2, "-h", 2,
+               "--kernel", "generic")
+    assert r.returncode == 0, r.stderr
+    img = read_pfm(tmp_path / "o.pfm")
+    assert np.isfinite(img).all()
+
+
+# ---- device faults: a clear message and exit code 1, nothing written ----
+
+def test_no_opencl_platform(tmp_path):
+    empty = tmp_path / "vendors"
+    empty.mkdir()
+    r = rt("-I", "-Q", "-s", SPHERE, "-d", tmp_path / "o.png", "-z", 8, 6, OCL_ICD_VENDORS=str(empty))
+    assert r.returncode == 1
+    assert "no OpenCL platform found" in r.stderr
+    assert not (tmp_path / "o.png").exists()
+    r = rt("--list-devices", OCL_ICD_VENDORS=str(empty))
+    assert r.returncode == 1 and "no OpenCL platform found" in r.stderr
+
+
+@pytest.mark.parametrize("spec", ["no-such-device", "7:7"])
+def test_no_matching_device(tmp_path, spec):
+    r = run_rt("-I", "-Q", "-s", SPHERE, "-d", tmp_path / "o.png", "-z", 8, 6, "--device", spec)
+    assert r.returncode == 1
+    assert f"no OpenCL device matches --device '{spec}'" in r.stderr
+    assert not (tmp_path / "o.png").exists()
+
+
+def test_kernel_build_failure_shows_the_log_with_file_and_line(tmp_path):
+    kdir = tmp_path / "kernels"
+    shutil.copytree(ROOT / "kernels", kdir)
+    lines = (kdir / "shade.cl").read_text().splitlines(keepends=True)
+    at = min(12, len(lines))  # 1-based line of the injected error
+    lines.insert(at - 1, "this is not OpenCL C;\n")
+    (kdir / "shade.cl").write_text("".join(lines))
+    r = rt("-I", "-Q", "-s", SPHERE, "-d", tmp_path / "o.png", "-z", 8, 6, RT_KERNEL_DIR=str(kdir),
+           RT_CACHE_DIR=str(tmp_path / "cache"))
+    assert r.returncode == 1
+    assert "kernel build failed" in r.stderr
+    assert f"shade.cl:{at}:" in r.stderr, r.stderr
+    assert not (tmp_path / "o.png").exists()
+
+
+def test_out_of_resources_at_launch(tmp_path):
+    r = rt("-I", "-Q", "-s", SPHERE, "-d", tmp_path / "o.png", "-z", 8, 6, RT_TEST_FAULT="launch")
+    assert r.returncode == 1
+    assert "clEnqueueNDRangeKernel (rt_render) failed: CL_OUT_OF_RESOURCES" in r.stderr
+    assert not (tmp_path / "o.png").exists()
+
+
+@pytest.mark.parametrize("hook, needle", [
+    ({"RT_TEST_MAX_ALLOC": "1000"}, "more than the device's largest allocation (1000)"),
+    ({"RT_TEST_GLOBAL_MEM": "3000"}, "more than the device's memory (3000)"),
+])
+def test_scene_larger_than_the_device_memory(tmp_path, hook, needle):
+    spheres = "".join(f"#sphere -m m -- {i % 5} {i // 5} 0 0.3\n" for i in range(25))  # 25 * 96 bytes of prims
+    scene = write(tmp_path / "s.ray", HEAD + spheres)
+    r = rt("-I", "-Q", "-s", scene, "-d", tmp_path / "o.png", "-z", 8, 6, **hook)
+    assert r.returncode == 1, r.stderr
+    assert needle in r.stderr
+    assert not (tmp_path / "o.png").exists()
+    r = run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "o.png", "-z", 8, 6)  # the real device has room
+    assert r.returncode == 0, r.stderr
+
+
+# ---- interrupted renders ----
+
+def _env():
+    env = dict(os.environ)
+    env.setdefault("POCL_WORK_GROUP_SPECIALIZATION", "0")
+    return env
+
+
+def _start_slow(tmp_path, dest, *extra):
+    scene = write(tmp_path / "scene" / "slow.ray", SLOW)
+    # warm the kernel cache so the render starts at once
+    run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "scene" / "warm.pfm", "-z", 2, 2, *SLOW_ARGS[3:])
+    p = subprocess.Popen([str(RT), "-I", "-s", str(scene), "-d", str(dest), *map(str, SLOW_ARGS), *extra],
+                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env())
+    lines = []
+    for raw in p.stderr:  # not a tty: a progress line per 10%
+        line = raw.decode(errors="replace")
+        lines.append(line)
+        if "%" in line and "Mrays/s" in line:
+            return p, lines
+    p.wait()
+    pytest.fail("rt ended before its first progress line: " + "".join(lines))
+
+
+def _finish(p, lines, timeout=60):
+    rest, _ = p.communicate(timeout=timeout)
+    return p.returncode, "".join(lines) + rest.decode(errors="replace")
+
+
+def _png_is_valid(path, w, h):
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    pos, idat, chunks = 8, b"", []
+    while pos < len(data):
+        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + n]
+        assert len(body) == n and zlib.crc32(kind + body) == struct.unpack(">I", data[pos + 8 + n:pos + 12 + n])[0]
+        chunks.append(kind)
+        if kind == b"IHDR":
+            assert struct.unpack(">II", body[:8]) == (w, h)
+        if kind == b"IDAT":
+            idat += body
+        pos += 12 + n
+    assert chunks[0] == b"IHDR" and chunks[-1] == b"IEND"
+    assert len(zlib.decompress(idat)) == h * (1 + 3 * w)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_writes_nothing_by_default(tmp_path, sig):
+    out = tmp_path / "out"
+    out.mkdir()
+    p, lines = _start_slow(tmp_path, out / "o.png")
+    t0 = time.monotonic()
+    p.send_signal(sig)
+    code, err = _finish(p, lines)
+    assert code == 1, err
+    assert "interrupted: nothing written" in err
+    assert time.monotonic() - t0 < 20  # the launch in flight finishes, no more
+    assert files_in(out) == []
+
+
+def test_interrupt_with_partial_writes_the_finished_tiles(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    p, lines = _start_slow(tmp_path, out / "o.pfm", "--partial")
+    p.send_signal(signal.SIGINT)
+    code, err = _finish(p, lines)
+    assert code == 1, err
+    assert "(partial)" in err
+    assert files_in(out) == ["o.pfm"]
+    img = read_pfm(out / "o.pfm")
+    assert img.shape == (240, 320, 3)
+    lit = img.reshape(-1, 3).max(axis=1) > 0  # every rendered pixel has ambient light
+    done = int(np.argmin(lit)) if not lit.all() else lit.size
+    assert 0 < done < lit.size, "a partial render has finished tiles and black ones"
+    assert lit[:done].all() and not lit[done:].any(), "finished tiles first (row-major), the rest black"
+
+
+def test_interrupt_with_partial_png_is_a_valid_file(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    p, lines = _start_slow(tmp_path, out / "o.png", "--partial")
+    p.send_signal(signal.SIGINT)
+    code, err = _finish(p, lines)
+    assert code == 1, err
+    assert files_in(out) == ["o.png"]
+    _png_is_valid(out / "o.png", 320, 240)
+
+
+@pytest.mark.parametrize("partial", [False, True])
+def test_second_interrupt_exits_at_once_without_temp_files(tmp_path, partial):
+    out = tmp_path / "out"
+    out.mkdir()
+    dest = out / "o.png"
+    if partial:  # an older image at the destination is replaced whole or kept, never damaged
+        dest.write_bytes(b"old image")
+    p, lines = _start_slow(tmp_path, dest, *(["--partial"] if partial else []))
+    p.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    code, err = _finish(p, lines)
+    assert code == 1, err
+    assert time.monotonic() - t0 < 5
+    names = files_in(out)
+    assert not [n for n in names if n != "o.png"], names  # no temp files (".o.png.XXXXXX")
+    if partial and dest.read_bytes() != b"old image":
+        _png_is_valid(dest, 320, 240)
+    elif not partial:
+        assert names == []
+
+
+def test_long_render_launches_stay_short(tmp_path):
+    """The tile adapts to about 0.25 s per launch: on a uniformly slow render no
+    launch runs for more than about a second (the mean is checked against the
+    --stats counts; the longest by the gaps between progress updates on a tty)."""
+    import pty
+
+    scene = write(tmp_path / "slow.ray", SLOW)
+    run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "warm.pfm", "-z", 2, 2, *SLOW_ARGS[3:])
+    master, slave = pty.openpty()
+    p = subprocess.Popen([str(RT), "-I", "-s", str(scene), "-d", str(tmp_path / "o.pfm"), *map(str, SLOW_ARGS),
+                          "--stats"], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=slave, env=_env())
+    os.close(slave)
+    stamps, text = [], b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        now = time.monotonic()
+        text += chunk
+        stamps += [now] * chunk.count(b"Mrays/s")
+    os.close(master)
+    assert p.wait(timeout=300) == 0, text[-2000:]
+    out = text.decode(errors="replace")
+    line = next(ln for ln in out.splitlines() if ln.startswith("stats: render"))
+    seconds, launches = float(line.split()[2]), int(line.split()[-2])
+    assert launches >= 8 and seconds / launches < 0.6, line
+    gaps = np.diff(stamps[1:])  # from the end of the first launch on
+    assert len(gaps) >= 5 and gaps.max() < 1.5, gaps
+
+
+# ---- the fuzz regression corpus through rt ----
+
+def test_fuzz_regressions_through_rt(tmp_path):
+    """Every saved fuzz input (tests/fuzz/regressions/ray), as the main file beside
+    the harness's fixtures: rt exits 0 (finite image) or 2 (an error message),
+    never by a signal or a sanitizer report, within a time bound."""
+    inputs = sorted((FUZZ / "regressions" / "ray").iterdir())
+    assert inputs
+    work = tmp_path / "w"
+
+    def one(i, path):
+        d = work / str(i)
+        shutil.copytree(FUZZ / "fixtures", d)
+        (d / "main.ray").write_bytes(path.read_bytes())
+        t0 = time.monotonic()
+        try:
+            r = run_rt("-I", "-Q", "-s", d / "main.ray", "-d", d / "o.pfm", "-z", 8, 6, "--kernel", "generic",
+                       timeout=120)
+        except subprocess.TimeoutExpired:
+            return f"{path.name}: timed out"
+        dt = time.monotonic() - t0
+        problems = []
+        if r.returncode not in (0, 2):
+            problems.append(f"exit {r.returncode}")
+        if "Sanitizer" in r.stderr or "runtime error" in r.stderr:
+            problems.append("sanitizer report")
+        if r.returncode == 2 and "error" not in r.stderr:
+            problems.append("exit 2 without an error message")
+        if r.returncode == 0 and not np.isfinite(read_pfm(d / "o.pfm")).all():
+            problems.append("non-finite pixels")
+        if dt > 60:
+            problems.append(f"took {dt:.0f} s")
+        shutil.rmtree(d)
+        return f"{path.name}: {', '.join(problems)}: {r.stderr[-300:]}" if problems else None
+
+    run_rt("-I", "-Q", "-s", SPHERE, "-d", tmp_path / "warm.pfm", "-z", 2, 2, "--kernel", "generic")
+    with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+        bad = [b for b in pool.map(one, range(len(inputs)), inputs) if b]
+    assert not bad, "\n".join(bad)
