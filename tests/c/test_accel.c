@@ -10,17 +10,7 @@
 
 #include "accel/accel.h"
 
-static int passed, failed;
-
-#define CHECK(cond)                                                                  \
-    do {                                                                             \
-        if (cond) {                                                                  \
-            passed++;                                                                \
-        } else {                                                                     \
-            failed++;                                                                \
-            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                            \
-    } while (0)
+#include "check.h"
 
 static unsigned rng_state = 12345;
 static double urand(void)
@@ -221,6 +211,5 @@ int main(void)
     test_random(RT_ACCEL_NONE);
     test_degenerate();
     test_empty();
-    printf("test_accel: %d passed, %d failed\n", passed, failed);
-    return failed ? 1 : 0;
+    return check_report("test_accel");
 }

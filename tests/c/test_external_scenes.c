@@ -15,17 +15,7 @@
 #define TABLE "tests/data/external_warnings.tsv"
 #define EXPECTED_SCENES 30
 
-static int passed, failed;
-
-#define CHECK(cond)                                                                  \
-    do {                                                                             \
-        if (cond) {                                                                  \
-            passed++;                                                                \
-        } else {                                                                     \
-            failed++;                                                                \
-            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                            \
-    } while (0)
+#include "check.h"
 
 typedef struct string_list {
     char **items;
@@ -235,6 +225,5 @@ int main(void)
     spot_checks();
     free(rows);
     free_list(&scenes);
-    printf("%d passed, %d failed\n", passed, failed);
-    return failed != 0;
+    return check_report("test_external_scenes");
 }

@@ -6,17 +6,7 @@
 
 #include "scene/lexer.h"
 
-static int passed, failed;
-
-#define CHECK(cond)                                                                  \
-    do {                                                                             \
-        if (cond) {                                                                  \
-            passed++;                                                                \
-        } else {                                                                     \
-            failed++;                                                                \
-            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                            \
-    } while (0)
+#include "check.h"
 
 typedef struct lexed {
     rt_diag diag;
@@ -285,6 +275,5 @@ int main(void)
     test_token_length();
     test_number_conversion();
     test_number_reading();
-    printf("%d passed, %d failed\n", passed, failed);
-    return failed != 0;
+    return check_report("test_lexer");
 }

@@ -8,17 +8,7 @@
 #include "pack/pack.h"
 #include "scene/scene.h"
 
-static int passed, failed;
-
-#define CHECK(cond)                                                                  \
-    do {                                                                             \
-        if (cond) {                                                                  \
-            passed++;                                                                \
-        } else {                                                                     \
-            failed++;                                                                \
-            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                            \
-    } while (0)
+#include "check.h"
 
 static unsigned rng_state = 12345u;
 static double rnd(double lo, double hi)
@@ -167,6 +157,5 @@ int main(void)
     test_pattern_sum();
     test_gradient_eval();
     test_pack();
-    printf("test_noise: %d passed, %d failed\n", passed, failed);
-    return failed ? 1 : 0;
+    return check_report("test_noise");
 }

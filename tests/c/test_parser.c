@@ -12,17 +12,7 @@
 #include "scene/expr.h"
 #include "scene/scene.h"
 
-static int passed, failed;
-
-#define CHECK(cond)                                                                  \
-    do {                                                                             \
-        if (cond) {                                                                  \
-            passed++;                                                                \
-        } else {                                                                     \
-            failed++;                                                                \
-            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                            \
-    } while (0)
+#include "check.h"
 
 /* Three lines, so a test's own text starts at line 4. */
 #define HEAD                               \
@@ -574,8 +564,9 @@ typedef struct tmpdir {
 
 static const char *write_file(tmpdir *t, const char *name, const char *text)
 {
-    char *p = t->files[t->nfiles++];
-    snprintf(p, 300, "%s/%s", t->path, name);
+    char path[300];
+    snprintf(path, sizeof path, "%s/%s", t->path, name);
+    char *p = memcpy(t->files[t->nfiles++], path, sizeof path);
     FILE *f = fopen(p, "wb");
     if (f) {
         fputs(text, f);
@@ -813,6 +804,5 @@ int main(void)
     test_gradients();
     test_includes();
     test_expressions();
-    printf("%d passed, %d failed\n", passed, failed);
-    return failed != 0;
+    return check_report("test_parser");
 }

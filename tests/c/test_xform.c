@@ -5,17 +5,7 @@
 
 #include "scene/scene.h"
 
-static int passed, failed;
-
-#define CHECK(cond)                                                                  \
-    do {                                                                             \
-        if (cond) {                                                                  \
-            passed++;                                                                \
-        } else {                                                                     \
-            failed++;                                                                \
-            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                            \
-    } while (0)
+#include "check.h"
 
 /* 1e-12: every value here is a few sums of products of O(1) numbers */
 static int near3(const double a[3], double x, double y, double z)
@@ -182,6 +172,5 @@ int main(void)
     test_composition_order();
     test_fall2002_rows();
     test_inverse();
-    printf("%d passed, %d failed\n", passed, failed);
-    return failed != 0;
+    return check_report("test_xform");
 }
