@@ -9,6 +9,7 @@
 #define _XOPEN_SOURCE 700 /* fstat, O_CLOEXEC */
 
 #include "image/image.h"
+#include "image/limits.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -20,20 +21,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#define MAX_SIDE 65536
-#define MAX_PIXELS ((uint64_t)1 << 28)
 #define MAX_FILE_BYTES ((uint64_t)1 << 32)
 
-static void set_msg(char *buf, size_t size, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
-
-static void set_msg(char *buf, size_t size, const char *fmt, ...)
-{
-    if (!buf || size == 0) return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(buf, size, fmt, ap);
-    va_end(ap);
-}
 
 typedef unsigned long long ull; /* for printing sizes */
 

@@ -8,6 +8,7 @@
 #define _XOPEN_SOURCE 700 /* mkstemp, fsync, fchmod */
 
 #include "image/image.h"
+#include "image/limits.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -20,20 +21,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#define MAX_SIDE 65536
-#define MAX_PIXELS ((uint64_t)1 << 28)
 #define PPM_MAX_LINE 69 /* the PPM format asks for lines of at most 70 characters */
 
-static void set_msg(char *buf, size_t size, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
-
-static void set_msg(char *buf, size_t size, const char *fmt, ...)
-{
-    if (!buf || size == 0) return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(buf, size, fmt, ap);
-    va_end(ap);
-}
 
 /* ---- format and value conversion ---------------------------------------- */
 
