@@ -76,7 +76,7 @@ def run_all(runs):
         for name, n, env in CONFIGS:
             kw = {"env": env} if env else {}
             t, cluster = timed(lambda: stack.enter_context(LocalCluster(
-                n_workers=n, processes=True, threads_per_worker=1, dashboard_address=None, silence_logs=40, **kw)))
+                n_workers=n, processes=True, threads_per_worker=1, dashboard_address=":0", silence_logs=40, **kw)))
             c = stack.enter_context(Client(cluster))
             c.wait_for_workers(n)
             t2, (img, info) = timed(lambda: farm.render(SCENE, *FIXED, client=c, tile_pixels=npix["fixed"] // 8,

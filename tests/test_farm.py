@@ -45,7 +45,7 @@ def same_bits(a, b):
 def client():
     from distributed import Client, LocalCluster
 
-    cluster = LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None,
+    cluster = LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=":0",
                            silence_logs=40)
     c = Client(cluster)
     c.wait_for_workers(2, timeout=60)
@@ -87,6 +87,17 @@ def test_automatic_split_and_map_renders(client, scene, reference, cl_context, c
         ref2, _ = render(s, cl_context, cl_queue)
     a, b = farm.map_renders(client, [(scene, OPTS), (scene, other)])
     assert same_bits(a, reference) and same_bits(b, ref2)
+    [(c, info)] = farm.map_renders(client, [(scene, OPTS)], return_info=True)
+    assert same_bits(c, reference) and isinstance(info["build_cached"], bool) and info["render_seconds"] > 0
+
+
+def test_another_default_client_in_the_process(client, scene, reference):
+    """as_completed must run on the render's client's loop, not on the default client's."""
+    from distributed import Client
+
+    with Client(client.scheduler.address, set_as_default=True):
+        img = farm.render(scene, *OPTS, client=client, tile_pixels=100, passes=2)
+    assert same_bits(img, reference)
 
 
 def _write_textured_scene(root):

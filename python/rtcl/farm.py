@@ -48,7 +48,7 @@ from collections import OrderedDict
 import numpy as np
 
 from ._lib import lib as _librt
-from .renderer import LOCAL_SIZE, build, fix_mean, render_sums
+from .renderer import LOCAL_SIZE, _programs, build, fix_mean, render_sums
 from .session import RenderError, SceneError, Session
 
 __all__ = ["SceneFiles", "pack_scene", "render", "map_renders", "main"]
@@ -345,13 +345,15 @@ def _render_task(bundle, options, packed, nwarnings, first_pixel, npixels, sampl
             raise RenderError(f"worker {socket.gethostname()}:{os.getpid()} sees the scene differently "
                               f"(a file not shipped?): {s.warnings}")
         ctx, queue = _worker_device()
+        cached = (ctx.int_ptr, s.build_options) in _programs
         t1 = time.perf_counter()
         build(ctx, s.build_options)  # cached per (context, build options)
         t2 = time.perf_counter()
         sums, _ = render_sums(s, ctx, queue, first_pixel, npixels, sample_first, sample_count)
         t3 = time.perf_counter()
     return sums, {"host": socket.gethostname(), "pid": os.getpid(), "setup_seconds": t1 - t0,
-                  "build_seconds": t2 - t1, "render_seconds": t3 - t2, "warnings": list(s.warnings)}
+                  "build_seconds": t2 - t1, "build_cached": cached, "render_seconds": t3 - t2,
+                  "warnings": list(s.warnings)}
 
 
 # ---------------------------------------------------------------------------
@@ -376,7 +378,7 @@ def connect(client=None, scheduler=None, workers=None, quiet=True):
         return
     kw = {"silence_logs": logging.ERROR} if quiet else {}
     with LocalCluster(n_workers=workers or os.cpu_count() or 1, processes=True, threads_per_worker=1,
-                      dashboard_address=None, **kw) as cluster, Client(cluster) as c:
+                      dashboard_address=":0", **kw) as cluster, Client(cluster) as c:
         yield c
 
 
@@ -409,7 +411,9 @@ def _gather(client, futures, on_result, progress, total):
     if progress:
         progress(0, total)
     try:
-        for fut, result in as_completed(list(futures), with_results=True):
+        # loop=: as_completed would otherwise run on the *default* client's event loop, and hang
+        # when that is another client's (several clients in one process)
+        for fut, result in as_completed(list(futures), loop=client.loop, with_results=True):
             on_result(futures.pop(fut), result)
             done += 1
             if progress:
@@ -488,8 +492,10 @@ def map_renders(client, jobs, retries=DEFAULT_RETRIES, progress=None, return_inf
     the tradeoff tool's points). Every scene is opened on the client first, so a scene error
     is raised before any task is sent; each distinct scene is uploaded once. Returns the
     (H, W, 3) float32 images in the order of `jobs` (each as renderer.render gives it), or
-    (image, info) pairs with return_info (info: the worker's timings: setup_seconds,
-    build_seconds (kernel build, 0 when cached), render_seconds, host, pid)."""
+    (image, info) pairs with return_info (info, from the worker: setup_seconds (unpack and
+    open the scene; ~0 when the worker has it open already), build_seconds (kernel build;
+    ~0 when cached), build_cached (the program was already built in this worker process),
+    render_seconds (the kernel launches), host, pid, warnings)."""
     prepared = [_Job(scene, options) for scene, options in jobs]
     uploads = _upload(client, [j.bundle for j in prepared])
     out = [None] * len(prepared)
