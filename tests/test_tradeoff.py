@@ -99,6 +99,8 @@ def test_helpers():
     pts = [{"time": 1, "rmse": 3}, {"time": 2, "rmse": 1}, {"time": 3, "rmse": 2}, {"time": 1, "rmse": 3}]
     assert tradeoff.pareto(pts) == [0, 3, 1] or tradeoff.pareto(pts) == [3, 0, 1]
     assert tradeoff.label_of({"j": 4, "precision": "double", "kernel": "generic"}) == "j4 dbl gen"
+    assert tradeoff.label_of({"j": 4, "r": 2}, base={"j": 4, "r": 4}) == "r2"  # --axes: what differs
+    assert tradeoff.label_of({"j": 4}, base={"j": 4}) == "base"
     import numpy as np
 
     ref = np.full((8, 8, 3), 0.5, np.float32)

@@ -62,19 +62,31 @@ def render(text, *options, name="case"):
     return img, st
 
 
+def edges(img, tol=TOL):
+    """Pixels on an edge of `img`: their 3x3 neighbourhood spans more than tol in a channel (a
+    silhouette or shadow boundary through the pixel; a last-ulp change of the geometry moves
+    such a boundary across the pixel centre, which is not a failure)."""
+    h, w, _ = img.shape
+    p = np.pad(img, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    nb = np.stack([p[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+    return ((nb.max(0) - nb.min(0)) > tol).any(-1)
+
+
 def compare(test, trusted, bg=BG):
-    """Failure counts of `test` against `trusted` (both (H, W, 3) linear radiance)."""
+    """Failure counts of `test` against `trusted` (both (H, W, 3) linear radiance), on the
+    pixels off the trusted image's edges (edges())."""
     t = np.nan_to_num(test.astype(np.float64))
     r = trusted.astype(np.float64)
     d = t - r
     is_bg = lambda im: np.all(np.abs(im - np.array(bg)) < 1e-3, axis=-1)  # noqa: E731
-    hole = is_bg(t) & ~is_bg(r)
-    acne = (d.max(axis=-1) < -TOL) & ~hole
-    leak = (d.max(axis=-1) > TOL) & ~hole
+    off = ~edges(r)
+    hole = is_bg(t) & ~is_bg(r) & off
+    acne = (d.max(axis=-1) < -TOL) & ~hole & off
+    leak = (d.max(axis=-1) > TOL) & ~hole & off
     n = t.shape[0] * t.shape[1]
     return {"acne": int(acne.sum()), "leak": int(leak.sum()), "hole": int(hole.sum()),
             "speck": speckles(to_8bit(test), trusted), "nonfinite": int((~np.isfinite(test)).any(axis=-1).sum()),
-            "pixels": n, "rmse": float(np.sqrt(np.mean(d * d)))}
+            "pixels": n, "edge_pixels": int((~off).sum()), "rmse": float(np.sqrt(np.mean(d * d)))}
 
 
 def bad(c):
@@ -377,7 +389,7 @@ def watertight_case(W=96, H=72, offsets=(0.0,), precisions=("float",)):
             text, verts, tris, eye = inside_mesh_scene(offset=X)
             img, st = render(text, "-z", W, H, "--precision", prec, name=f"inside-{X:g}-{prec}")
             bgpix = int(np.all(np.abs(img - np.array(BG)) < 1e-3, axis=-1).sum())
-            rows.append({"case": "camera inside a closed UV sphere (48x24, 2256 triangles)", "offset": X,
+            rows.append({"case": "camera inside a closed UV sphere (48 x 24 segments)", "offset": X,
                          "precision": prec, "background_pixels": bgpix, "pixels": W * H,
                          "triangles": len(tris)})
         text, _ = vertex_floor_scene(W, H)
@@ -587,3 +599,54 @@ def precision_case(scene, options):
     return {"scene": str(scene), "options": " ".join(map(str, options)), "rmse": float(np.sqrt(np.mean(d * d))),
             "max": float(np.max(np.abs(d))), "pixels_over_1_255": int((np.abs(d) > 1 / 255).any(-1).sum()),
             "float_s": sa.render_seconds, "double_s": sb.render_seconds}
+
+
+# ---------------------------------------------------------------------------
+# 6. CSG with coincident faces
+
+def _box(c, s, m):
+    return f"#box -m {m} -- {f(*c, *s)}\n"
+
+
+def csg_scenes(scale=1.0):
+    """(name, CSG scene, trusted scene) with faces of the two operands exactly coincident; the
+    trusted scene is the same solid without coincidence (a plain box, or B made taller)."""
+    S = lambda *xs: tuple(scale * x for x in xs)  # noqa: E731
+    head = (HEADER + f"#camera {f(*S(2.2, -5.0, 4.2))}  -2.2 5 -3.4  0 0 1  24\n#background {f(*BG)}\n"
+            "#ambient 0.2 0.2 0.2\n#light_point -- 1 1 1  " + f(*S(-3, -4, 6)) + "  1 0 0\n"
+            "#material -n a -- 0.3 0.1 0.1  0.8 0.2 0.2  0.3 0.3 0.3  0 0 0  0.5 0 1\n"
+            "#material -n b -- 0.1 0.1 0.3  0.2 0.2 0.8  0.3 0.3 0.3  0 0 0  0.5 0 1\n"
+            f"#triangle -m a -- {f(*S(-4, -4, 0), *S(4, -4, 0), *S(4, 4, 0))}\n"
+            f"#triangle -m a -- {f(*S(-4, -4, 0), *S(4, 4, 0), *S(-4, 4, 0))}\n")
+    csg = lambda op, A, B: f"#csg_begin -o {op} --\n{A}{B}#csg_end\n"  # noqa: E731
+    out = []
+    # union of two boxes stacked with a shared face (z = 1) and coincident sides: one box 2 x 2 x 2
+    out.append(("union, shared and coincident faces",
+                head + csg("union", _box(S(0, 0, 0.5), S(2, 2, 1), "a"), _box(S(0, 0, 1.5), S(2, 2, 1), "a")),
+                head + _box(S(0, 0, 1), S(2, 2, 2), "a")))
+    # intersection with coincident x and z faces: the lower half box
+    out.append(("intersection, coincident faces",
+                head + csg("intersection", _box(S(0, 0, 1), S(2, 2, 2), "a"), _box(S(0, 0, 0.5), S(2, 4, 1), "a")),
+                head + _box(S(0, 0, 0.5), S(2, 2, 1), "a")))
+    # a pocket: A - B with B's top face on A's top face; trusted: B made taller
+    out.append(("difference, coincident top face (a pocket)",
+                head + csg("difference", _box(S(0, 0, 1), S(2, 2, 2), "a"), _box(S(0, 0, 1.5), S(1, 1, 1), "b")),
+                head + csg("difference", _box(S(0, 0, 1), S(2, 2, 2), "a"), _box(S(0, 0, 2), S(1, 1, 2), "b"))))
+    # a slot through the whole box: B's side faces on A's (x = +-1)
+    out.append(("difference, coincident side faces (a slot)",
+                head + csg("difference", _box(S(0, 0, 1), S(2, 2, 2), "a"), _box(S(0, 0, 1.5), S(2, 0.6, 1), "b")),
+                head + csg("difference", _box(S(0, 0, 1), S(2, 2, 2), "a"), _box(S(0, 0, 1.75), S(3, 0.6, 1.5), "b"))))
+    return out
+
+
+def csg_case(scales=(1.0,), W=96, H=72, precisions=("float",)):
+    rows = []
+    for s in scales:
+        for name, text, trusted_text in csg_scenes(s):
+            trusted, _ = render(trusted_text, "-z", W, H, "--precision", "double", name="csg-trusted")
+            for prec in precisions:
+                img, st = render(text, "-z", W, H, "--precision", prec, name="csg")
+                c = compare(img, trusted)
+                c.update(case=name, scale=s, precision=prec, loop_limits=float(st.loop_limits))
+                rows.append(c)
+    return rows

@@ -131,7 +131,12 @@ def options_of(point):
     return out
 
 
-def label_of(point):
+def label_of(point, base=None):
+    """A short label: every value (j4 h16 dbl ...), or with `base` (the --axes centre) only the
+    values that differ from it ("base" for the centre itself)."""
+    if base is not None:
+        diff = {k: v for k, v in point.items() if base.get(k) != v}
+        return label_of(diff) if diff else "base"
     parts = []
     for k, v in point.items():
         if k in SHORT:
@@ -383,7 +388,8 @@ def run(scene, sweep, base_opts=(), repeats=3, axes=False, ref_j=None, ref_frac=
                 e = errors(images[i], ref, with_flip=with_flip)
                 st = stats[i]
                 row = dict(p)
-                row.update(label=label_of(p), options=" ".join(opt_lists[i]), time=statistics.median(times[i]),
+                row.update(label=label_of(p, settings[0] if axes else None), options=" ".join(opt_lists[i]),
+                           time=statistics.median(times[i]),
                            time_min=min(times[i]), repeats=len(times[i]), build_seconds=st["build_seconds"],
                            rays=st["rays"], loop_limits=st["loop_limits"], stack_overflows=st["stack_overflows"])
                 row.update(e)

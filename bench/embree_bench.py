@@ -1,0 +1,182 @@
+#!/usr/bin/env python3
+"""rt's primary-ray rate against Embree 3 (issue 8): the ceiling a CPU can reach.
+
+    PYTHONPATH=python .venv/bin/python bench/embree_bench.py [--json F] [--size 1280 960] [--repeats 5]
+
+Scenes: bench/gen_scenes.py spheres (10k, 100k) and soup (100k triangles), and
+scenes/primitives-free benchmark scenes made only of untransformed spheres and triangles
+(snowman). Their lights are removed, so rt traces camera rays only (-j 1, -r 0: one ray a
+pixel; shading is ambient only). rt: the rt binary with --stats, "render S s" (kernel
+launches; warm kernel cache), all cores (PoCL's default) and one core (taskset -c 0 and
+POCL_MAX_PTHREAD_COUNT=1; Debian's PoCL 3.1 ignores POCL_CPU_MAX_CU_NUM), median of
+--repeats runs. Embree: bench/embree_rays.c, compiled
+here (cc -O3 -fopenmp ... -lembree3), the same spheres (RTC_GEOMETRY_TYPE_SPHERE_POINT) and
+triangles as librt packs them (Session.buffer("prims")) and the same camera rays, one
+thread and all threads, rtcIntersect1 and rtcIntersect8 (4x2 pixel packets), median of
+--repeats. The hit counts are compared (rt: pixels not showing the background).
+"""
+import argparse
+import json
+import os
+import pathlib
+import re
+import statistics
+import struct
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+HERE = pathlib.Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(ROOT / "python"))
+os.environ.setdefault("POCL_WORK_GROUP_SPECIALIZATION", "0")
+
+import scenes as B  # noqa: E402
+from rtcl import Session  # noqa: E402
+from rtcl.to_pov import read  # noqa: E402
+
+GEN = [("spheres", 10_000), ("spheres", 100_000), ("soup", 100_000)]
+RENDER = re.compile(r"stats: render (\S+) s")
+CAMERA = re.compile(r"stats: rays cast ([\d.]+) \(camera ([\d.]+)")
+MODE = re.compile(r"mode (\S+) best (\S+) median (\S+) mrays (\S+) hits (\d+)")
+BUILD = re.compile(r"build (\S+)")
+
+
+def compile_embree(out):
+    src = HERE / "embree_rays.c"
+    if out.exists() and out.stat().st_mtime > src.stat().st_mtime:
+        return out
+    cmd = ["cc", "-O3", "-fopenmp", str(src), "-lembree3", "-lm", "-o", str(out)]
+    subprocess.run(cmd, check=True)
+    return out
+
+
+def strip_lights(text):
+    """The scene without its lights: comments dropped, then each #light_* directive with its
+    data (up to the next #directive)."""
+    text = re.sub(r"/\*.*?\*/", " ", text, flags=re.S)
+    text = re.sub(r"//[^\n]*", " ", text)
+    return re.sub(r"#light_\w+[^#]*", "", text)
+
+
+def dump(session, path):
+    """The scene's untransformed spheres and triangles and the camera, for embree_rays."""
+    P = read(session)
+    F = P["frame"]
+    sph, tri, skipped = [], [], 0
+    for p in P["prims"]:
+        if int(p["csg"]) >= 0:
+            skipped += 1
+        elif int(p["type"]) == 0 and int(p["xform"]) < 0:
+            sph.append(p["d"][:4])
+        elif int(p["type"]) == 1:
+            tri.append(p["d"][:9])
+        else:
+            skipped += 1
+    with open(path, "wb") as f:
+        f.write(struct.pack("<ii", int(F["width"]), int(F["height"])))
+        for v in (F["eye"][:3], F["dir"][:3] * F["dist"], F["right"][:3], F["up"][:3]):
+            f.write(np.asarray(v, "<f4").tobytes())
+        f.write(struct.pack("<i", len(sph)) + np.asarray(sph, "<f4").reshape(-1).tobytes())
+        f.write(struct.pack("<i", len(tri)) + np.asarray(tri, "<f4").reshape(-1).tobytes())
+    return len(sph), len(tri), skipped
+
+
+def run_rt(scene, size, env_extra, repeats, prefix=()):
+    env = dict(os.environ, **env_extra)
+    cmd = [*prefix, str(B.rt_binary()), "-I", "-Q", "-s", str(scene), "-d", os.devnull + ".pfm", "-z", *map(str, size),
+           "-j", "1", "-r", "0", "--stats"]
+    secs, cam = [], None
+    with tempfile.TemporaryDirectory() as t:
+        cmd[cmd.index("-d") + 1] = str(pathlib.Path(t) / "o.pfm")
+        subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)  # warm the cache
+        for _ in range(repeats):
+            p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+            secs.append(float(RENDER.search(p.stderr).group(1)))
+            cam = float(CAMERA.search(p.stderr).group(2))
+    med = statistics.median(secs)
+    return {"seconds": med, "runs": secs, "camera_rays": cam, "mrays": cam / med / 1e6}
+
+
+def run_embree(exe, dumpfile, threads, repeats):
+    pre = ["taskset", "-c", "0"] if threads == 1 else []
+    p = subprocess.run([*pre, str(exe), str(dumpfile), str(threads), str(repeats)], capture_output=True, text=True,
+                       check=True)
+    out = {"build": float(BUILD.search(p.stdout).group(1))}
+    for m in MODE.finditer(p.stdout):
+        out[m.group(1)] = {"best": float(m.group(2)), "median": float(m.group(3)), "mrays": float(m.group(4)),
+                           "hits": int(m.group(5))}
+    return out
+
+
+def bench(size=(1280, 960), repeats=5, log=print):
+    nthreads = os.cpu_count() or 1
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="rt-embree-") as tmp:
+        tmp = pathlib.Path(tmp)
+        exe = compile_embree(ROOT / "build" / "embree_rays")
+        cases = []
+        for gen, n in GEN:
+            p = tmp / f"{gen}{n}.ray"
+            subprocess.run([sys.executable, str(HERE / "gen_scenes.py"), gen, str(n), str(p)], check=True)
+            cases.append((f"{gen} {n // 1000}k", p))
+        for name, path, _ in B.available():
+            if name == "snowman":
+                cases.append((name, path))
+        for name, path in cases:
+            src = tmp / (pathlib.Path(path).stem + "-nolights.ray")
+            src.write_text(strip_lights(pathlib.Path(path).read_text(errors="replace")))
+            with Session(str(src), "-z", *map(str, size), "-j", "1", "-r", "0") as s:
+                ns, nt, skipped = dump(s, tmp / "scene.bin")
+                img, st = s.render_native()
+                bg = np.array(read(s)["frame"]["background"][:3], np.float32)
+            rt_hits = int(np.count_nonzero(np.any(np.abs(img - bg) > 1e-6, axis=-1)))
+            row = {"scene": name, "spheres": ns, "triangles": nt, "skipped": skipped, "size": list(size),
+                   "rt_hits": rt_hits}
+            row["rt_all"] = run_rt(src, size, {}, repeats)
+            row["rt_1"] = run_rt(src, size, {"POCL_MAX_PTHREAD_COUNT": "1"}, repeats, ("taskset", "-c", "0"))
+            row["embree_all"] = run_embree(exe, tmp / "scene.bin", nthreads, repeats)
+            row["embree_1"] = run_embree(exe, tmp / "scene.bin", 1, repeats)
+            for k in ("all", "1"):
+                e = row[f"embree_{k}"]
+                row[f"ratio_{k}"] = max(e["single"]["mrays"], e["packet8"]["mrays"]) / row[f"rt_{k}"]["mrays"]
+            rows.append(row)
+            log(f"embree: {name}: rt {row['rt_all']['mrays']:.2f} Mrays/s ({nthreads} cores), "
+                f"{row['rt_1']['mrays']:.2f} (1); embree {row['embree_all']['packet8']['mrays']:.2f} / "
+                f"{row['embree_1']['packet8']['mrays']:.2f} (packet8), hits rt {rt_hits} embree "
+                f"{row['embree_all']['single']['hits']}")
+    return rows, nthreads
+
+
+def markdown(rows, nthreads):
+    L = [f"| scene | spheres / triangles | rt Mrays/s, 1 core / {nthreads} | Embree single-ray, 1 / {nthreads} "
+         f"| Embree 8-ray packets, 1 / {nthreads} | Embree best / rt, 1 core | Embree best / rt, {nthreads} | "
+         "hits rt / Embree |",
+         "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        e1, ea = r["embree_1"], r["embree_all"]
+        L.append(f"| {r['scene']} | {r['spheres']} / {r['triangles']} | {r['rt_1']['mrays']:.2f} / "
+                 f"{r['rt_all']['mrays']:.2f} | {e1['single']['mrays']:.2f} / {ea['single']['mrays']:.2f} | "
+                 f"{e1['packet8']['mrays']:.2f} / {ea['packet8']['mrays']:.2f} | {r['ratio_1']:.2f}x | "
+                 f"**{r['ratio_all']:.2f}x** | {r['rt_hits']} / {ea['single']['hits']} |")
+    return "\n".join(L) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--size", type=int, nargs=2, default=(1280, 960))
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--json")
+    a = ap.parse_args()
+    rows, n = bench(tuple(a.size), a.repeats, log=lambda m: print(m, file=sys.stderr))
+    if a.json:
+        pathlib.Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+        pathlib.Path(a.json).write_text(json.dumps({"threads": n, "rows": rows}, indent=1) + "\n")
+    print(markdown(rows, n))
+
+
+if __name__ == "__main__":
+    main()

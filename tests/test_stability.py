@@ -1,0 +1,84 @@
+"""The fast cases of the stability suite (bench/stability/cases.py; the full tables are
+bench/stability/REPORT.md): scene scales, offsets, watertight meshes, tori, total internal
+reflection. Small images (48x36 .. 64x48) so the whole file runs in about 15 s.
+
+Tolerances: a failing pixel is one 0.1 of linear radiance (26 8-bit levels) from the trusted
+image (cases.TOL): a pixel thrown wholly into or out of shadow, or off the object. Correct
+renders at another scale differ by ulps (< 1e-5 RMS, measured), so the tolerance is far
+from both, and a correct render has 0 failing pixels: the tests ask for exactly 0.
+"""
+import pathlib
+import sys
+
+import pytest
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "bench" / "stability"))
+import cases as C  # noqa: E402
+
+SIZE = (48, 36)
+
+
+@pytest.mark.parametrize("prim", C.PRIMS)
+def test_scale_invariant_in_float(prim):
+    # the extremes of 1e-4 .. 1e6: a fixed epsilon fails at one end or the other
+    rows = C.scale_case(prim, (1e-4, 1e6), SIZE, ("float",))
+    for r in rows:
+        assert C.bad(r) == 0, r
+        assert r["rmse"] < 1e-4, r  # ulps of rounding only (measured: <= 1e-5)
+
+
+def test_naive_spawn_rules_fail():
+    # the demonstration of the report: no offset -> acne at every scale; a fixed 1e-4 ->
+    # acne at 1e6 and a leak at the contact shadow at 1e-4; rt's relative rule -> none
+    rows = {(r["rule"], r["scale"]): r for r in C.naive_scale_table((1e-4, 1.0, 1e6), *SIZE)}
+    assert rows[("none", 1.0)]["acne"] > 20
+    assert rows[("abs", 1e6)]["acne"] > 20
+    assert all(rows[("rel", s)]["acne"] + rows[("rel", s)]["leak"] == 0 for s in (1e-4, 1.0, 1e6))
+
+
+@pytest.mark.parametrize("prim", ("sphere", "mesh"))
+def test_offsets(prim):
+    # float32 holds a size-2 object at 1e2 from the origin; double at 1e5 (scene buffers are
+    # float32: the trusted image has the same stored coordinates, moved back exactly)
+    rows = C.offset_case(prim, (1e2,), SIZE, ("float",)) + C.offset_case(prim, (1e5,), SIZE, ("double",))
+    for r in rows:
+        assert C.bad(r) == 0, r
+
+
+def test_watertight_meshes():
+    rows = C.watertight_case(*SIZE, offsets=(0.0,), precisions=("float",))
+    for r in rows:
+        assert r["background_pixels"] == 0, r  # no ray slips through a shared edge or vertex
+        assert r.get("extra_pixels", 0) == 0, r
+
+
+def test_naive_triangle_test_leaks():
+    # the same vertex-aligned rays through float32 Moeller-Trumbore do fall between triangles
+    assert C.naive_vertex_floor(*SIZE) > 0
+
+
+@pytest.mark.parametrize("ratio", (1e-3, 1.0, 1e3))
+def test_torus_ratios(ratio):
+    rows = C.torus_case((ratio,), 40, 30, ("float",), naive=False)
+    for r in rows:  # along the axis and tangent to the tube
+        assert r["hole_float"] == 0 and r["extra_float"] == 0 and r["speck_float"] == 0, r
+
+
+def test_total_internal_reflection_at_max_depth():
+    rows = C.tir_case("rod", 1.5, (8, 64), *SIZE)
+    for r in rows:
+        assert r["nonfinite"] == 0 and r["overflow"] == 0, r
+    deep = rows[-1]
+    assert deep["speck"] == 0
+    # the trapped rays' weights fall geometrically: depth 8 -> 64 changes little
+    assert deep["change"] < 0.01
+    # refraction needs no double: float32 within 1e-4 RMS of double at depth 64 (measured 4e-7)
+    assert deep["float_vs_double_rmse"] < 1e-4
+
+
+def test_csg_coincident_faces():
+    # union / intersection / difference with exactly coincident faces: no film, no holes
+    rows = C.csg_case((1.0,), *SIZE, ("float",))
+    assert len(rows) == 4
+    for r in rows:
+        assert C.bad(r) == 0 and r["loop_limits"] == 0, r
