@@ -2,6 +2,9 @@
 # Runs the whole test suite: builds if needed, then the C unit tests (ctest)
 # and the Python suite (pytest: kernels on the OpenCL device, CLI end to end).
 # Extra arguments go to pytest (e.g. ./run-tests.sh -k shading).
+# In CI (CI=true) or with RT_FULL_TESTS=1 it then also runs the sanitizer suite
+# (tests/sanitize.sh: ASan+UBSan build, ctest, every scene, pytest) and the
+# fuzzers (tests/fuzz/run.sh 60: saved inputs replayed, 60 s per target).
 set -euo pipefail
 cd "$(dirname "$0")"
 [ -x .venv/bin/python ] || ./setup.sh --no-render
@@ -13,3 +16,9 @@ echo "== C unit tests"
 ctest --test-dir build --output-on-failure
 echo "== Python tests"
 .venv/bin/python -m pytest -q "$@" tests
+if [ "${CI:-}" = true ] || [ "${RT_FULL_TESTS:-0}" = 1 ]; then
+  echo "== Sanitizers (tests/sanitize.sh)"
+  tests/sanitize.sh "$@"
+  echo "== Fuzzing (tests/fuzz/run.sh 60)"
+  tests/fuzz/run.sh 60
+fi

@@ -21,20 +21,36 @@ cmake -S . -B "$B" -DRT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug -DCMAKE_C_COMPILER=
 cmake --build "$B" -j"$(nproc)" >"$B/build.log" 2>&1 || { tail -40 "$B/build.log" >&2; exit 1; }
 echo "sanitize: built build-asan/ with $CC in $(( $(date +%s) - t0 )) s"
 
+# for Python: the ASan runtime first, and libstdc++ with it so that ASan's
+# __cxa_throw interceptor finds the real one (pyopencl throws C++ exceptions)
 if [ "$CC" = gcc ]; then
-  ASAN_RT=$(gcc -print-file-name=libasan.so)
+  ASAN_RT="$(gcc -print-file-name=libasan.so) $(gcc -print-file-name=libstdc++.so)"
 else
-  ASAN_RT=$("$CC" -print-file-name=libclang_rt.asan-x86_64.so)
+  ASAN_RT="$("$CC" -print-file-name=libclang_rt.asan-x86_64.so) $(gcc -print-file-name=libstdc++.so)"
 fi
-export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:halt_on_error=1:detect_stack_use_after_return=0:strict_string_checks=1
+# Reports go to files (pytest captures stderr; a process that dies there says
+# nothing): every phase ends by checking that build-asan/reports/ is empty.
+REPORTS=$B/reports
+rm -rf "$REPORTS"
+mkdir -p "$REPORTS"
+export ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:strict_string_checks=1:log_path=$REPORTS/asan
 export LSAN_OPTIONS=suppressions=$ROOT/tests/lsan.supp:print_suppressions=0
-export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:log_path=$REPORTS/ubsan
+check_reports() { # phase
+  if [ -n "$(ls -A "$REPORTS")" ]; then
+    for f in "$REPORTS"/*; do echo "---- $f"; head -80 "$f"; done >&2
+    echo "sanitize: FAILED: sanitizer reports in $1 (build-asan/reports/)" >&2
+    exit 1
+  fi
+}
 export RT_CACHE_DIR=${RT_CACHE_DIR:-$ROOT/build/kernel-cache}
 export POCL_WORK_GROUP_SPECIALIZATION=0
 
 echo "== sanitize: C unit tests (ASan+UBSan)"
 t1=$(date +%s)
-ctest --test-dir "$B" --output-on-failure
+# timing bounds in the C tests are for Release builds: a second try absorbs a slow moment
+ctest --test-dir "$B" --output-on-failure --repeat until-pass:2 || { check_reports ctest; exit 1; }
+check_reports ctest
 echo "sanitize: ctest $(( $(date +%s) - t1 )) s"
 
 echo "== sanitize: every external scene through the ASan rt"
@@ -49,10 +65,7 @@ while IFS= read -r -d '' scene; do
     echo "sanitize: FAILED: $scene" >&2
     exit 1
   fi
-  if grep -E "Sanitizer|runtime error" "$tmp/err" >&2; then
-    echo "sanitize: report for $scene" >&2
-    exit 1
-  fi
+  check_reports "$scene"
   n=$((n + 1))
 done < <(find "$ROOT/../shared/external-scenes" -name '*.ray' -print0; find "$ROOT/scenes" -maxdepth 1 -name '*.ray' -print0)
 echo "sanitize: $n scenes rendered clean in $(( $(date +%s) - t1 )) s"
@@ -60,10 +73,30 @@ echo "sanitize: $n scenes rendered clean in $(( $(date +%s) - t1 )) s"
 [ "${RT_SANITIZE_SKIP_PYTEST:-0}" = 1 ] && exit 0
 echo "== sanitize: Python suite against build-asan/librt.so and build-asan/rt"
 t1=$(date +%s)
-# the preload is for Python only: its children (rt links ASan itself; tools) do not get it
-LD_PRELOAD=$ASAN_RT RTCL_LIB=$B/librt.so RT_BIN=$B/rt .venv/bin/python -c '
+# The preload is for Python processes only: pytest's other children (rt links
+# ASan itself; Xvfb, shells) do not get it, while Python children (dask
+# workers, `python -m rtcl.farm`) start through sys.executable = this wrapper.
+PY=$B/python-asan
+printf '#!/bin/sh\nLD_PRELOAD="%s" exec "%s" "$@"\n' "$ASAN_RT" "$ROOT/.venv/bin/python" >"$PY"
+chmod +x "$PY"
+# rt for the tests: under X (the interactive tests' xvfb-run) Mesa's software
+# driver is preloaded, so that its dlclose at exit does not unmap the globals
+# that still point at its allocations (LSan would report those as leaks).
+RTW=$B/rt-asan
+DRI=/usr/lib/x86_64-linux-gnu/dri/swrast_dri.so
+{
+  echo '#!/bin/sh'
+  echo "if [ -n \"\$DISPLAY\" ] && [ -f $DRI ]; then"
+  echo "  LD_PRELOAD=\"$(gcc -print-file-name=libasan.so) $DRI\" exec $B/rt \"\$@\""
+  echo 'fi'
+  echo "exec $B/rt \"\$@\""
+} >"$RTW"
+chmod +x "$RTW"
+RTCL_LIB=$B/librt.so RT_BIN=$RTW "$PY" -c '
 import os, sys
+sys.executable = sys.argv.pop(1)
 os.environ.pop("LD_PRELOAD", None)
 import pytest
-sys.exit(pytest.main(sys.argv[1:]))' -q -p no:cacheprovider "$@" tests
+sys.exit(pytest.main(sys.argv[1:]))' "$PY" -q -p no:cacheprovider "$@" tests || { check_reports pytest; exit 1; }
+check_reports pytest
 echo "sanitize: pytest $(( $(date +%s) - t1 )) s"

@@ -5,7 +5,6 @@ memory), absurd numbers, interrupted renders (SIGINT/SIGTERM, --partial) and
 the fuzz regression corpus replayed through rt."""
 import concurrent.futures
 import os
-import pathlib
 import shutil
 import signal
 import struct
@@ -36,7 +35,8 @@ SLOW = HEAD + """#light_point -r 0.5 -- 0.5 0.5 0.5  -3 2 8  1 0 0
 #sphere -m m -- 1 0 2 0.5
 #sphere -m m -- -1 0.5 2 0.5
 """
-SLOW_ARGS = ["-z", 320, 240, "-j", 16, "-h", 8, "-r", 3]
+SLOW_ARGS = ["-z", 480, 360, "-j", 16, "-h", 8, "-r", 3]  # 3.5 s on 2 idle cores, 15 s on busy ones
+W, H = 480, 360
 
 
 def rt(*args, timeout=300, **env):
@@ -44,8 +44,8 @@ def rt(*args, timeout=300, **env):
     e = dict(os.environ)
     e.setdefault("POCL_WORK_GROUP_SPECIALIZATION", "0")
     e.update(env)
-    return subprocess.run([str(RT), *map(str, args)], capture_output=True, text=True, timeout=timeout, env=e,
-                          stdin=subprocess.DEVNULL)
+    return subprocess.run([str(RT), *map(str, args)], capture_output=True, text=True, errors="replace",
+                          timeout=timeout, env=e, stdin=subprocess.DEVNULL)
 
 
 def write(path, text):
@@ -178,6 +178,15 @@ def test_include_bomb_stops_at_the_file_limit(tmp_path):
     assert time.monotonic() - t0 < 30
 
 
+def test_endless_scene_file_is_an_error(tmp_path):
+    """/dev/zero as the scene: read up to 1 GiB, then a clear error (not all of memory)."""
+    t0 = time.monotonic()
+    r = run_rt("-I", "-Q", "-s", "/dev/zero", "-d", tmp_path / "o.png", timeout=120)
+    assert r.returncode == 2
+    assert "cannot open scene file '/dev/zero': File too large" in r.stderr
+    assert time.monotonic() - t0 < 60
+
+
 @pytest.mark.parametrize("empty", [False, True])
 def test_macro_bomb_fails_fast(tmp_path, empty):
     """Macros that instance the previous one 6 times, 12 deep: 2 billion primitives (or,
@@ -293,10 +302,11 @@ def test_no_matching_device(tmp_path, spec):
 def test_kernel_build_failure_shows_the_log_with_file_and_line(tmp_path):
     kdir = tmp_path / "kernels"
     shutil.copytree(ROOT / "kernels", kdir)
-    lines = (kdir / "shade.cl").read_text().splitlines(keepends=True)
-    at = min(12, len(lines))  # 1-based line of the injected error
-    lines.insert(at - 1, "this is not OpenCL C;\n")
-    (kdir / "shade.cl").write_text("".join(lines))
+    text = (kdir / "shade.cl").read_text()
+    if not text.endswith("\n"):
+        text += "\n"
+    at = text.count("\n") + 1  # 1-based line of the injected error: after everything, outside any comment
+    (kdir / "shade.cl").write_text(text + "this is not OpenCL C;\n")
     r = rt("-I", "-Q", "-s", SPHERE, "-d", tmp_path / "o.png", "-z", 8, 6, RT_KERNEL_DIR=str(kdir),
            RT_CACHE_DIR=str(tmp_path / "cache"))
     assert r.returncode == 1
@@ -352,7 +362,7 @@ def _start_slow(tmp_path, dest, *extra):
 
 
 def _finish(p, lines, timeout=60):
-    rest, _ = p.communicate(timeout=timeout)
+    _, rest = p.communicate(timeout=timeout)
     return p.returncode, "".join(lines) + rest.decode(errors="replace")
 
 
@@ -398,7 +408,7 @@ def test_interrupt_with_partial_writes_the_finished_tiles(tmp_path):
     assert "(partial)" in err
     assert files_in(out) == ["o.pfm"]
     img = read_pfm(out / "o.pfm")
-    assert img.shape == (240, 320, 3)
+    assert img.shape == (H, W, 3)
     lit = img.reshape(-1, 3).max(axis=1) > 0  # every rendered pixel has ambient light
     done = int(np.argmin(lit)) if not lit.all() else lit.size
     assert 0 < done < lit.size, "a partial render has finished tiles and black ones"
@@ -413,7 +423,7 @@ def test_interrupt_with_partial_png_is_a_valid_file(tmp_path):
     code, err = _finish(p, lines)
     assert code == 1, err
     assert files_in(out) == ["o.png"]
-    _png_is_valid(out / "o.png", 320, 240)
+    _png_is_valid(out / "o.png", W, H)
 
 
 @pytest.mark.parametrize("partial", [False, True])
@@ -434,7 +444,7 @@ def test_second_interrupt_exits_at_once_without_temp_files(tmp_path, partial):
     names = files_in(out)
     assert not [n for n in names if n != "o.png"], names  # no temp files (".o.png.XXXXXX")
     if partial and dest.read_bytes() != b"old image":
-        _png_is_valid(dest, 320, 240)
+        _png_is_valid(dest, W, H)
     elif not partial:
         assert names == []
 
@@ -488,8 +498,8 @@ def test_fuzz_regressions_through_rt(tmp_path):
         (d / "main.ray").write_bytes(path.read_bytes())
         t0 = time.monotonic()
         try:
-            r = run_rt("-I", "-Q", "-s", d / "main.ray", "-d", d / "o.pfm", "-z", 8, 6, "--kernel", "generic",
-                       timeout=120)
+            r = rt("-I", "-Q", "-s", d / "main.ray", "-d", d / "o.pfm", "-z", 8, 6, "--kernel", "generic",
+                   timeout=120)
         except subprocess.TimeoutExpired:
             return f"{path.name}: timed out"
         dt = time.monotonic() - t0

@@ -44,9 +44,14 @@ int rt_read_file(const char *path, char **text, size_t *len)
     }
     size_t cap = 1 << 16, n = 0;
     char *buf = malloc(cap);
+    int too_big = 0;
     while (buf) {
         n += fread(buf + n, 1, cap - n, f);
         if (n < cap) break;
+        if (cap >= (size_t)1 << 30) { /* 1 GiB: /dev/zero and the like end here */
+            too_big = 1;
+            break;
+        }
         char *g = realloc(buf, cap * 2);
         if (!g) {
             free(buf);
@@ -56,7 +61,7 @@ int rt_read_file(const char *path, char **text, size_t *len)
         buf = g;
         cap *= 2;
     }
-    int err = buf ? (ferror(f) ? EIO : 0) : ENOMEM;
+    int err = buf ? (ferror(f) ? EIO : too_big ? EFBIG : 0) : ENOMEM;
     fclose(f);
     if (err) {
         free(buf);
