@@ -16,7 +16,7 @@
 /* A launch covers at most this many pixels; the adaptive tile aims at
  * about RT_TARGET_LAUNCH_S seconds per launch, so progress stays live and
  * no kernel runs long enough to trip a GPU watchdog. */
-#define RT_MAX_TILE (1 << 18)
+#define RT_MAX_TILE (1 << 16)
 #define RT_FIRST_TILE 4096
 #define RT_TARGET_LAUNCH_S 0.25
 #define RT_LOCAL_SIZE 64
@@ -315,7 +315,7 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         if (s->tile <= 0 && dt > 0) {
             /* aim the next launch at the target duration, growing at most 4x */
             double want = (double)n * RT_TARGET_LAUNCH_S / dt;
-            if (want > 4.0 * n) want = 4.0 * n;
+            if (want > 2.0 * n) want = 2.0 * n; /* slow growth: cost per pixel is uneven */
             if (want < RT_LOCAL_SIZE) want = RT_LOCAL_SIZE;
             tile = (int)(want > cap ? cap : want);
             tile = (tile + RT_LOCAL_SIZE - 1) / RT_LOCAL_SIZE * RT_LOCAL_SIZE;
