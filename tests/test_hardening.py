@@ -9,6 +9,7 @@ import shutil
 import signal
 import struct
 import subprocess
+import threading
 import time
 import zlib
 
@@ -490,11 +491,14 @@ def test_fuzz_regressions_through_rt(tmp_path):
     never by a signal or a sanitizer report, within a time bound."""
     inputs = sorted((FUZZ / "regressions" / "ray").iterdir())
     assert inputs
-    work = tmp_path / "w"
+    local = threading.local()  # one copy of the fixtures per worker thread
 
-    def one(i, path):
-        d = work / str(i)
-        shutil.copytree(FUZZ / "fixtures", d)
+    def one(path):
+        if not hasattr(local, "dir"):
+            local.dir = tmp_path / f"w{threading.get_ident()}"
+            shutil.copytree(FUZZ / "fixtures", local.dir)
+        d = local.dir
+        (d / "o.pfm").unlink(missing_ok=True)
         (d / "main.ray").write_bytes(path.read_bytes())
         t0 = time.monotonic()
         try:
@@ -514,10 +518,9 @@ def test_fuzz_regressions_through_rt(tmp_path):
             problems.append("non-finite pixels")
         if dt > 60:
             problems.append(f"took {dt:.0f} s")
-        shutil.rmtree(d)
         return f"{path.name}: {', '.join(problems)}: {r.stderr[-300:]}" if problems else None
 
     run_rt("-I", "-Q", "-s", SPHERE, "-d", tmp_path / "warm.pfm", "-z", 2, 2, "--kernel", "generic")
     with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-        bad = [b for b in pool.map(one, range(len(inputs)), inputs) if b]
+        bad = [b for b in pool.map(one, inputs) if b]
     assert not bad, "\n".join(bad)
