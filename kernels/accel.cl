@@ -30,6 +30,21 @@
  * clips its search to the interval, and a different bracket gives a root
  * different in the last bits), and all three kinds give identical images. */
 
+/* Tests primitive i over the ray's own interval and keeps its hit if nearer. */
+static RT_INLINE bool accel_try(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
+                                uint *tests)
+{
+    real t;
+    real3 nn;
+    int id = i;
+    (*tests)++;
+    if (!prim_hit(S, i, o, d, tmin, tmax0, &t, &nn, &id) || !(t < hit->t)) return false;
+    hit->t = t;
+    hit->prim = id;
+    hit->n = nn;
+    return true;
+}
+
 #ifndef RT_NODE_STACK
 #define RT_NODE_STACK 64
 #endif
@@ -90,16 +105,7 @@ static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o
         if (MAILBOX_SEEN(*mb, i)) continue;
         MAILBOX_PUSH(*mb, i);
 #endif
-        real t;
-        real3 nn;
-        (*tests)++;
-        int id = i;
-        if (prim_hit(S, i, o, d, tmin, tmax0, &t, &nn, &id) && t < hit->t) {
-            hit->t = t;
-            hit->prim = id;
-            hit->n = nn;
-            if (any_hit) return true;
-        }
+        if (accel_try(S, i, o, d, tmin, tmax0, hit, tests) && any_hit) return true;
     }
     return false;
 }
@@ -112,16 +118,7 @@ static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t 
 #ifdef RT_ACCEL_NONE
     int n = S->frame->nprims;
     for (int i = 0; i < n; i++) {
-        real t;
-        real3 nn;
-        (*tests)++;
-        int id = i;
-        if (prim_hit(S, i, o, d, tmin, tmax0, &t, &nn, &id) && t < hit->t) {
-            hit->t = t;
-            hit->prim = id;
-            hit->n = nn;
-            if (any) return;
-        }
+        if (accel_try(S, i, o, d, tmin, tmax0, hit, tests) && any) return;
     }
 #else
     __global const rt_node *nodes = S->nodes;
