@@ -7,8 +7,9 @@
    pixel) in one process (renderer.render, kernel already built), then on a
    LocalCluster of 1 and of 2 worker processes (8 tasks: 8 tiles x 1 pass),
    and of 2 workers whose PoCL device is limited to one core each
-   (POCL_CPU_MAX_CU_NUM=1: otherwise each worker's PoCL starts a thread per
-   core, and two workers on two cores compete). Each cluster is started once
+   (POCL_MAX_PTHREAD_COUNT=1; Debian's PoCL 3.1 ignores POCL_CPU_MAX_CU_NUM):
+   otherwise each worker's PoCL starts a thread per core, and two workers on
+   two cores compete. Each cluster is started once
    (its start time is reported), warmed up (kernel build and scene upload on
    every worker), then timed in interleaved rounds (one run of every
    configuration per round, so load from other processes hits all alike);
@@ -45,7 +46,7 @@ def same_bits(a, b):
 
 
 CONFIGS = (("1 worker", 1, None), ("2 workers", 2, None),
-           ("2 workers, 1 core each", 2, {"POCL_CPU_MAX_CU_NUM": "1"}))
+           ("2 workers, 1 core each", 2, {"POCL_MAX_PTHREAD_COUNT": "1"}))
 
 
 def timed(fn):

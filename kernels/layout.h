@@ -213,4 +213,8 @@ typedef struct rt_csg_node {
 #define RT_STAT_LOOP_LIMIT 7      /* CSG / shadow-crossing loop bounds reached */
 #define RT_STATS_PER_PIXEL 8
 
+/* Pixels of one run of the launch order (kernels/render.cl): a launch covers
+ * whole runs, so the host sizes launches in multiples of it. */
+#define RT_RUN 64
+
 #endif

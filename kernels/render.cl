@@ -1,11 +1,22 @@
-/* The entry kernel: one work-item per pixel of a launch (a tile of
- * consecutive pixels in row-major order). A pixel has max(1,f) * max(1,j)
- * camera samples; a launch traces samples [sample_first, sample_first +
- * sample_count) and writes their SUM in fixed point (RT_FIX_ONE units,
- * int64 per channel). Integer sums are associative, so any split of a
- * render into tiles and sample passes (rtcl.farm) adds up to exactly the
- * same image; the host divides by the sample count. Every feature is
- * switched by a -D define from the host's feature analysis
+/* The entry kernel: one work-item per pixel of a launch. A pixel has
+ * max(1,f) * max(1,j) camera samples; a launch traces samples
+ * [sample_first, sample_first + sample_count) of the pixels with launch
+ * indices [first_pixel, first_pixel + npixels) and writes their SUM in fixed
+ * point (fix_bits below), int64 per channel. Integer sums are associative,
+ * so any split of a render into tiles and sample passes (rtcl.farm, the
+ * host's launches) adds up to exactly the same image; the host divides by
+ * the sample count.
+ *
+ * Launch order: launch index q names pixel seg * RT_RUN + q % RT_RUN, where
+ * seg = (q / RT_RUN) * order_stride mod nseg and nseg = ceil(W H / RT_RUN):
+ * runs of RT_RUN consecutive pixels, the runs permuted (order_stride is
+ * coprime to nseg). order_stride 1 is row-major; the host's batch renders
+ * use a stride near nseg / golden ratio, so the runs of any one launch are
+ * spread evenly over the image and its cost is the image's average, not
+ * that of whatever rows it lands on (host/api/session.c). A launch index
+ * past the image (the last run's tail) writes zeros.
+ *
+ * Every feature is switched by a -D define from the host's feature analysis
  * (host/pack/features.c); absent features compile no code. */
 
 #include "real.h"
@@ -20,17 +31,29 @@
 
 #include "rng.cl"
 
-/* Fixed point for the sample sums: 2^-32 resolution, |E| < 2^30 per sample. */
-#define RT_FIX_ONE R(4294967296.0)
-#define RT_FIX_MAX R(1073741824.0)
-
-static RT_INLINE long fix1(real v)
+/* Fixed point for the sample sums. A render of S samples a pixel sums in
+ * units of 2^-b with b = min(32, 42 - ceil(log2 S)) and clamps each sample to
+ * |E| <= 2^(62-b) / S, so a pixel's sum stays below 2^62 and never overflows
+ * int64: up to 1024 samples that is 2^-32 resolution and a clamp of
+ * 2^30 / S >= 2^20; past that the resolution coarsens so the clamp stays
+ * at 2^20 (host/api/session.c rt_fix_bits, python/rtcl/renderer.py). */
+static RT_INLINE int fix_bits(int nsamples)
 {
-    v = isnan(v) ? R(0) : clamp(v, -RT_FIX_MAX, RT_FIX_MAX);
-    return convert_long_rte(v * RT_FIX_ONE); /* exact: a power-of-two scale */
+    int lg = 0;
+    while (lg < 31 && (1 << lg) < nsamples) lg++;
+    return min(32, 42 - lg);
 }
 
-static RT_INLINE long4 fix_from_real(real3 c) { return (long4)(fix1(c.x), fix1(c.y), fix1(c.z), 0); }
+static RT_INLINE long fix1(real v, real scale, real limit)
+{
+    v = isnan(v) ? R(0) : clamp(v, -limit, limit);
+    return convert_long_rte(v * scale); /* exact: a power-of-two scale */
+}
+
+static RT_INLINE long4 fix_from_real(real3 c, real scale, real limit)
+{
+    return (long4)(fix1(c.x, scale, limit), fix1(c.y, scale, limit), fix1(c.z, scale, limit), 0);
+}
 #ifdef RT_HAS_SPHERE
 #include "prim_sphere.cl"
 #endif
@@ -62,10 +85,19 @@ __kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *
                         __constant const rt_frame *frame, __global const rt_dev_texture *textures,
                         __global const float *texels, __global const rt_dev_pattern *patterns,
                         __global const float4 *gradients, __global const rt_csg_node *csg_nodes, int first_pixel, int npixels, int sample_first,
-                        int sample_count, __global long4 *out, __global uint *stats)
+                        int sample_count, int order_stride, __global long4 *out, __global uint *stats)
 {
     int gid = get_global_id(0);
     if (gid >= npixels) return;
+    __global uint *row = stats + (size_t)gid * RT_STATS_PER_PIXEL;
+    long q = (long)first_pixel + gid, npix = (long)frame->width * frame->height;
+    long nseg = (npix + RT_RUN - 1) / RT_RUN;
+    long p = (q / RT_RUN) * order_stride % nseg * RT_RUN + q % RT_RUN;
+    if (p >= npix) {
+        out[gid] = (long4)(0, 0, 0, 0);
+        for (int k = 0; k < RT_STATS_PER_PIXEL; k++) row[k] = 0;
+        return;
+    }
     stats_t st = {0, 0, 0, 0, 0, 0, 0, 0};
     scene_t S;
     S.prims = prims;
@@ -82,11 +114,13 @@ __kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *
     S.loop_limit = &st.loop_limit;
     S.csg_nodes = csg_nodes;
 
-    int pix = first_pixel + gid;
+    int pix = (int)p;
     int px = pix % frame->width, py = pix / frame->width;
     int nj = max(1, frame->jitter);
     int nf = max(1, frame->blur_rays); /* 1 without a lens (host/pack/features.c) */
     long4 sum = (long4)(0, 0, 0, 0);
+    int bits = fix_bits(nf * nj);
+    real fix_scale = ldexp(R(1), bits), fix_limit = ldexp(R(1), 62 - bits) / (real)(nf * nj);
     int s_end = min(sample_first + sample_count, nf * nj);
     for (int s = sample_first; s < s_end; s++) {
         int j = s % nj; /* jitter sample within focal-blur sample s / nj */
@@ -97,11 +131,10 @@ __kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *
             c = trace(&S, o, d, &rng, &st);
         else
             c = ld3c(frame->background);
-        sum += fix_from_real(c);
+        sum += fix_from_real(c, fix_scale, fix_limit);
     }
     out[gid] = sum;
 
-    __global uint *row = stats + (size_t)gid * RT_STATS_PER_PIXEL;
     row[RT_STAT_RAYS] = st.rays;
     row[RT_STAT_SHADOW_RAYS] = st.shadow_rays;
     row[RT_STAT_NODE_VISITS] = st.visits;

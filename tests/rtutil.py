@@ -11,12 +11,14 @@ RT = pathlib.Path(os.environ["RT_BIN"]) if os.environ.get("RT_BIN") else ROOT / 
 EXTERNAL = ROOT.parent / "shared" / "external-scenes"
 
 
-def run_rt(*args, timeout=300, unset=(), **kw):
-    """Runs rt with the given arguments (environment variables in `unset` removed); returns CompletedProcess (text)."""
+def run_rt(*args, timeout=300, unset=(), extra_env=None, **kw):
+    """Runs rt with the given arguments (environment variables in `unset` removed, those
+    of `extra_env` added); returns CompletedProcess (text)."""
     env = dict(os.environ)
     env.setdefault("POCL_WORK_GROUP_SPECIALIZATION", "0")
     for name in unset:
         env.pop(name, None)
+    env.update(extra_env or {})
     return subprocess.run([str(RT), *map(str, args)], capture_output=True, text=True, timeout=timeout, env=env,
                           stdin=subprocess.DEVNULL, **kw)
 

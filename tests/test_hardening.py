@@ -16,6 +16,8 @@ import zlib
 import numpy as np
 import pytest
 
+from rtcl._lib import lib
+from rtcl.renderer import launch_pixels
 from rtutil import EXTERNAL, RT, ROOT, read_pfm, run_rt
 
 FUZZ = ROOT / "tests" / "fuzz"
@@ -42,11 +44,7 @@ W, H = 480, 360
 
 def rt(*args, timeout=300, **env):
     """run_rt with extra environment variables."""
-    e = dict(os.environ)
-    e.setdefault("POCL_WORK_GROUP_SPECIALIZATION", "0")
-    e.update(env)
-    return subprocess.run([str(RT), *map(str, args)], capture_output=True, text=True, errors="replace",
-                          timeout=timeout, env=e, stdin=subprocess.DEVNULL)
+    return run_rt(*args, timeout=timeout, extra_env=env, errors="replace")
 
 
 def write(path, text):
@@ -411,9 +409,18 @@ def test_interrupt_with_partial_writes_the_finished_tiles(tmp_path):
     img = read_pfm(out / "o.pfm")
     assert img.shape == (H, W, 3)
     lit = img.reshape(-1, 3).max(axis=1) > 0  # every rendered pixel has ambient light
+    # the launch order (kernels/render.cl): the finished tiles are the first launch indices
+    total = W * H
+    order = launch_pixels(total, 0, (total + 63) // 64 * 64, lib.rt_launch_stride(total))
+    order = order[order >= 0]
+    assert sorted(order.tolist()) == list(range(total)), "the launch order is a permutation of the pixels"
+    lit = lit[order]
     done = int(np.argmin(lit)) if not lit.all() else lit.size
     assert 0 < done < lit.size, "a partial render has finished tiles and black ones"
-    assert lit[:done].all() and not lit[done:].any(), "finished tiles first (row-major), the rest black"
+    assert lit[:done].all() and not lit[done:].any(), "finished tiles first (launch order), the rest black"
+    if done >= 4 * 64:  # four runs of the launch order or more: spread over the image, not one band
+        rows = order[:done] // W
+        assert rows.max() - rows.min() > H // 2, "a launch's pixels are spread over the whole image"
 
 
 def test_interrupt_with_partial_png_is_a_valid_file(tmp_path):
@@ -450,11 +457,14 @@ def test_second_interrupt_exits_at_once_without_temp_files(tmp_path, partial):
         assert names == []
 
 
-def test_long_render_launches_stay_short(tmp_path):
-    """The tile adapts to about 0.25 s per launch: on a uniformly slow render no
-    launch runs for more than about a second (the mean is checked against the
-    --stats counts; the longest by the gaps between progress updates on a tty)."""
+def test_long_render_is_launched_in_many_tiles_with_progress(tmp_path):
+    """A render of seconds goes in many launches, each followed by a progress
+    update on a tty, and its tiles (all the samples of a run of pixels) are at
+    most 2^16 pixels. How long launches take is timing, which tests do not
+    assert: bench/launch_bench.py reports the longest launch against the
+    0.25 s target."""
     import pty
+    import re
 
     scene = write(tmp_path / "slow.ray", SLOW)
     run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "warm.pfm", "-z", 2, 2, *SLOW_ARGS[3:])
@@ -462,7 +472,7 @@ def test_long_render_launches_stay_short(tmp_path):
     p = subprocess.Popen([str(RT), "-I", "-s", str(scene), "-d", str(tmp_path / "o.pfm"), *map(str, SLOW_ARGS),
                           "--stats"], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=slave, env=_env())
     os.close(slave)
-    stamps, text = [], b""
+    text = b""
     while True:
         try:
             chunk = os.read(master, 65536)
@@ -470,17 +480,16 @@ def test_long_render_launches_stay_short(tmp_path):
             break
         if not chunk:
             break
-        now = time.monotonic()
         text += chunk
-        stamps += [now] * chunk.count(b"Mrays/s")
     os.close(master)
     assert p.wait(timeout=300) == 0, text[-2000:]
     out = text.decode(errors="replace")
-    line = next(ln for ln in out.splitlines() if ln.startswith("stats: render"))
-    seconds, launches = float(line.split()[2]), int(line.split()[-2])
-    assert launches >= 8 and seconds / launches < 0.6, line
-    gaps = np.diff(stamps[1:])  # from the end of the first launch on
-    assert len(gaps) >= 5 and gaps.max() < 1.5, gaps
+    m = re.search(r"(\d+) launches, (\d+) tiles, longest launch [\d.]+ s \((\d+) pixel-samples\)", out)
+    assert m, out[-2000:]
+    launches, tiles, most = map(int, m.groups())
+    assert launches >= 8 and 1 <= tiles <= launches, m.group(0)
+    assert most <= 2 ** 16 * 16, m.group(0)  # -j 16: 16 samples a pixel
+    assert out.count("Mrays/s") >= launches, "a progress update after every launch"
 
 
 # ---- the fuzz regression corpus through rt ----

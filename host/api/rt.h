@@ -27,9 +27,14 @@ typedef struct rt_render_stats {
     int accel_nodes, accel_depth, accel_stack, accel_refs;
     double accel_bytes, accel_build_seconds, parse_seconds;
     double render_cpu_seconds; /* CPU time of the process (all threads) during the render */
+    /* launches: tiles finished, the longest launch in seconds and the most
+     * pixel-samples one launch traced */
+    int tiles;
+    double max_launch_seconds, max_launch_samples;
 } rt_render_stats;
 
-/* Called between launches: pixels done of total, elapsed seconds, rays so far. */
+/* Called after each launch: pixels finished (whole tiles; in launch order,
+ * row-major with rt_session_set_row_order) of total, elapsed seconds, rays so far. */
 typedef void (*rt_progress_fn)(void *user, long done, long total, double elapsed, double rays);
 
 /* Parses the options (argv without the program name), loads and links the
@@ -69,11 +74,23 @@ void rt_session_image_size(const rt_session *s, int *w, int *h);
 /* Camera samples per pixel: max(1,j) * max(1,f) (f only with #focal_blur). */
 int rt_session_samples(const rt_session *s);
 
-/* Pixel value from a kernel's fixed-point sample sum: sum * 2^-32 / nsamples. */
+/* Fixed point of the kernels' sample sums: units of 2^-rt_fix_bits(n)
+ * (32 up to 1024 samples a pixel), each sample clamped to 2^(62-bits) / n. */
+int rt_fix_bits(int nsamples);
+/* Pixel value from a kernel's fixed-point sample sum: sum * 2^-bits / nsamples. */
 float rt_fix_mean(int64_t sum, int nsamples);
 
 /* Pixels per launch used by rt_session_render; 0 = adaptive (the default). */
 void rt_session_set_tile(rt_session *s, int pixels);
+
+/* Launch order (kernels/render.cl): by default a launch's pixels are runs of
+ * RT_RUN spread over the image, so launch costs are even; row-major order
+ * (for the interactive view, which draws the finished rows) with on = 1.
+ * rt_launch_stride gives the default order's run stride for an image of
+ * npixels, rt_launch_pixel the pixel of launch index q (-1 past the image). */
+void rt_session_set_row_order(rt_session *s, int on);
+long rt_launch_stride(long npixels);
+long rt_launch_pixel(long q, long npixels, long stride);
 
 /* Replaces the scene's camera (interactive mode): eye, viewing direction, up
  * and half-height angle in degrees, made orthonormal as the parser does for

@@ -13,11 +13,18 @@
 #include "pack/pack.h"
 #include "scene/scene.h"
 
-/* A launch covers at most this many pixels; the adaptive tile aims at
- * about RT_TARGET_LAUNCH_S seconds per launch, so progress stays live and
- * no kernel runs long enough to trip a GPU watchdog. */
+/* Launch sizing (rt_session_render): a launch traces a tile of pixels for a
+ * range of their samples. It aims at RT_TARGET_LAUNCH_S seconds, so
+ * progress stays live, Ctrl-C answers fast and no kernel runs long enough to
+ * trip a GPU watchdog. The first launch traces RT_FIRST_LAUNCH pixel-samples;
+ * each next one is sized from the seconds per pixel-sample just measured,
+ * growing at most 2x. That estimate holds because a launch's pixels are runs
+ * spread evenly over the image (the launch order, kernels/render.cl), so
+ * every launch sees the image's mix of sky and costly geometry; and because
+ * a tile too costly for one launch is split into sample passes, one tile
+ * of RT_RUN pixels at one sample a pixel is the smallest launch. */
 #define RT_MAX_TILE (1 << 16)
-#define RT_FIRST_TILE 4096
+#define RT_FIRST_LAUNCH 4096
 #define RT_TARGET_LAUNCH_S 0.25
 #define RT_LOCAL_SIZE 64
 
@@ -33,6 +40,7 @@ struct rt_session {
     char defines[40960]; /* room for 16 -pf expressions of up to 2 KB of code */
     char build_options[45056];
     int tile;
+    int row_order; /* launch in row-major order (the interactive view draws rows as they finish) */
     double parse_seconds; /* load + pack */
 };
 
@@ -116,6 +124,37 @@ const char *rt_session_defines(const rt_session *s) { return s->defines; }
 const char *rt_session_build_options(const rt_session *s) { return s->build_options; }
 const char *rt_session_kernel_dir(void) { return rt_kernel_dir(); }
 void rt_session_set_tile(rt_session *s, int pixels) { s->tile = pixels; }
+void rt_session_set_row_order(rt_session *s, int on) { s->row_order = on; }
+
+static long gcd_long(long a, long b)
+{
+    while (b) {
+        long t = a % b;
+        a = b;
+        b = t;
+    }
+    return a;
+}
+
+/* The launch order's run stride (kernels/render.cl): the integer nearest
+ * nruns / golden ratio that is coprime to nruns, so q -> q * stride mod
+ * nruns is a permutation and consecutive runs land far apart, evenly (the
+ * golden ratio's multiples mod 1 are the most even sequence there is). */
+long rt_launch_stride(long npixels)
+{
+    long nruns = (npixels + RT_RUN - 1) / RT_RUN;
+    if (nruns <= 2) return 1;
+    long st = (long)floor(0.6180339887498949 * (double)nruns + 0.5);
+    while (gcd_long(st, nruns) != 1) st++;
+    return st;
+}
+
+long rt_launch_pixel(long q, long npixels, long stride)
+{
+    long nruns = (npixels + RT_RUN - 1) / RT_RUN;
+    long p = (q / RT_RUN) * stride % nruns * RT_RUN + q % RT_RUN;
+    return p < npixels ? p : -1;
+}
 
 /* The kernel's buffer arguments, in order (kernels/render.cl rt_render);
  * the scalar and output arguments follow them. */
@@ -168,15 +207,28 @@ int rt_session_samples(const rt_session *s)
     return jit * blur;
 }
 
+/* The fixed-point unit of a render of nsamples samples a pixel is
+ * 2^-rt_fix_bits(nsamples) (kernels/render.cl fix_bits). */
+int rt_fix_bits(int nsamples)
+{
+    int lg = 0;
+    while (lg < 31 && (1 << lg) < nsamples) lg++;
+    return lg > 10 ? 42 - lg : 32;
+}
+
 /* The pixel value from a fixed-point sample sum (kernels/render.cl). Python
  * (rtcl) does the very same two double operations. */
-float rt_fix_mean(int64_t sum, int nsamples) { return (float)(((double)sum / 4294967296.0) / (double)nsamples); }
+float rt_fix_mean(int64_t sum, int nsamples)
+{
+    return (float)(ldexp((double)sum, -rt_fix_bits(nsamples)) / (double)nsamples);
+}
 
 typedef struct launch_state {
     cl_mem bufs[NBUF];
     cl_mem out, stats;
     cl_long *host_out;
     cl_uint *host_stats;
+    cl_long *acc; /* a tile's sums over its sample passes */
 } launch_state;
 
 static void release(launch_state *L)
@@ -186,6 +238,7 @@ static void release(launch_state *L)
     if (L->out) clReleaseMemObject(L->out);
     if (L->stats) clReleaseMemObject(L->stats);
     free(L->host_out);
+    free(L->acc);
     free(L->host_stats);
 }
 
@@ -232,8 +285,8 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
     launch_state L;
     memset(&L, 0, sizeof L);
     long total = (long)s->opts.width * s->opts.height;
-    int cap = (int)(total < RT_MAX_TILE ? total : RT_MAX_TILE);
-    cap = (cap + RT_LOCAL_SIZE - 1) / RT_LOCAL_SIZE * RT_LOCAL_SIZE;
+    long nq = (total + RT_RUN - 1) / RT_RUN * RT_RUN; /* launch indices: whole runs */
+    long cap = nq < RT_MAX_TILE ? nq : RT_MAX_TILE;   /* RT_MAX_TILE is a multiple of RT_RUN and RT_LOCAL_SIZE */
     cl_int e;
     size_t total_bytes = 0;
     for (int i = 0; i < NBUF; i++) {
@@ -260,73 +313,107 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
     CL_CHECK(e, "clCreateBuffer (stats)");
     L.host_out = malloc(sizeof(cl_long4) * (size_t)cap);
     L.host_stats = malloc(sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)cap);
-    if (!L.host_out || !L.host_stats) {
+    L.acc = malloc(sizeof(cl_long) * 3 * (size_t)cap);
+    if (!L.host_out || !L.host_stats || !L.acc) {
         snprintf(err, errlen, "out of memory");
         goto fail;
     }
     for (int i = 0; i < NBUF; i++) CL_CHECK(clSetKernelArg(prog.kernel, (cl_uint)i, sizeof(cl_mem), &L.bufs[i]), "clSetKernelArg");
-    cl_int nsamples = rt_session_samples(s), sample_first = 0;
-    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 2, sizeof sample_first, &sample_first), "clSetKernelArg");
-    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 3, sizeof nsamples, &nsamples), "clSetKernelArg");
-    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 4, sizeof(cl_mem), &L.out), "clSetKernelArg");
-    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 5, sizeof(cl_mem), &L.stats), "clSetKernelArg");
+    int nsamples = rt_session_samples(s);
+    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 5, sizeof(cl_mem), &L.out), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 6, sizeof(cl_mem), &L.stats), "clSetKernelArg");
 
     double t0 = now(), c0 = cpu_now();
-    long done = 0;
-    int tile = s->tile > 0 ? s->tile : (RT_FIRST_TILE < cap ? RT_FIRST_TILE : cap);
-    while (done < total) {
-        if (stop && *stop) {
-            stats->interrupted = 1;
-            break;
+    memset(rgb, 0, sizeof(float) * 3 * (size_t)total); /* a pixel stays black until its tile is done */
+    long stride = s->row_order ? 1 : rt_launch_stride(total);
+    cl_int cl_stride = (cl_int)stride;
+    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 4, sizeof cl_stride, &cl_stride), "clSetKernelArg");
+    int fixed = s->tile > 0;  /* a set tile: one launch a tile, every sample (tests) */
+    /* RT_TEST_LAUNCH_SAMPLES (a test hook) caps the pixel-samples of a launch */
+    const char *hook = getenv("RT_TEST_LAUNCH_SAMPLES");
+    double budget_cap = hook && atof(hook) >= 1 ? atof(hook) : HUGE_VAL;
+    double budget = RT_FIRST_LAUNCH < budget_cap ? RT_FIRST_LAUNCH : budget_cap; /* pixel-samples the next launch may trace */
+    long done = 0;                   /* launch indices of finished tiles */
+    while (done < nq && !stats->interrupted) {
+        /* the tile: as many pixels as the budget allows at every sample, at
+         * least one run; too costly a tile gets sample passes */
+        long n;
+        if (fixed)
+            n = s->tile;
+        else {
+            double want = budget / nsamples;
+            n = want < RT_RUN ? RT_RUN : (long)want / RT_RUN * RT_RUN;
         }
-        int n = (int)(total - done < tile ? total - done : tile);
         if (n > cap) n = cap;
-        cl_int first = (cl_int)done, count = n;
+        if (n > nq - done) n = nq - done;
+        memset(L.acc, 0, sizeof(cl_long) * 3 * (size_t)n);
+        cl_int first = (cl_int)done, count = (cl_int)n;
         CL_CHECK(clSetKernelArg(prog.kernel, NBUF, sizeof first, &first), "clSetKernelArg");
         CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 1, sizeof count, &count), "clSetKernelArg");
-        size_t local = RT_LOCAL_SIZE;
-        size_t global = ((size_t)n + local - 1) / local * local;
-        double l0 = now();
-        cl_int fault = launch_fault();
-        CL_CHECK(fault ? fault : clEnqueueNDRangeKernel(cl.queue, prog.kernel, 1, NULL, &global, &local, 0, NULL, NULL),
-                 "clEnqueueNDRangeKernel (rt_render)");
-        CL_CHECK(clEnqueueReadBuffer(cl.queue, L.out, CL_TRUE, 0, sizeof(cl_long4) * (size_t)n, L.host_out, 0, NULL,
-                                     NULL),
-                 "clEnqueueReadBuffer (image)");
-        CL_CHECK(clEnqueueReadBuffer(cl.queue, L.stats, CL_TRUE, 0, sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)n,
-                                     L.host_stats, 0, NULL, NULL),
-                 "clEnqueueReadBuffer (stats)");
-        double dt = now() - l0;
-        for (int i = 0; i < n; i++) {
-            float *dst = rgb + 3 * (size_t)(done + i);
-            for (int k = 0; k < 3; k++) dst[k] = rt_fix_mean(L.host_out[4 * i + k], nsamples);
-            const cl_uint *r = L.host_stats + (size_t)i * RT_STATS_PER_PIXEL;
-            stats->rays += r[RT_STAT_RAYS];
-            stats->shadow_rays += r[RT_STAT_SHADOW_RAYS];
-            stats->node_visits += r[RT_STAT_NODE_VISITS];
-            stats->prim_tests += r[RT_STAT_PRIM_TESTS];
-            if (r[RT_STAT_MAX_NODE_VISITS] > stats->max_node_visits) stats->max_node_visits = r[RT_STAT_MAX_NODE_VISITS];
-            if (r[RT_STAT_MAX_PRIM_TESTS] > stats->max_prim_tests) stats->max_prim_tests = r[RT_STAT_MAX_PRIM_TESTS];
-            stats->stack_overflows += r[RT_STAT_STACK_OVERFLOW];
-            stats->loop_limits += r[RT_STAT_LOOP_LIMIT];
+        for (int sf = 0; sf < nsamples;) {
+            if (stop && *stop) {
+                stats->interrupted = 1; /* the tile in progress is dropped */
+                break;
+            }
+            int k = nsamples - sf;
+            if (!fixed && budget / (double)n < k) k = budget / (double)n < 1 ? 1 : (int)(budget / (double)n);
+            cl_int csf = sf, ck = k;
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 2, sizeof csf, &csf), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 3, sizeof ck, &ck), "clSetKernelArg");
+            size_t local = RT_LOCAL_SIZE;
+            size_t global = ((size_t)n + local - 1) / local * local;
+            double l0 = now();
+            cl_int fault = launch_fault();
+            CL_CHECK(fault ? fault
+                           : clEnqueueNDRangeKernel(cl.queue, prog.kernel, 1, NULL, &global, &local, 0, NULL, NULL),
+                     "clEnqueueNDRangeKernel (rt_render)");
+            CL_CHECK(clEnqueueReadBuffer(cl.queue, L.out, CL_TRUE, 0, sizeof(cl_long4) * (size_t)n, L.host_out, 0,
+                                         NULL, NULL),
+                     "clEnqueueReadBuffer (image)");
+            CL_CHECK(clEnqueueReadBuffer(cl.queue, L.stats, CL_TRUE, 0,
+                                         sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)n, L.host_stats, 0, NULL,
+                                         NULL),
+                     "clEnqueueReadBuffer (stats)");
+            double dt = now() - l0;
+            for (long i = 0; i < n; i++) {
+                for (int c = 0; c < 3; c++) L.acc[3 * i + c] += L.host_out[4 * i + c];
+                const cl_uint *r = L.host_stats + (size_t)i * RT_STATS_PER_PIXEL;
+                stats->rays += r[RT_STAT_RAYS];
+                stats->shadow_rays += r[RT_STAT_SHADOW_RAYS];
+                stats->node_visits += r[RT_STAT_NODE_VISITS];
+                stats->prim_tests += r[RT_STAT_PRIM_TESTS];
+                if (r[RT_STAT_MAX_NODE_VISITS] > stats->max_node_visits)
+                    stats->max_node_visits = r[RT_STAT_MAX_NODE_VISITS];
+                if (r[RT_STAT_MAX_PRIM_TESTS] > stats->max_prim_tests) stats->max_prim_tests = r[RT_STAT_MAX_PRIM_TESTS];
+                stats->stack_overflows += r[RT_STAT_STACK_OVERFLOW];
+                stats->loop_limits += r[RT_STAT_LOOP_LIMIT];
+            }
+            stats->launches++;
+            if (dt > stats->max_launch_seconds) stats->max_launch_seconds = dt;
+            double traced = (double)n * k;
+            if (traced > stats->max_launch_samples) stats->max_launch_samples = traced;
+            if (!fixed && dt > 0) { /* the next launch: at the target, growing at most 2x */
+                double want = traced * RT_TARGET_LAUNCH_S / dt;
+                budget = want > 2 * traced ? 2 * traced : want;
+                if (budget > budget_cap) budget = budget_cap;
+            }
+            sf += k;
+            if (progress && sf < nsamples) progress(user, done < total ? done : total, total, now() - t0, stats->rays);
+        }
+        if (stats->interrupted) break;
+        for (long i = 0; i < n; i++) {
+            long p = rt_launch_pixel(done + i, total, stride);
+            if (p < 0) continue;
+            for (int c = 0; c < 3; c++) rgb[3 * p + c] = rt_fix_mean(L.acc[3 * i + c], nsamples);
         }
         done += n;
-        stats->launches++;
-        if (s->tile <= 0 && dt > 0) {
-            /* aim the next launch at the target duration, growing at most 4x */
-            double want = (double)n * RT_TARGET_LAUNCH_S / dt;
-            if (want > 2.0 * n) want = 2.0 * n; /* slow growth: cost per pixel is uneven */
-            if (want < RT_LOCAL_SIZE) want = RT_LOCAL_SIZE;
-            tile = (int)(want > cap ? cap : want);
-            tile = (tile + RT_LOCAL_SIZE - 1) / RT_LOCAL_SIZE * RT_LOCAL_SIZE;
-        }
-        if (progress) progress(user, done, total, now() - t0, stats->rays);
+        stats->tiles++;
+        if (progress) progress(user, done < total ? done : total, total, now() - t0, stats->rays);
     }
+    if (!stats->interrupted && stop && *stop) stats->interrupted = 1;
     stats->render_seconds = now() - t0;
     stats->render_cpu_seconds = cpu_now() - c0;
-    stats->camera_rays = (double)done * nsamples;
-    if (done < total) /* interrupted: the rest stays black */
-        memset(rgb + 3 * (size_t)done, 0, sizeof(float) * 3 * (size_t)(total - done));
+    stats->camera_rays = (double)(done < total ? done : total) * nsamples;
     release(&L);
     rt_cl_program_release(&prog);
     rt_cl_close(&cl);

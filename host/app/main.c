@@ -68,14 +68,16 @@ static void print_stats(const rt_render_stats *st, const rt_session *s)
     double traced = st->rays > 0 ? st->rays : 1;
     fprintf(stderr,
             "stats: rays cast %.0f (camera %.0f, shadow %.0f, secondary %.0f)\n"
-            "stats: render %.3f s (cpu %.3f s), %.3f Mrays/s, %d launches\n"
+            "stats: render %.3f s (cpu %.3f s), %.3f Mrays/s, %d launches, %d tiles, longest launch %.3f s (%.0f "
+            "pixel-samples)\n"
             "stats: node visits per ray %.2f mean, %u max; primitive tests per ray %.2f mean, %u max\n"
             "stats: traversal stack overflows %.0f, loop bounds reached %.0f\n"
             "stats: accel %s: %d nodes, depth %d, stack %d, %d leaf refs, %.0f bytes, build %.3f s (parse %.3f s)\n"
             "stats: kernel build %.3f s (%s), defines: %s\n",
             st->rays, st->camera_rays, st->shadow_rays, st->rays - st->camera_rays - st->shadow_rays,
             st->render_seconds, st->render_cpu_seconds,
-            st->render_seconds > 0 ? st->rays / st->render_seconds / 1e6 : 0, st->launches,
+            st->render_seconds > 0 ? st->rays / st->render_seconds / 1e6 : 0, st->launches, st->tiles,
+            st->max_launch_seconds, st->max_launch_samples,
             st->node_visits / traced, st->max_node_visits, st->prim_tests / traced, st->max_prim_tests,
             st->stack_overflows, st->loop_limits, accel_name[rt_session_options(s)->accel], st->accel_nodes,
             st->accel_depth, st->accel_stack, st->accel_refs, st->accel_bytes, st->accel_build_seconds,

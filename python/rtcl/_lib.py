@@ -41,6 +41,9 @@ class RenderStats(ctypes.Structure):
         ("accel_build_seconds", ctypes.c_double),
         ("parse_seconds", ctypes.c_double),
         ("render_cpu_seconds", ctypes.c_double),
+        ("tiles", ctypes.c_int),
+        ("max_launch_seconds", ctypes.c_double),
+        ("max_launch_samples", ctypes.c_double),
     ]
 
 
@@ -59,6 +62,10 @@ def _load():
         "rt_session_buffer": (I, [P, S, ctypes.POINTER(P), ctypes.POINTER(ctypes.c_size_t)]),
         "rt_session_render": (I, [P, P, P, P, P, ctypes.POINTER(RenderStats), S, ctypes.c_size_t]),
         "rt_session_set_tile": (None, [P, I]),
+        "rt_session_set_row_order": (None, [P, I]),
+        "rt_launch_stride": (ctypes.c_long, [ctypes.c_long]),
+        "rt_launch_pixel": (ctypes.c_long, [ctypes.c_long, ctypes.c_long, ctypes.c_long]),
+        "rt_fix_bits": (I, [I]),
         "rt_session_image_size": (None, [P, ctypes.POINTER(I), ctypes.POINTER(I)]),
         "rt_session_samples": (I, [P]),
         "rt_expr_eval": (ctypes.c_double, [S, ctypes.c_double]),

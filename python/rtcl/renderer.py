@@ -9,11 +9,11 @@ passes can be rendered anywhere (rtcl.farm) and assembled bit-identically."""
 import numpy as np
 import pyopencl as cl
 
+from ._lib import lib
 from .session import Session
 
 LOCAL_SIZE = 64  # the rt binary's fixed local size (host/api/session.c)
 STATS_PER_PIXEL = 8
-FIX_ONE = 4294967296.0
 
 _programs = {}
 
@@ -25,15 +25,32 @@ def build(ctx, build_options):
     return _programs[key]
 
 
+def fix_bits(nsamples):
+    """Fixed-point bits of a render of nsamples samples a pixel (kernels/render.cl fix_bits)."""
+    return lib.rt_fix_bits(int(nsamples))
+
+
+def fix_limit(nsamples):
+    """The kernels clamp each camera sample's radiance to this (>= 2^20)."""
+    return 2.0 ** (62 - fix_bits(nsamples)) / nsamples
+
+
 def fix_mean(sums, nsamples):
     """Pixel values from fixed-point sums, exactly as librt's rt_fix_mean."""
-    return ((sums.astype(np.float64) / FIX_ONE) / float(nsamples)).astype(np.float32)
+    return ((sums.astype(np.float64) / 2.0 ** fix_bits(nsamples)) / float(nsamples)).astype(np.float32)
+
+
+def launch_pixels(npixels, first, count, stride):
+    """Pixel indices of launch indices [first, first + count) in the launch order of the
+    given run stride (kernels/render.cl; -1 past the image); stride 1 is row-major."""
+    return np.array([lib.rt_launch_pixel(q, npixels, stride) for q in range(first, first + count)], np.int64)
 
 
 def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sample_first=0, sample_count=None,
                 tile=65536, local_size=LOCAL_SIZE):
     """Fixed-point sums (npixels, 3) int64 and per-pixel stats (npixels, 8) uint32 for
-    pixels [first_pixel, first_pixel + npixels) and samples [sample_first, sample_first + sample_count)."""
+    pixels [first_pixel, first_pixel + npixels) (row-major: launch order stride 1) and
+    samples [sample_first, sample_first + sample_count)."""
     total = session.width * session.height
     if npixels is None:
         npixels = total - first_pixel
@@ -55,7 +72,7 @@ def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sampl
         n = min(cap, npixels - done)
         glob = (n + local_size - 1) // local_size * local_size
         knl(queue, (glob,), (local_size,), *bufs, np.int32(first_pixel + done), np.int32(n),
-            np.int32(sample_first), np.int32(sample_count), out, st)
+            np.int32(sample_first), np.int32(sample_count), np.int32(1), out, st)
         cl.enqueue_copy(queue, sums[done:done + n], out)
         cl.enqueue_copy(queue, stats[done:done + n], st)
         done += n

@@ -81,10 +81,13 @@ class Session:
     def buffers(self):
         return {n: self.buffer(n) for n in self.kernel_buffers()}
 
-    def render_native(self, tile=0):
-        """Render through librt's own OpenCL host code; returns (H, W, 3) float32 and the stats."""
+    def render_native(self, tile=0, row_order=False):
+        """Render through librt's own OpenCL host code; returns (H, W, 3) float32 and the stats.
+        tile: pixels a launch (0: adaptive); row_order: launch in row-major order instead of
+        runs spread over the image (what the interactive view uses)."""
         if tile:
             lib.rt_session_set_tile(self._h, int(tile))
+        lib.rt_session_set_row_order(self._h, 1 if row_order else 0)
         img = np.zeros((self.height, self.width, 3), np.float32)
         stats = RenderStats()
         err = ctypes.create_string_buffer(8192)

@@ -81,7 +81,9 @@ SHORT = {"precision": {"float": "flt", "double": "dbl"}, "kernel": {"specialised
 LABEL_KEY = {"octree-depth": "od", "octree-leaf": "ol", "light-radius": "lr", "sampler": "", "precision": "",
              "kernel": "", "accel": ""}
 METRICS = ("rmse", "flip", "max")
-FIX_LIMIT = 1073741824.0 / 2  # kernels/render.cl clamps a sample to 2^30: anything near it was an Inf
+# kernels/render.cl clamps a sample to 2^(62-bits)/S >= 2^20 (renderer.fix_limit): a pixel mean
+# this large is no radiance a scene makes but samples at the clamp (an Inf; up to ~64 samples a pixel)
+FIX_LIMIT = 2.0 ** 19
 REF_SEEDS = (1001, 1002)
 
 
