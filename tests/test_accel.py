@@ -15,7 +15,6 @@ Renders go through librt's own OpenCL host (rtcl.Session.render_native), at
 """
 import importlib.util
 import math
-import time
 
 import numpy as np
 import pytest
@@ -140,14 +139,14 @@ def _scatter(rng, n):
             for i in range(n)]
 
 
-def _degenerate_check(path, n, max_build_s=1.0, size=40):
-    """Every kind renders like `none`; the build stays small and quick."""
+def _degenerate_check(path, n, size=40):
+    """Every kind renders like `none`; the build stays small (references and nodes
+    linear in n: what keeps it quick; build times are for bench/accel_bench.py)."""
     ref, _ = render(path, "-z", size, size, "-r", 2, "--accel", "none")
     for kind in ("bbox", "octree"):
         img, st = render(path, "-z", size, size, "-r", 2, "--accel", kind)
         assert_same(img, ref, kind)
         assert st.stack_overflows == 0
-        assert st.accel_build_seconds < max_build_s
         assert st.accel_refs <= 8 * n + 4096  # the octree's reference budget (host/accel/octree.c)
         assert st.accel_nodes <= 2 * st.accel_refs + 1
     return st
@@ -196,10 +195,8 @@ def test_many_copies_of_one_sphere(tmp_path):
     many = _write(tmp_path / "many.ray", ["#sphere -m m1 -- 0 0 1 2.5"] * n + ["#box -m m0 -- 3 2 0  1 1 1"])
     ref, _ = render(one, "-z", 32, 32, "-r", 2, "--accel", "none")
     for kind in ("bbox", "octree"):
-        t0 = time.perf_counter()
         img, st = render(many, "-z", 32, 32, "-r", 2, "--accel", kind)
         assert_same(img, ref, kind)
-        assert st.accel_build_seconds < 1.0 and time.perf_counter() - t0 < 20
         assert st.accel_refs <= 2 * n + 100 and st.accel_nodes <= 64
 
 

@@ -146,8 +146,10 @@ static void test_random(rt_accel kind)
     free(b);
 }
 
-/* n boxes made by fill(i, box); the build must stay small and quick */
-static void bounded(const char *what, rt_bounds *b, int n, double max_s)
+/* n degenerate boxes: the build must stay small (references and nodes linear
+ * in n, which is what keeps it quick; the time is printed, not asserted:
+ * tests assert no wall-clock times, and sanitizers slow builds 3-10x) */
+static void bounded(const char *what, rt_bounds *b, int n)
 {
     rt_bounds s = scene_of(b, n);
     for (int kind = RT_ACCEL_BBOX; kind <= RT_ACCEL_OCTREE; kind++) {
@@ -157,10 +159,9 @@ static void bounded(const char *what, rt_bounds *b, int n, double max_s)
         double dt = now() - t0;
         CHECK(r == 0);
         check_tree(&t, n);
-        CHECK(dt < max_s);
         CHECK(t.nleaf_prims <= 8 * n + 4096);
         CHECK(t.nnodes <= 2 * t.nleaf_prims + 1);
-        if (dt >= max_s || t.nleaf_prims > 8 * n + 4096)
+        if (getenv("RT_TEST_VERBOSE") || t.nleaf_prims > 8 * n + 4096)
             fprintf(stderr, "%s (%s): %.3f s, %d nodes, %d refs\n", what, kind == RT_ACCEL_BBOX ? "bbox" : "octree",
                     dt, t.nnodes, t.nleaf_prims);
         rt_accel_free(&t);
@@ -174,22 +175,22 @@ static void test_degenerate(void)
     /* 100k copies of one sphere */
     for (int i = 0; i < N; i++)
         for (int k = 0; k < 3; k++) b[i].lo[k] = -1, b[i].hi[k] = 1;
-    bounded("copies", b, N, 1.0);
+    bounded("copies", b, N);
     /* all at one point (zero-size boxes) */
     for (int i = 0; i < N; i++)
         for (int k = 0; k < 3; k++) b[i].lo[k] = b[i].hi[k] = 0.25f;
-    bounded("one point", b, N, 1.0);
+    bounded("one point", b, N);
     /* a ground plane of two huge flat triangles over 100k small boxes, and zero-area ones */
     random_boxes(b, N, 0.005);
     for (int i = 0; i < 2; i++)
         for (int k = 0; k < 3; k++) b[i].lo[k] = k == 2 ? -1 : -1e6f, b[i].hi[k] = k == 2 ? -1 : 1e6f;
     for (int i = 2; i < 1000; i++) b[i].hi[i % 3] = b[i].lo[i % 3]; /* flat */
-    bounded("ground", b, N, 3.0);
+    bounded("ground", b, N);
     /* a few huge boxes spanning everything over a tiny cluster ("teapot in a stadium") */
     random_boxes(b, N, 1e-4);
     for (int i = 0; i < 10; i++)
         for (int k = 0; k < 3; k++) b[i].lo[k] = -1000.0f - i, b[i].hi[k] = 1000.0f + i;
-    bounded("stadium", b, N, 3.0);
+    bounded("stadium", b, N);
     free(b);
 }
 
