@@ -7,9 +7,11 @@ Scenes: bench/gen_scenes.py spheres (10k, 100k) and soup (100k triangles), and
 scenes/primitives-free benchmark scenes made only of untransformed spheres and triangles
 (snowman). Their lights are removed, so rt traces camera rays only (-j 1, -r 0: one ray a
 pixel; shading is ambient only). rt: the rt binary with --stats, "render S s" (kernel
-launches; warm kernel cache), all cores (PoCL's default) and one core (taskset -c 0 and
-POCL_MAX_PTHREAD_COUNT=1; Debian's PoCL 3.1 ignores POCL_CPU_MAX_CU_NUM), median of
---repeats runs. Embree: bench/embree_rays.c, compiled
+launches and the host's work between them; warm kernel cache), all cores (PoCL's default)
+and one core (taskset -c 0 and POCL_MAX_PTHREAD_COUNT=1; Debian's PoCL 3.1 ignores
+POCL_CPU_MAX_CU_NUM), median of --repeats runs; by default (octree, camera rays in 8-ray
+packets, kernels/packet.cl), and on all cores also with one ray a work-item (RT_PACKET=1,
+the kernel before packets) and with --accel bbox. Embree: bench/embree_rays.c, compiled
 here (cc -O3 -fopenmp ... -lembree3), the same spheres (RTC_GEOMETRY_TYPE_SPHERE_POINT) and
 triangles as librt packs them (Session.buffer("prims")) and the same camera rays, one
 thread and all threads, rtcIntersect1 and rtcIntersect8 (4x2 pixel packets), median of
@@ -85,10 +87,10 @@ def dump(session, path):
     return len(sph), len(tri), skipped
 
 
-def run_rt(scene, size, env_extra, repeats, prefix=()):
+def run_rt(scene, size, env_extra, repeats, prefix=(), extra=()):
     env = dict(os.environ, **env_extra)
     cmd = [*prefix, str(B.rt_binary()), "-I", "-Q", "-s", str(scene), "-d", os.devnull + ".pfm", "-z", *map(str, size),
-           "-j", "1", "-r", "0", "--stats"]
+           "-j", "1", "-r", "0", "--stats", *extra]
     secs, cam = [], None
     with tempfile.TemporaryDirectory() as t:
         cmd[cmd.index("-d") + 1] = str(pathlib.Path(t) / "o.pfm")
@@ -138,6 +140,8 @@ def bench(size=(1280, 960), repeats=5, log=print):
                    "rt_hits": rt_hits}
             row["rt_all"] = run_rt(src, size, {}, repeats)
             row["rt_1"] = run_rt(src, size, {"POCL_MAX_PTHREAD_COUNT": "1"}, repeats, ("taskset", "-c", "0"))
+            row["rt_all_scalar"] = run_rt(src, size, {"RT_PACKET": "1"}, repeats)
+            row["rt_all_bbox"] = run_rt(src, size, {}, repeats, extra=("--accel", "bbox"))
             row["embree_all"] = run_embree(exe, tmp / "scene.bin", nthreads, repeats)
             row["embree_1"] = run_embree(exe, tmp / "scene.bin", 1, repeats)
             for k in ("all", "1"):
@@ -152,14 +156,19 @@ def bench(size=(1280, 960), repeats=5, log=print):
 
 
 def markdown(rows, nthreads):
-    L = [f"| scene | spheres / triangles | rt Mrays/s, 1 core / {nthreads} | Embree single-ray, 1 / {nthreads} "
-         f"| Embree 8-ray packets, 1 / {nthreads} | Embree best / rt, 1 core | Embree best / rt, {nthreads} | "
-         "hits rt / Embree |",
-         "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    L = [f"| scene | spheres / triangles | rt Mrays/s, 1 core / {nthreads} | rt, {nthreads}: one ray a work-item "
+         f"/ --accel bbox | Embree single-ray, 1 / {nthreads} | Embree 8-ray packets, 1 / {nthreads} | "
+         f"Embree best / rt, 1 core | Embree best / rt, {nthreads} | hits rt / Embree |",
+         "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+
+    def mr(r, k):
+        return f"{r[k]['mrays']:.2f}" if k in r else "-"
+
     for r in rows:
         e1, ea = r["embree_1"], r["embree_all"]
         L.append(f"| {r['scene']} | {r['spheres']} / {r['triangles']} | {r['rt_1']['mrays']:.2f} / "
-                 f"{r['rt_all']['mrays']:.2f} | {e1['single']['mrays']:.2f} / {ea['single']['mrays']:.2f} | "
+                 f"{r['rt_all']['mrays']:.2f} | {mr(r, 'rt_all_scalar')} / {mr(r, 'rt_all_bbox')} | "
+                 f"{e1['single']['mrays']:.2f} / {ea['single']['mrays']:.2f} | "
                  f"{e1['packet8']['mrays']:.2f} / {ea['packet8']['mrays']:.2f} | {r['ratio_1']:.2f}x | "
                  f"**{r['ratio_all']:.2f}x** | {r['rt_hits']} / {ea['single']['hits']} |")
     return "\n".join(L) + "\n"

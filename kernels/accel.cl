@@ -25,10 +25,13 @@
  * primitive once and needs no mailbox.
  *
  * Every primitive test takes the ray's own interval (tmin, tmax0), not
- * (tmin, nearest hit so far), and the hit is kept if nearer: so the t found
- * for a primitive does not depend on the order of the tests (the torus solver
- * clips its search to the interval, and a different bracket gives a root
- * different in the last bits), and all three kinds give identical images. */
+ * (tmin, nearest hit so far), and the hit is kept if nearer, or as near and
+ * of a smaller primitive id: so the t found for a primitive does not depend
+ * on the order of the tests (the torus solver clips its search to the
+ * interval, and a different bracket gives a root different in the last bits),
+ * nor does the winner of an exact tie (coincident surfaces, a shared edge),
+ * and all three kinds, and camera-ray packets (packet.cl), which visit nodes
+ * in another order, give identical images. */
 
 /* Tests primitive i over the ray's own interval and keeps its hit if nearer. */
 static RT_INLINE bool accel_try(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
@@ -38,7 +41,8 @@ static RT_INLINE bool accel_try(const scene_t *S, int i, real3 o, real3 d, real 
     real3 nn;
     int id = i;
     (*tests)++;
-    if (!prim_hit(S, i, o, d, tmin, tmax0, &t, &nn, &id) || !(t < hit->t)) return false;
+    if (!prim_hit(S, i, o, d, tmin, tmax0, &t, &nn, &id) || !(t < hit->t || (t == hit->t && id < hit->prim)))
+        return false;
     hit->t = t;
     hit->prim = id;
     hit->n = nn;
@@ -80,20 +84,38 @@ typedef int mailbox_t; /* unused */
 #endif
 
 #ifndef RT_ACCEL_NONE
+/* The slab test, written once for a type T of ray coordinates: real (one
+ * ray, node_enter) or a vector of lanes (a camera-ray packet, packet.cl), so
+ * a ray computes the same bits either way. M is T's comparison type. Entry
+ * distance *tnear of the rays o + t d (inv = 1/d) into box lo..hi within
+ * (tmin, tmax); true (M) where they enter. */
+#define RT_DEFINE_SLAB(NAME, T, M)                                                                                  \
+    static RT_INLINE M NAME(T lox, T loy, T loz, T hix, T hiy, T hiz, T ox, T oy, T oz, T ix, T iy, T iz, T tmin, \
+                            T tmax, T *tnear)                                                                     \
+    {                                                                                                             \
+        T x0 = (lox - ox) * ix, x1 = (hix - ox) * ix;                                                             \
+        T y0 = (loy - oy) * iy, y1 = (hiy - oy) * iy;                                                             \
+        T z0 = (loz - oz) * iz, z1 = (hiz - oz) * iz;                                                             \
+        T tn = fmax(fmax(fmin(x0, x1), fmin(y0, y1)), fmin(z0, z1));                                              \
+        T tf = fmin(fmin(fmax(x0, x1), fmax(y0, y1)), fmax(z0, z1));                                              \
+        tn = fmax(tn - fabs(tn) * RT_SLAB_REL, tmin);                                                             \
+        tf = fmin(tf + fabs(tf) * RT_SLAB_REL, tmax);                                                             \
+        *tnear = tn;                                                                                              \
+        return tn <= tf;                                                                                          \
+    }
+RT_DEFINE_SLAB(slab_enter, real, int)
+
 /* Entry distance of the ray into node nd's box within (tmin, tmax). */
 static RT_INLINE bool node_enter(__global const rt_node *nd, real3 o, real3 inv, real tmin, real tmax, real *tnear)
 {
-    real3 lo = (real3)(nd->lo[0], nd->lo[1], nd->lo[2]);
-    real3 hi = (real3)(nd->hi[0], nd->hi[1], nd->hi[2]);
-    real3 t0 = (lo - o) * inv, t1 = (hi - o) * inv;
-    real3 a = fmin(t0, t1), b = fmax(t0, t1);
-    real tn = fmax(fmax(a.x, a.y), a.z);
-    real tf = fmin(fmin(b.x, b.y), b.z);
-    tn = fmax(tn - fabs(tn) * RT_SLAB_REL, tmin);
-    tf = fmin(tf + fabs(tf) * RT_SLAB_REL, tmax);
-    *tnear = tn;
-    return tn <= tf;
+    return slab_enter(nd->lo[0], nd->lo[1], nd->lo[2], nd->hi[0], nd->hi[1], nd->hi[2], o.x, o.y, o.z, inv.x, inv.y,
+                      inv.z, tmin, tmax, tnear);
 }
+
+/* 1/d for the slab tests. 1/0 = inf would give 0 * inf = NaN for an origin
+ * on a slab plane; a finite huge value gives 0 there and keeps every other
+ * sign right. */
+static RT_INLINE real3 slab_inv(real3 d) { return clamp(R(1) / d, (real3)(-RT_REAL_MAX), (real3)(RT_REAL_MAX)); }
 
 /* Tests leaf_prims[first, first + count). True when any-hit mode found a blocker. */
 static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o, real3 d, real tmin, real tmax0,
@@ -122,9 +144,7 @@ static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t 
     }
 #else
     __global const rt_node *nodes = S->nodes;
-    /* 1/0 = inf would give 0 * inf = NaN for an origin on a slab plane; a
-     * finite huge value gives 0 there and keeps every other sign right */
-    real3 inv = clamp(R(1) / d, (real3)(-RT_REAL_MAX), (real3)(RT_REAL_MAX));
+    real3 inv = slab_inv(d);
     real tn;
     (*visits)++;
     if (!node_enter(nodes, o, inv, tmin, hit->t, &tn)) return;

@@ -29,6 +29,21 @@
 #define RT_SHADOW_CROSSINGS 64 /* colour-shadow surfaces crossed by one shadow ray */
 #endif
 
+/* RT_PACKET > 1 (host/pack/features.c): a work-item renders a block of up to
+ * RT_PACKET launch indices (from a multiple of RT_PACKET), tracing their
+ * camera rays as one packet (packet.cl); the others in the block return at
+ * once. On a
+ * CPU device the work-items of a work-group run one after another on one
+ * core anyway, so this costs no parallelism; each pixel's samples, shading
+ * and results are the same as with one work-item a pixel (RT_PACKET 1). */
+#if !defined(RT_PACKET) || defined(RT_PACKET_OFF) /* RT_PACKET_OFF: a GPU (host/api/session.c) */
+#undef RT_PACKET
+#define RT_PACKET 1
+#endif
+#if RT_RUN % RT_PACKET
+#error "RT_PACKET must divide RT_RUN"
+#endif
+
 #include "rng.cl"
 
 /* Fixed point for the sample sums. A render of S samples a pixel sums in
@@ -89,16 +104,12 @@ __kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *
 {
     int gid = get_global_id(0);
     if (gid >= npixels) return;
-    __global uint *row = stats + (size_t)gid * RT_STATS_PER_PIXEL;
-    long q = (long)first_pixel + gid, npix = (long)frame->width * frame->height;
-    long nseg = (npix + RT_RUN - 1) / RT_RUN;
-    long p = (q / RT_RUN) * order_stride % nseg * RT_RUN + q % RT_RUN;
-    if (p >= npix) {
-        out[gid] = (long4)(0, 0, 0, 0);
-        for (int k = 0; k < RT_STATS_PER_PIXEL; k++) row[k] = 0;
-        return;
-    }
-    stats_t st = {0, 0, 0, 0, 0, 0, 0, 0};
+    /* the block: launch indices from a multiple of RT_PACKET (or the launch's
+     * first) to the next multiple or the launch's end, so a block never
+     * spans two runs (RT_RUN % RT_PACKET == 0) whatever the tiling */
+    int lead = (int)(((long)first_pixel + gid) % RT_PACKET);
+    if (lead && gid) return;
+    int nlanes = min(RT_PACKET - lead, npixels - gid); /* launch indices gid .. gid + nlanes - 1 */
     scene_t S;
     S.prims = prims;
     S.xforms = xforms;
@@ -111,36 +122,65 @@ __kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *
     S.texels = texels;
     S.patterns = patterns;
     S.gradients = gradients;
-    S.loop_limit = &st.loop_limit;
-    S.csg_nodes = csg_nodes;
+    S.csg_nodes = csg_nodes; /* S.loop_limit: the stats of the lane at work */
 
-    int pix = (int)p;
-    int px = pix % frame->width, py = pix / frame->width;
+    long npix = (long)frame->width * frame->height;
+    long nseg = (npix + RT_RUN - 1) / RT_RUN;
+    int pix[RT_PACKET]; /* -1: past the launch or the image (writes zeros) */
+    stats_t st[RT_PACKET];
+    long4 sum[RT_PACKET];
+    for (int k = 0; k < RT_PACKET; k++) {
+        long q = (long)first_pixel + gid + k;
+        long p = (q / RT_RUN) * order_stride % nseg * RT_RUN + q % RT_RUN;
+        pix[k] = k < nlanes && p < npix ? (int)p : -1;
+        st[k] = (stats_t){0, 0, 0, 0, 0, 0, 0, 0};
+        sum[k] = (long4)(0, 0, 0, 0);
+    }
+
     int nj = max(1, frame->jitter);
     int nf = max(1, frame->blur_rays); /* 1 without a lens (host/pack/features.c) */
-    long4 sum = (long4)(0, 0, 0, 0);
     int bits = fix_bits(nf * nj);
     real fix_scale = ldexp(R(1), bits), fix_limit = ldexp(R(1), 62 - bits) / (real)(nf * nj);
     int s_end = min(sample_first + sample_count, nf * nj);
     for (int s = sample_first; s < s_end; s++) {
         int j = s % nj; /* jitter sample within focal-blur sample s / nj */
-        rng_t rng = rng_make((uint)frame->seed, (uint)pix, (uint)s);
-        real2 sub = camera_subpixel(frame, j, nj, &rng);
-        real3 o, d, c;
-        if (camera_ray(frame, (real)px + sub.x, (real)py + sub.y, &rng, &o, &d))
-            c = trace(&S, o, d, &rng, &st);
-        else
-            c = ld3c(frame->background);
-        sum += fix_from_real(c, fix_scale, fix_limit);
+        rng_t rng[RT_PACKET];
+        real3 o[RT_PACKET], d[RT_PACKET];
+        int live[RT_PACKET]; /* a camera ray to trace */
+        for (int k = 0; k < RT_PACKET; k++) {
+            live[k] = 0;
+            if (pix[k] < 0) continue;
+            int px = pix[k] % frame->width, py = pix[k] / frame->width;
+            rng[k] = rng_make((uint)frame->seed, (uint)pix[k], (uint)s);
+            real2 sub = camera_subpixel(frame, j, nj, &rng[k]);
+            live[k] = camera_ray(frame, (real)px + sub.x, (real)py + sub.y, &rng[k], &o[k], &d[k]);
+        }
+#if RT_PACKET > 1
+        hit_t first[RT_PACKET];
+        packet_intersect(&S, live, o, d, first, st);
+#endif
+        for (int k = 0; k < RT_PACKET; k++) {
+            if (pix[k] < 0) continue;
+            S.loop_limit = &st[k].loop_limit;
+#if RT_PACKET > 1
+            real3 c = live[k] ? trace(&S, o[k], d[k], &first[k], &rng[k], &st[k]) : ld3c(frame->background);
+#else
+            real3 c = live[k] ? trace(&S, o[k], d[k], 0, &rng[k], &st[k]) : ld3c(frame->background);
+#endif
+            sum[k] += fix_from_real(c, fix_scale, fix_limit);
+        }
     }
-    out[gid] = sum;
 
-    row[RT_STAT_RAYS] = st.rays;
-    row[RT_STAT_SHADOW_RAYS] = st.shadow_rays;
-    row[RT_STAT_NODE_VISITS] = st.visits;
-    row[RT_STAT_PRIM_TESTS] = st.tests;
-    row[RT_STAT_MAX_NODE_VISITS] = st.max_visits;
-    row[RT_STAT_MAX_PRIM_TESTS] = st.max_tests;
-    row[RT_STAT_STACK_OVERFLOW] = st.overflow;
-    row[RT_STAT_LOOP_LIMIT] = st.loop_limit;
+    for (int k = 0; k < nlanes; k++) {
+        out[gid + k] = sum[k];
+        __global uint *row = stats + (size_t)(gid + k) * RT_STATS_PER_PIXEL;
+        row[RT_STAT_RAYS] = st[k].rays;
+        row[RT_STAT_SHADOW_RAYS] = st[k].shadow_rays;
+        row[RT_STAT_NODE_VISITS] = st[k].visits;
+        row[RT_STAT_PRIM_TESTS] = st[k].tests;
+        row[RT_STAT_MAX_NODE_VISITS] = st[k].max_visits;
+        row[RT_STAT_MAX_PRIM_TESTS] = st[k].max_tests;
+        row[RT_STAT_STACK_OVERFLOW] = st[k].overflow;
+        row[RT_STAT_LOOP_LIMIT] = st[k].loop_limit;
+    }
 }

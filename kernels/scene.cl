@@ -130,7 +130,20 @@ static RT_INLINE void stats_ray(stats_t *st, uint visits, uint tests)
     st->max_tests = max(st->max_tests, tests);
 }
 
+/* A nearest-hit query is done: its counts go to the ray's stats, the normal
+ * is made unit. True when something was hit. */
+static RT_INLINE bool scene_hit_done(hit_t *hit, uint visits, uint tests, stats_t *st)
+{
+    stats_ray(st, visits, tests);
+    if (hit->prim < 0) return false;
+    hit->n = normalize(hit->n);
+    return true;
+}
+
 #include "accel.cl"
+#if RT_PACKET > 1
+#include "packet.cl"
+#endif
 
 /* Nearest hit along o + t d, t in (tmin, tmax). */
 static bool scene_intersect(const scene_t *S, real3 o, real3 d, real tmin, real tmax, hit_t *hit, stats_t *st)
@@ -139,10 +152,7 @@ static bool scene_intersect(const scene_t *S, real3 o, real3 d, real tmin, real 
     hit->prim = -1;
     uint visits = 0, tests = 0;
     accel_traverse(S, o, d, tmin, hit, false, &visits, &tests, st);
-    stats_ray(st, visits, tests);
-    if (hit->prim < 0) return false;
-    hit->n = normalize(hit->n);
-    return true;
+    return scene_hit_done(hit, visits, tests, st);
 }
 
 /* Is anything on o + t d for t in (tmin, tmax)? Stops at the first blocker. */

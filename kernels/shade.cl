@@ -166,8 +166,10 @@ typedef struct pending_t {
 } pending_t;
 
 /* Radiance along a camera ray, following reflected and transmitted rays on
- * an explicit stack (depth-first: at most RT_MAX_DEPTH + 1 entries). */
-static real3 trace(const scene_t *S, real3 o0, real3 d0, rng_t *rng, stats_t *st)
+ * an explicit stack (depth-first: at most RT_MAX_DEPTH + 1 entries). first:
+ * the camera ray's nearest hit when it is already known (a packet traced it,
+ * render.cl), else 0. */
+static real3 trace(const scene_t *S, real3 o0, real3 d0, const hit_t *first, rng_t *rng, stats_t *st)
 {
     __constant const rt_frame *F = S->frame;
     pending_t stack[RT_MAX_DEPTH + 1];
@@ -181,7 +183,15 @@ static real3 trace(const scene_t *S, real3 o0, real3 d0, rng_t *rng, stats_t *st
     while (sp > 0) {
         pending_t r = stack[--sp];
         hit_t h;
-        if (!scene_intersect(S, r.o, r.d, 0, RT_INF, &h, st)) {
+        bool found;
+        if (first) {
+            h = *first;
+            found = h.prim >= 0;
+            first = 0;
+        } else {
+            found = scene_intersect(S, r.o, r.d, 0, RT_INF, &h, st);
+        }
+        if (!found) {
             color += r.w * ld3c(F->background);
             continue;
         }

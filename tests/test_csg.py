@@ -55,8 +55,11 @@ def _probe_source():
     m = re.search(r"__kernel void rt_render\((.*?)\bint first_pixel", src, re.S)
     params = m.group(1).strip().rstrip(",")
     body = src[m.end():]
-    stats = re.search(r"stats_t st = [^;]*;", body).group(0)
-    assigns = "\n    ".join(re.findall(r"^\s*(S\.\w+ = [^;]+;)", body, re.M))
+    # the scene's buffers as rt_render sets them up; its stats are per lane
+    # (a camera-ray packet), the probe's are one ray's
+    stats = "stats_t st = {0, 0, 0, 0, 0, 0, 0, 0};"
+    assigns = [a for a in re.findall(r"^\s*(S\.\w+ = [^;]+;)", body, re.M) if not a.startswith("S.loop_limit")]
+    assigns = "\n    ".join(assigns + ["S.loop_limit = &st.loop_limit;"])
     return f"""#include "render.cl"
 __kernel void csg_probe({params}, int nrays, __global const float *rays, __global float *out)
 {{

@@ -41,6 +41,24 @@ static int csg_max_loop(const rt_packed *p)
     return b;
 }
 
+/* RT_PACKET: camera rays traced RT_PACKET at a time as a packet
+ * (kernels/packet.cl), 1 = one ray a work-item. Packets need a hierarchy
+ * (octree or bbox) and are float only; they are left out with a lens (depth
+ * of field): lens samples scatter the origins of neighbouring rays, so the
+ * packets lose the coherence they live on. Images are identical either way.
+ * RT_PACKET=N in the environment (1, 4, 8, 16) overrides it, to compare. */
+#define RT_PACKET_LANES 8
+
+static int packet_lanes(const rt_scene *scene, const rt_options *o)
+{
+    if (o->accel == RT_ACCEL_NONE || o->double_precision) return 1;
+    const char *e = getenv("RT_PACKET");
+    int n = e ? atoi(e) : 0;
+    if (n == 1 || n == 4 || n == 8 || n == 16) return n;
+    if (scene->has_focal_blur && scene->aperture > 0) return 1;
+    return RT_PACKET_LANES;
+}
+
 static int soft_lights(const rt_packed *p)
 {
     for (int i = 0; i < p->nlights; i++)
@@ -106,6 +124,12 @@ int rt_kernel_defines(const rt_packed *p, const rt_scene *scene, const rt_option
         while (stack < node_stack) stack *= 2;
         char d[32];
         snprintf(d, sizeof d, "RT_NODE_STACK=%d", stack);
+        r |= add(buf, n, &len, d);
+    }
+    int lanes = packet_lanes(scene, o);
+    if (lanes > 1) {
+        char d[32];
+        snprintf(d, sizeof d, "RT_PACKET=%d", lanes);
         r |= add(buf, n, &len, d);
     }
     if (o->double_precision) r |= add(buf, n, &len, "RT_DOUBLE");
