@@ -179,9 +179,32 @@ def embree_section():
     ok = worst <= 2
     L += [f"**Goal (primary rays within 2x of Embree on all threads): {'met' if ok else 'missed'}**: "
           f"Embree's best mode is {best:.1f}x to {worst:.1f}x rt's rate on {d['threads']} threads"
-          + ("" if ok else f", so rt misses by {worst / 2:.1f}x at worst") + ". Embree's single-ray "
-          "mode is the fairer comparison for rt's one-ray-per-work-item kernel; its 8-ray packets use "
-          "the coherence of primary rays that rt does not exploit. The hit counts agree (to a pixel).", ""]
+          + ("" if ok else f", so rt misses by {worst / 2:.1f}x at worst") + ". The hit counts agree "
+          "(to a pixel).", ""]
+    rows = [r for r in d["rows"] if "rt_all_scalar" in r and "rt_all_bbox" in r]
+    if rows:
+        def span(f):
+            v = sorted(f(r) for r in rows)
+            return f"{v[0]:.2f}x to {v[-1]:.2f}x"
+
+        many = [r for r in rows if r["spheres"] + r["triangles"] > 1]
+        L += [f"rt traces camera rays in packets of 8 (a work-item takes 8 consecutive pixels of a run; "
+              f"kernels/packet.cl): against one ray a work-item (RT_PACKET=1) that is "
+              f"{span(lambda r: r['rt_all']['mrays'] / r['rt_all_scalar']['mrays'])} the rate on "
+              f"{d['threads']} threads, with identical images. The bounding-box hierarchy (--accel bbox) "
+              f"gives {span(lambda r: r['rt_all_bbox']['mrays'] / r['rt_all']['mrays'])} the default octree's "
+              f"rate" + (f" (on the scenes of many primitives, Embree's best is then "
+                         f"{min(max(r['embree_all']['single']['mrays'], r['embree_all']['packet8']['mrays']) / r['rt_all_bbox']['mrays'] for r in many):.1f}x to "
+                         f"{max(max(r['embree_all']['single']['mrays'], r['embree_all']['packet8']['mrays']) / r['rt_all_bbox']['mrays'] for r in many):.1f}x rt's)"
+                         if many else "") + ". "
+              "rt's render time is the launch loop's: two launches are in flight, so the host's work "
+              "(reading back a launch's sums and counters and adding them up, one thread) overlaps the "
+              "device's tracing of the next. Timed alone (pyopencl's event profiling of the same kernels, "
+              "row order; measured once by hand, not by this script), packets made the kernel 1.2x "
+              "(spheres 100k) to 2x (spheres 10k) as fast and changed nothing on snowman, whose kernel "
+              "time is the per-pixel work around its one sphere test. What is left to close the gap: "
+              "primitive tests for all lanes at once (leaves test one ray at a time) and wider, SoA "
+              "node layouts as Embree's.", ""]
     return L
 
 
@@ -222,6 +245,14 @@ def others_section():
     smp = text(R / "sampler.txt")
     if smp:
         L += ["### Samplers (`bench/sampler_bench.py --quick`)", "", "```", smp.strip()[-4000:], "```", ""]
+    launch = HERE / "launch_report.md"
+    if launch.exists():
+        L += ["### Kernel launch durations (`bench/launch_bench.py`)", "",
+              "The longest launch of renders of very uneven per-pixel cost, in the default launch order and "
+              "in row-major order (issue 9); the whole report: [launch_report.md](launch_report.md).", ""]
+        m = re.search(r"(\|.*\|\n\|[-|: ]+\|\n(?:\|.*\|\n)+)", launch.read_text())
+        if m:
+            L += [m.group(1)]
     farm = text(R / "farm.txt")
     if farm:
         L += ["### Farm (`bench/farm_bench.py --runs 3`)", "", farm.strip()[-4000:], ""]
@@ -235,7 +266,7 @@ def steps_section():
          "| step | seconds | status | load average (1 min) at start, end | command |", "|---|---:|---|---|---|"]
     total = 0
     order = ["stability", "tradeoff_sampling", "tradeoff_showcase", "spec", "pov", "embree", "accel", "sampler",
-             "farm"]
+             "launch", "farm"]
     lines = [ln.split("\t") for ln in text(R / "steps.tsv").splitlines()]
     lines.sort(key=lambda p: order.index(p[0]) if p[0] in order else len(order))
     for parts in lines:
@@ -244,7 +275,7 @@ def steps_section():
             load = parts[4].replace(" ", ", ") if len(parts) > 4 else "-"
             L.append(f"| {parts[0]} | {parts[1]} | {parts[2]} | {load} | `{parts[3]}` |")
     L += ["", f"Sum of the step times {total / 60:.1f} min (plus setup and build; steps rerun alone with "
-          "`bench/run_all.sh --only STEP` keep their own load figures). The machine has {os.cpu_count()} cores: a load average above "
+          f"`bench/run_all.sh --only STEP` keep their own load figures). The machine has {os.cpu_count()} cores: a load average above "
           "that means other processes (other work on this machine) shared them during the step, so "
           "absolute times are inflated; the comparisons are ratios of alternating runs.", ""]
     return L

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerates bench/REPORT.md and everything in it (issue 8): about 25 minutes on 2 cores.
+# Regenerates bench/REPORT.md and everything in it (issue 8): about 30 minutes on 2 cores.
 #   bench/run_all.sh            all benchmarks, then the report
 #   bench/run_all.sh --report   the report only, from bench/results/ as they are
 #   bench/run_all.sh --only stability,pov   those steps again (their rows of steps.tsv replaced), then the report
@@ -39,7 +39,7 @@ if [ "${1:-}" != "--report" ]; then
   }
   step stability $PY bench/stability/stability.py
   step tradeoff_sampling $PY -m rtcl.tradeoff scenes/sampling.ray --base "-z 96 72 -r 2 -k" \
-       --sweep j=1,4,16 --sweep h=1,4,16 --sweep f=1,4 --repeats 2 --ref-budget 40 \
+       --sweep j=1,4,16 --sweep h=1,4,16 --sweep f=1,4 --repeats 2 --ref-j 256 --ref-budget 120 \
        --out bench/tradeoff --max-error 0.02 --max-time 0.5
   step tradeoff_showcase $PY -m rtcl.tradeoff scenes/showcase.ray --base "-z 160 120 -h 4 -k" --axes \
        --sweep j=4,1,16 --sweep r=4,1,2 --sweep c=0,0.05,0.2 --sweep sampler=stratified,random \
@@ -52,6 +52,7 @@ if [ "${1:-}" != "--report" ]; then
   mkdir -p "$R/accel"
   step accel $PY bench/accel_bench.py --no-sweep --sizes 1000 100000 --repeat 1 --out "$R/accel" --work /tmp/rt-accel-bench
   step sampler $PY bench/sampler_bench.py --quick --json "$R/sampler.json"
+  step launch $PY bench/launch_bench.py --json "$R/launch.json" --md bench/launch_report.md
   if [ -f bench/farm_bench.py ]; then step farm $PY bench/farm_bench.py --runs 3 --json "$R/farm.json"; fi
 fi
 $PY bench/make_report.py

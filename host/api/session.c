@@ -223,23 +223,38 @@ float rt_fix_mean(int64_t sum, int nsamples)
     return (float)(ldexp((double)sum, -rt_fix_bits(nsamples)) / (double)nsamples);
 }
 
+/* Two launches are in flight at once (double buffering): while the device
+ * traces one, the host adds up the one before, so the device never waits
+ * for the host. Each slot has its own output buffers. */
 typedef struct launch_state {
     cl_mem bufs[NBUF];
-    cl_mem out, stats;
-    cl_long *host_out;
-    cl_uint *host_stats;
+    cl_mem out[2], stats[2];
+    cl_event done[2]; /* the slot's last read-back */
+    cl_long *host_out[2];
+    cl_uint *host_stats[2];
     cl_long *acc; /* a tile's sums over its sample passes */
 } launch_state;
 
-static void release(launch_state *L)
+/* One launch: launch indices [first, first + n) (a tile), samples [sf, sf + k). */
+typedef struct launch_job {
+    long first, n;
+    int sf, k;
+    double enqueued;
+} launch_job;
+
+static void release(launch_state *L, cl_command_queue q)
 {
+    if (q) clFinish(q); /* nothing in flight uses what is freed */
     for (int i = 0; i < NBUF; i++)
         if (L->bufs[i]) clReleaseMemObject(L->bufs[i]);
-    if (L->out) clReleaseMemObject(L->out);
-    if (L->stats) clReleaseMemObject(L->stats);
-    free(L->host_out);
+    for (int i = 0; i < 2; i++) {
+        if (L->out[i]) clReleaseMemObject(L->out[i]);
+        if (L->stats[i]) clReleaseMemObject(L->stats[i]);
+        if (L->done[i]) clReleaseEvent(L->done[i]);
+        free(L->host_out[i]);
+        free(L->host_stats[i]);
+    }
     free(L->acc);
-    free(L->host_stats);
 }
 
 /* Test hook (tests/test_hardening.py): RT_TEST_FAULT=launch makes every
@@ -275,7 +290,11 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
     rt_cl cl;
     if (rt_cl_open(&cl, s->opts.device, err, errlen)) return 1;
     rt_cl_program prog;
-    if (rt_cl_build(&cl, s->defines, &prog, err, errlen)) {
+    /* camera-ray packets (host/pack/features.c) are for CPU devices: on a GPU
+     * the lanes of a work-group already run rays side by side */
+    char defines[sizeof s->defines + 32];
+    snprintf(defines, sizeof defines, "%s%s", s->defines, cl.is_cpu ? "" : " -DRT_PACKET_OFF");
+    if (rt_cl_build(&cl, defines, &prog, err, errlen)) {
         rt_cl_close(&cl);
         return 1;
     }
@@ -307,119 +326,145 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
                  (unsigned long long)cl.global_mem);
         goto fail;
     }
-    L.out = clCreateBuffer(cl.ctx, CL_MEM_WRITE_ONLY, sizeof(cl_long4) * (size_t)cap, NULL, &e);
-    CL_CHECK(e, "clCreateBuffer (image)");
-    L.stats = clCreateBuffer(cl.ctx, CL_MEM_WRITE_ONLY, sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)cap, NULL, &e);
-    CL_CHECK(e, "clCreateBuffer (stats)");
-    L.host_out = malloc(sizeof(cl_long4) * (size_t)cap);
-    L.host_stats = malloc(sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)cap);
+    for (int i = 0; i < 2; i++) {
+        L.out[i] = clCreateBuffer(cl.ctx, CL_MEM_WRITE_ONLY, sizeof(cl_long4) * (size_t)cap, NULL, &e);
+        CL_CHECK(e, "clCreateBuffer (image)");
+        L.stats[i] =
+            clCreateBuffer(cl.ctx, CL_MEM_WRITE_ONLY, sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)cap, NULL, &e);
+        CL_CHECK(e, "clCreateBuffer (stats)");
+        L.host_out[i] = malloc(sizeof(cl_long4) * (size_t)cap);
+        L.host_stats[i] = malloc(sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)cap);
+        if (!L.host_out[i] || !L.host_stats[i]) {
+            snprintf(err, errlen, "out of memory");
+            goto fail;
+        }
+    }
     L.acc = malloc(sizeof(cl_long) * 3 * (size_t)cap);
-    if (!L.host_out || !L.host_stats || !L.acc) {
+    if (!L.acc) {
         snprintf(err, errlen, "out of memory");
         goto fail;
     }
     for (int i = 0; i < NBUF; i++) CL_CHECK(clSetKernelArg(prog.kernel, (cl_uint)i, sizeof(cl_mem), &L.bufs[i]), "clSetKernelArg");
     int nsamples = rt_session_samples(s);
-    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 5, sizeof(cl_mem), &L.out), "clSetKernelArg");
-    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 6, sizeof(cl_mem), &L.stats), "clSetKernelArg");
 
     double t0 = now(), c0 = cpu_now();
     memset(rgb, 0, sizeof(float) * 3 * (size_t)total); /* a pixel stays black until its tile is done */
     long stride = s->row_order ? 1 : rt_launch_stride(total);
     cl_int cl_stride = (cl_int)stride;
     CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 4, sizeof cl_stride, &cl_stride), "clSetKernelArg");
-    int fixed = s->tile > 0;  /* a set tile: one launch a tile, every sample (tests) */
+    int fixed = s->tile > 0; /* a set tile: one launch a tile, every sample (tests) */
     /* RT_TEST_LAUNCH_SAMPLES (a test hook) caps the pixel-samples of a launch */
     const char *hook = getenv("RT_TEST_LAUNCH_SAMPLES");
     double budget_cap = hook && atof(hook) >= 1 ? atof(hook) : HUGE_VAL;
-    double budget = RT_FIRST_LAUNCH < budget_cap ? RT_FIRST_LAUNCH : budget_cap; /* pixel-samples the next launch may trace */
-    long done = 0;                   /* launch indices of finished tiles */
-    while (done < nq && !stats->interrupted) {
-        /* the tile: as many pixels as the budget allows at every sample, at
-         * least one run; too costly a tile gets sample passes */
-        long n;
-        if (fixed)
-            n = s->tile;
-        else {
-            double want = budget / nsamples;
-            n = want < RT_RUN ? RT_RUN : (long)want / RT_RUN * RT_RUN;
-        }
-        if (n > cap) n = cap;
-        if (n > nq - done) n = nq - done;
-        memset(L.acc, 0, sizeof(cl_long) * 3 * (size_t)n);
-        cl_int first = (cl_int)done, count = (cl_int)n;
-        CL_CHECK(clSetKernelArg(prog.kernel, NBUF, sizeof first, &first), "clSetKernelArg");
-        CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 1, sizeof count, &count), "clSetKernelArg");
-        for (int sf = 0; sf < nsamples;) {
+    double budget = RT_FIRST_LAUNCH < budget_cap ? RT_FIRST_LAUNCH : budget_cap; /* pixel-samples a launch */
+    long issue_first = 0, issue_n = 0; /* the tile being issued */
+    int issue_sf = 0;                  /* its next sample pass */
+    long done = 0;                     /* launch indices of finished tiles */
+    launch_job job[2];
+    int slot = 0, pending = 0; /* job[slot] is the oldest in flight; pending: how many are */
+    double last_done = t0;
+    for (;;) {
+        /* keep two launches in flight: plan and enqueue the next one */
+        while (pending < 2 && issue_first < nq) {
             if (stop && *stop) {
-                stats->interrupted = 1; /* the tile in progress is dropped */
+                stats->interrupted = 1; /* what is in flight finishes; an unfinished tile is dropped */
                 break;
             }
-            int k = nsamples - sf;
-            if (!fixed && budget / (double)n < k) k = budget / (double)n < 1 ? 1 : (int)(budget / (double)n);
-            cl_int csf = sf, ck = k;
+            launch_job *jb = &job[(slot + pending) % 2];
+            if (issue_sf == 0) {
+                /* a new tile: as many pixels as the budget allows at every
+                 * sample, at least one run; too costly a tile gets sample passes */
+                double want = budget / nsamples;
+                issue_n = fixed ? s->tile : want < RT_RUN ? RT_RUN : (long)want / RT_RUN * RT_RUN;
+                if (issue_n > cap) issue_n = cap;
+                if (issue_n > nq - issue_first) issue_n = nq - issue_first;
+            }
+            int k = nsamples - issue_sf;
+            if (!fixed && budget / (double)issue_n < k) k = budget / (double)issue_n < 1 ? 1 : (int)(budget / (double)issue_n);
+            jb->first = issue_first, jb->n = issue_n, jb->sf = issue_sf, jb->k = k;
+            issue_sf += k;
+            if (issue_sf >= nsamples) issue_first += issue_n, issue_sf = 0;
+            int b = (slot + pending) % 2;
+            cl_int first = (cl_int)jb->first, count = (cl_int)jb->n, csf = jb->sf, ck = jb->k;
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF, sizeof first, &first), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 1, sizeof count, &count), "clSetKernelArg");
             CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 2, sizeof csf, &csf), "clSetKernelArg");
             CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 3, sizeof ck, &ck), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 5, sizeof(cl_mem), &L.out[b]), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 6, sizeof(cl_mem), &L.stats[b]), "clSetKernelArg");
             size_t local = RT_LOCAL_SIZE;
-            size_t global = ((size_t)n + local - 1) / local * local;
-            double l0 = now();
+            size_t global = ((size_t)jb->n + local - 1) / local * local;
             cl_int fault = launch_fault();
             CL_CHECK(fault ? fault
                            : clEnqueueNDRangeKernel(cl.queue, prog.kernel, 1, NULL, &global, &local, 0, NULL, NULL),
                      "clEnqueueNDRangeKernel (rt_render)");
-            CL_CHECK(clEnqueueReadBuffer(cl.queue, L.out, CL_TRUE, 0, sizeof(cl_long4) * (size_t)n, L.host_out, 0,
-                                         NULL, NULL),
+            CL_CHECK(clEnqueueReadBuffer(cl.queue, L.out[b], CL_FALSE, 0, sizeof(cl_long4) * (size_t)jb->n,
+                                         L.host_out[b], 0, NULL, NULL),
                      "clEnqueueReadBuffer (image)");
-            CL_CHECK(clEnqueueReadBuffer(cl.queue, L.stats, CL_TRUE, 0,
-                                         sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)n, L.host_stats, 0, NULL,
-                                         NULL),
+            CL_CHECK(clEnqueueReadBuffer(cl.queue, L.stats[b], CL_FALSE, 0,
+                                         sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)jb->n, L.host_stats[b], 0,
+                                         NULL, &L.done[b]),
                      "clEnqueueReadBuffer (stats)");
-            double dt = now() - l0;
-            for (long i = 0; i < n; i++) {
-                for (int c = 0; c < 3; c++) L.acc[3 * i + c] += L.host_out[4 * i + c];
-                const cl_uint *r = L.host_stats + (size_t)i * RT_STATS_PER_PIXEL;
-                stats->rays += r[RT_STAT_RAYS];
-                stats->shadow_rays += r[RT_STAT_SHADOW_RAYS];
-                stats->node_visits += r[RT_STAT_NODE_VISITS];
-                stats->prim_tests += r[RT_STAT_PRIM_TESTS];
-                if (r[RT_STAT_MAX_NODE_VISITS] > stats->max_node_visits)
-                    stats->max_node_visits = r[RT_STAT_MAX_NODE_VISITS];
-                if (r[RT_STAT_MAX_PRIM_TESTS] > stats->max_prim_tests) stats->max_prim_tests = r[RT_STAT_MAX_PRIM_TESTS];
-                stats->stack_overflows += r[RT_STAT_STACK_OVERFLOW];
-                stats->loop_limits += r[RT_STAT_LOOP_LIMIT];
-            }
-            stats->launches++;
-            if (dt > stats->max_launch_seconds) stats->max_launch_seconds = dt;
-            double traced = (double)n * k;
-            if (traced > stats->max_launch_samples) stats->max_launch_samples = traced;
-            if (!fixed && dt > 0) { /* the next launch: at the target, growing at most 2x */
-                double want = traced * RT_TARGET_LAUNCH_S / dt;
-                budget = want > 2 * traced ? 2 * traced : want;
-                if (budget > budget_cap) budget = budget_cap;
-            }
-            sf += k;
-            if (progress && sf < nsamples) progress(user, done < total ? done : total, total, now() - t0, stats->rays);
+            CL_CHECK(clFlush(cl.queue), "clFlush");
+            jb->enqueued = now();
+            pending++;
         }
-        if (stats->interrupted) break;
+        if (pending == 0) break;
+        /* the oldest launch: wait for it, then add it up while the next one runs */
+        launch_job *jb = &job[slot];
+        CL_CHECK(clWaitForEvents(1, &L.done[slot]), "clWaitForEvents (rt_render)");
+        clReleaseEvent(L.done[slot]);
+        L.done[slot] = NULL;
+        double t = now();
+        double dt = t - (jb->enqueued > last_done ? jb->enqueued : last_done); /* the device's time on it */
+        last_done = t;
+        long n = jb->n;
+        const cl_long *o = L.host_out[slot];
+        if (jb->sf == 0) memset(L.acc, 0, sizeof(cl_long) * 3 * (size_t)n);
         for (long i = 0; i < n; i++) {
-            long p = rt_launch_pixel(done + i, total, stride);
-            if (p < 0) continue;
-            for (int c = 0; c < 3; c++) rgb[3 * p + c] = rt_fix_mean(L.acc[3 * i + c], nsamples);
+            for (int c = 0; c < 3; c++) L.acc[3 * i + c] += o[4 * i + c];
+            const cl_uint *r = L.host_stats[slot] + (size_t)i * RT_STATS_PER_PIXEL;
+            stats->rays += r[RT_STAT_RAYS];
+            stats->shadow_rays += r[RT_STAT_SHADOW_RAYS];
+            stats->node_visits += r[RT_STAT_NODE_VISITS];
+            stats->prim_tests += r[RT_STAT_PRIM_TESTS];
+            if (r[RT_STAT_MAX_NODE_VISITS] > stats->max_node_visits) stats->max_node_visits = r[RT_STAT_MAX_NODE_VISITS];
+            if (r[RT_STAT_MAX_PRIM_TESTS] > stats->max_prim_tests) stats->max_prim_tests = r[RT_STAT_MAX_PRIM_TESTS];
+            stats->stack_overflows += r[RT_STAT_STACK_OVERFLOW];
+            stats->loop_limits += r[RT_STAT_LOOP_LIMIT];
         }
-        done += n;
-        stats->tiles++;
+        stats->launches++;
+        if (dt > stats->max_launch_seconds) stats->max_launch_seconds = dt;
+        double traced = (double)n * jb->k;
+        if (traced > stats->max_launch_samples) stats->max_launch_samples = traced;
+        if (!fixed && dt > 0) { /* later launches: at the target, growing at most 2x */
+            double want = traced * RT_TARGET_LAUNCH_S / dt;
+            budget = want > 2 * traced ? 2 * traced : want;
+            if (budget > budget_cap) budget = budget_cap;
+        }
+        if (jb->sf + jb->k >= nsamples) { /* the tile is done */
+            for (long i = 0; i < n; i++) {
+                long px = rt_launch_pixel(jb->first + i, total, stride);
+                if (px < 0) continue;
+                for (int c = 0; c < 3; c++) rgb[3 * px + c] = rt_fix_mean(L.acc[3 * i + c], nsamples);
+            }
+            done = jb->first + n;
+            stats->tiles++;
+        }
+        slot ^= 1;
+        pending--;
         if (progress) progress(user, done < total ? done : total, total, now() - t0, stats->rays);
     }
-    if (!stats->interrupted && stop && *stop) stats->interrupted = 1;
+    if (done < nq && stop && *stop) stats->interrupted = 1;
     stats->render_seconds = now() - t0;
     stats->render_cpu_seconds = cpu_now() - c0;
     stats->camera_rays = (double)(done < total ? done : total) * nsamples;
-    release(&L);
+    release(&L, cl.queue);
     rt_cl_program_release(&prog);
     rt_cl_close(&cl);
     return 0;
 fail:
-    release(&L);
+    release(&L, cl.queue);
     rt_cl_program_release(&prog);
     rt_cl_close(&cl);
     return 1;

@@ -122,6 +122,9 @@ int rt_cl_open(rt_cl *cl, const char *spec, char *err, size_t errlen)
     clGetDeviceInfo(cl->device, CL_DRIVER_VERSION, sizeof cl->driver_version, cl->driver_version, NULL);
     clGetDeviceInfo(cl->device, CL_DEVICE_GLOBAL_MEM_SIZE, sizeof cl->global_mem, &cl->global_mem, NULL);
     clGetDeviceInfo(cl->device, CL_DEVICE_MAX_MEM_ALLOC_SIZE, sizeof cl->max_alloc, &cl->max_alloc, NULL);
+    cl_device_type type = 0;
+    clGetDeviceInfo(cl->device, CL_DEVICE_TYPE, sizeof type, &type, NULL);
+    cl->is_cpu = (type & CL_DEVICE_TYPE_CPU) != 0;
     /* test hooks (tests/test_hardening.py): a device with less memory */
     const char *t = getenv("RT_TEST_MAX_ALLOC");
     if (t && *t) cl->max_alloc = strtoull(t, NULL, 10);
