@@ -52,7 +52,7 @@ if [ "${1:-}" != "--report" ]; then
   mkdir -p "$R/accel"
   step accel $PY bench/accel_bench.py --no-sweep --sizes 1000 100000 --repeat 1 --out "$R/accel" --work /tmp/rt-accel-bench
   step sampler $PY bench/sampler_bench.py --quick --json "$R/sampler.json"
-  step launch $PY bench/launch_bench.py --json "$R/launch.json" --md bench/launch_report.md
+  step launch $PY bench/launch_bench.py --repeats 3 --json "$R/launch.json" --md bench/launch_report.md
   if [ -f bench/farm_bench.py ]; then step farm $PY bench/farm_bench.py --runs 3 --json "$R/farm.json"; fi
 fi
 $PY bench/make_report.py

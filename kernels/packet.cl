@@ -1,4 +1,4 @@
-/* Camera-ray packets: RT_PACKET (4, 8 or 16) rays traverse the acceleration
+/* Camera-ray packets: RT_PACKET (4 or 8: it divides RT_RUN) rays traverse the acceleration
  * structure together (render.cl: the camera rays of RT_PACKET neighbouring
  * pixels; host/pack/features.c decides when).
  *
@@ -43,13 +43,8 @@ typedef float8 lanef;
 typedef int8 lanei;
 #define LANES_LOAD vload8
 #define LANES_STORE vstore8
-#elif RT_PACKET == 16
-typedef float16 lanef;
-typedef int16 lanei;
-#define LANES_LOAD vload16
-#define LANES_STORE vstore16
 #else
-#error "RT_PACKET must be 1, 4, 8 or 16"
+#error "RT_PACKET must be 1, 4 or 8"
 #endif
 
 RT_DEFINE_SLAB(slab_lanes, lanef, lanei)
@@ -57,10 +52,7 @@ RT_DEFINE_SLAB(slab_lanes, lanef, lanei)
 /* Smallest lane of v; NaN lanes (fmin ignores them) do not count. */
 static RT_INLINE float lanes_min(lanef v)
 {
-#if RT_PACKET == 16
-    float8 a = fmin(v.lo, v.hi);
-    float4 b = fmin(a.lo, a.hi);
-#elif RT_PACKET == 8
+#if RT_PACKET == 8
     float4 b = fmin(v.lo, v.hi);
 #else
     float4 b = v;

@@ -11,6 +11,9 @@ RT = pathlib.Path(os.environ["RT_BIN"]) if os.environ.get("RT_BIN") else ROOT / 
 EXTERNAL = ROOT.parent / "shared" / "external-scenes"
 
 
+RT_RUN = int(re.search(r"#define RT_RUN (\d+)", (ROOT / "kernels" / "layout.h").read_text()).group(1))
+
+
 def run_rt(*args, timeout=300, unset=(), extra_env=None, **kw):
     """Runs rt with the given arguments (environment variables in `unset` removed, those
     of `extra_env` added); returns CompletedProcess (text)."""

@@ -5,6 +5,7 @@ memory), absurd numbers, interrupted renders (SIGINT/SIGTERM, --partial) and
 the fuzz regression corpus replayed through rt."""
 import concurrent.futures
 import os
+import re
 import shutil
 import signal
 import struct
@@ -18,7 +19,7 @@ import pytest
 
 from rtcl._lib import lib
 from rtcl.renderer import launch_pixels
-from rtutil import EXTERNAL, RT, ROOT, read_pfm, run_rt
+from rtutil import EXTERNAL, RT, ROOT, RT_RUN, read_pfm, run_rt
 
 FUZZ = ROOT / "tests" / "fuzz"
 SPHERE = EXTERNAL / "hmc-rayFiles-2015" / "1.sphere.ray"
@@ -344,7 +345,9 @@ def _env():
     return env
 
 
-def _start_slow(tmp_path, dest, *extra):
+def _start_slow(tmp_path, dest, *extra, min_pct=0):
+    """Starts the slow render; returns once a progress line shows at least
+    min_pct percent done (a tile's sample passes report 0% until it is done)."""
     scene = write(tmp_path / "scene" / "slow.ray", SLOW)
     # warm the kernel cache so the render starts at once
     run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "scene" / "warm.pfm", "-z", 2, 2, *SLOW_ARGS[3:])
@@ -354,7 +357,8 @@ def _start_slow(tmp_path, dest, *extra):
     for raw in p.stderr:  # not a tty: a progress line per 10%
         line = raw.decode(errors="replace")
         lines.append(line)
-        if "%" in line and "Mrays/s" in line:
+        m = re.search(r"(\d+)%", line) if "Mrays/s" in line else None
+        if m and int(m.group(1)) >= min_pct:
             return p, lines
     p.wait()
     pytest.fail("rt ended before its first progress line: " + "".join(lines))
@@ -400,7 +404,7 @@ def test_interrupt_writes_nothing_by_default(tmp_path, sig):
 def test_interrupt_with_partial_writes_the_finished_tiles(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
-    p, lines = _start_slow(tmp_path, out / "o.pfm", "--partial")
+    p, lines = _start_slow(tmp_path, out / "o.pfm", "--partial", min_pct=1)
     p.send_signal(signal.SIGINT)
     code, err = _finish(p, lines)
     assert code == 1, err
@@ -411,14 +415,14 @@ def test_interrupt_with_partial_writes_the_finished_tiles(tmp_path):
     lit = img.reshape(-1, 3).max(axis=1) > 0  # every rendered pixel has ambient light
     # the launch order (kernels/render.cl): the finished tiles are the first launch indices
     total = W * H
-    order = launch_pixels(total, 0, (total + 63) // 64 * 64, lib.rt_launch_stride(total))
+    order = launch_pixels(total, 0, (total + RT_RUN - 1) // RT_RUN * RT_RUN, lib.rt_launch_stride(total))
     order = order[order >= 0]
     assert sorted(order.tolist()) == list(range(total)), "the launch order is a permutation of the pixels"
     lit = lit[order]
     done = int(np.argmin(lit)) if not lit.all() else lit.size
     assert 0 < done < lit.size, "a partial render has finished tiles and black ones"
     assert lit[:done].all() and not lit[done:].any(), "finished tiles first (launch order), the rest black"
-    if done >= 4 * 64:  # four runs of the launch order or more: spread over the image, not one band
+    if done >= 4 * RT_RUN:  # four runs of the launch order or more: spread over the image, not one band
         rows = order[:done] // W
         assert rows.max() - rows.min() > H // 2, "a launch's pixels are spread over the whole image"
 
@@ -464,7 +468,6 @@ def test_long_render_is_launched_in_many_tiles_with_progress(tmp_path):
     assert: bench/launch_bench.py reports the longest launch against the
     0.25 s target."""
     import pty
-    import re
 
     scene = write(tmp_path / "slow.ray", SLOW)
     run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "warm.pfm", "-z", 2, 2, *SLOW_ARGS[3:])

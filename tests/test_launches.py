@@ -8,7 +8,7 @@ import pytest
 from rtcl import Session
 from rtcl._lib import lib
 from rtcl.renderer import fix_bits, fix_limit, launch_pixels
-from rtutil import EXTERNAL, read_pfm, run_rt
+from rtutil import EXTERNAL, RT_RUN, read_pfm, run_rt
 
 SPHERE = EXTERNAL / "hmc-rayFiles-2015" / "1.sphere.ray"
 
@@ -20,13 +20,13 @@ def rt(*args, **env):
 @pytest.mark.parametrize("npixels", [1, 2, 63, 64, 65, 129, 640 * 480, 16384 * 3 + 5])
 def test_launch_order_is_a_permutation_of_whole_runs(npixels):
     stride = lib.rt_launch_stride(npixels)
-    nq = (npixels + 63) // 64 * 64
+    nq = (npixels + RT_RUN - 1) // RT_RUN * RT_RUN
     order = launch_pixels(npixels, 0, nq, stride)
     inside = order[order >= 0]
     assert np.array_equal(np.sort(inside), np.arange(npixels)), "every pixel exactly once"
     assert np.count_nonzero(order < 0) == nq - npixels, "only the last run's tail lies past the image"
-    runs = order.reshape(-1, 64)
-    for r in runs:  # a run is 64 consecutive pixels (what the tail leaves of it)
+    runs = order.reshape(-1, RT_RUN)
+    for r in runs:  # a run is RT_RUN consecutive pixels (what the tail leaves of it)
         r = r[r >= 0]
         assert np.array_equal(r, np.arange(r[0], r[0] + len(r)))
 
@@ -36,7 +36,7 @@ def test_launch_order_spreads_any_launch_over_the_image():
     tenth of its rows: that is what makes a launch cost the image's average."""
     w, h = 640, 480
     n = w * h
-    order = launch_pixels(n, 0, n // 50 // 64 * 64, lib.rt_launch_stride(n))
+    order = launch_pixels(n, 0, n // 50 // RT_RUN * RT_RUN, lib.rt_launch_stride(n))
     rows = order[order >= 0] // w
     assert len(np.unique(rows * 10 // h)) == 10
     # and row-major is stride 1
@@ -45,16 +45,17 @@ def test_launch_order_spreads_any_launch_over_the_image():
 
 def test_costly_tiles_split_into_sample_passes_with_the_same_image(tmp_path):
     """With a launch capped at 200 pixel-samples (the RT_TEST_LAUNCH_SAMPLES
-    hook) a tile is one run of 64 pixels and its 16 samples go in passes of
-    3, 3, 3, 3, 3, 1: 6 launches a tile. The sums add up exactly."""
+    hook) a tile is as wide as one sample a pixel allows, 200 pixels (25 runs
+    of 8), and its 16 samples go in 16 passes of one: the 1200 pixels make 6
+    tiles, 96 launches. The sums add up exactly."""
+    assert RT_RUN == 8  # the figures below
     args = ["-I", "-s", SPHERE, "-z", 40, 30, "-j", 16, "--stats"]
     ref = rt(*args, "-d", tmp_path / "ref.pfm")
     assert ref.returncode == 0, ref.stderr
     r = rt(*args, "-d", tmp_path / "split.pfm", RT_TEST_LAUNCH_SAMPLES="200")
     assert r.returncode == 0, r.stderr
-    tiles = (40 * 30 + 63) // 64
-    assert f"{6 * tiles} launches, {tiles} tiles" in r.stderr
-    assert "(192 pixel-samples)" in r.stderr  # 64 pixels x 3 samples, never more
+    assert "96 launches, 6 tiles" in r.stderr
+    assert "(200 pixel-samples)" in r.stderr  # 200 pixels x 1 sample, never more
     assert np.array_equal(read_pfm(tmp_path / "ref.pfm"), read_pfm(tmp_path / "split.pfm"))
 
 

@@ -25,6 +25,11 @@
  * of RT_RUN pixels at one sample a pixel is the smallest launch. */
 #define RT_MAX_TILE (1 << 16)
 #define RT_FIRST_LAUNCH 4096
+/* A tile has at least this many pixels (16 work-groups) while the budget
+ * allows one sample of each: costly pixels get sample passes over a wider
+ * tile rather than a narrow tile of every sample, so a launch has enough
+ * work-groups to keep every core of the device busy to its end. */
+#define RT_MIN_TILE 1024
 #define RT_TARGET_LAUNCH_S 0.25
 #define RT_LOCAL_SIZE 64
 
@@ -373,8 +378,11 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
             launch_job *jb = &job[(slot + pending) % 2];
             if (issue_sf == 0) {
                 /* a new tile: as many pixels as the budget allows at every
-                 * sample, at least one run; too costly a tile gets sample passes */
+                 * sample, at least RT_MIN_TILE (or what the budget allows at
+                 * one sample, at least one run); too costly a tile gets sample
+                 * passes */
                 double want = budget / nsamples;
+                if (want < RT_MIN_TILE) want = budget < RT_MIN_TILE ? budget : RT_MIN_TILE;
                 issue_n = fixed ? s->tile : want < RT_RUN ? RT_RUN : (long)want / RT_RUN * RT_RUN;
                 if (issue_n > cap) issue_n = cap;
                 if (issue_n > nq - issue_first) issue_n = nq - issue_first;
