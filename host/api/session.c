@@ -388,7 +388,12 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
                 if (issue_n > nq - issue_first) issue_n = nq - issue_first;
             }
             int k = nsamples - issue_sf;
-            if (!fixed && budget / (double)issue_n < k) k = budget / (double)issue_n < 1 ? 1 : (int)(budget / (double)issue_n);
+            if (!fixed && budget / (double)issue_n < k) {
+                /* sample passes of at most the budget, the rest split evenly */
+                int kmax = budget / (double)issue_n < 1 ? 1 : (int)(budget / (double)issue_n);
+                int passes = (k + kmax - 1) / kmax;
+                k = (k + passes - 1) / passes;
+            }
             jb->first = issue_first, jb->n = issue_n, jb->sf = issue_sf, jb->k = k;
             issue_sf += k;
             if (issue_sf >= nsamples) issue_first += issue_n, issue_sf = 0;
@@ -445,9 +450,9 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         if (dt > stats->max_launch_seconds) stats->max_launch_seconds = dt;
         double traced = (double)n * jb->k;
         if (traced > stats->max_launch_samples) stats->max_launch_samples = traced;
-        if (!fixed && dt > 0) { /* later launches: at the target, growing at most 2x */
+        if (!fixed && dt > 0) { /* later launches: at the target, the budget growing at most 2x */
             double want = traced * RT_TARGET_LAUNCH_S / dt;
-            budget = want > 2 * traced ? 2 * traced : want;
+            budget = want > 2 * budget ? 2 * budget : want;
             if (budget > budget_cap) budget = budget_cap;
         }
         if (jb->sf + jb->k >= nsamples) { /* the tile is done */
