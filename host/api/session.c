@@ -454,6 +454,7 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
             double want = traced * RT_TARGET_LAUNCH_S / dt;
             budget = want > 2 * budget ? 2 * budget : want;
             if (budget > budget_cap) budget = budget_cap;
+            if (budget > (double)cap * nsamples) budget = (double)cap * nsamples; /* the most a launch can take */
         }
         if (jb->sf + jb->k >= nsamples) { /* the tile is done */
             for (long i = 0; i < n; i++) {
