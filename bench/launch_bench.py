@@ -11,12 +11,15 @@ Scenes: the showcase at -j 32 -h 8 -r 4 -k (the case that once ran a 15 s
 launch), and "sky over soft shadows" (bench/launch_bench.py writes it): the top
 half of the image is empty sky, the bottom half a floor under eight lights of
 128 shadow rays each, one sample a pixel, so the first launches are cheap
-sky and the next ones land on pixels about 1000x costlier.
+sky and the next ones land on pixels about 1000x costlier. And the price of
+the spread order: camera rays only through a soup of 100k triangles, where
+row order keeps neighbouring work-groups on the same nodes (cache coherence).
 """
 import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -49,10 +52,14 @@ SKY = """#version HMCCS155FALL2005
 def cases(quick, work):
     sky = work / "sky.ray"
     sky.write_text(SKY)
+    soup = work / "soup.ray"
+    subprocess.run([sys.executable, str(ROOT / "bench" / "gen_scenes.py"), "soup", "100000", str(soup)], check=True)
     size = ["-z", "240", "180"] if quick else ["-z", "400", "300"]
     return [
         ("showcase -j 32 -h 8 -r 4 -k", [str(ROOT / "scenes" / "showcase.ray"), *size, "-j", "32", "-h", "8",
                                            "-r", "4", "-k"]),
+        ("soup of 100k triangles, camera rays -j 1 -r 0", [str(soup), *(["-z", "320", "240"] if quick else
+                                                                ["-z", "1280", "960"]), "-j", "1", "-r", "0"]),
         ("sky over soft shadows -j 1 -h 128", [str(sky), *(["-z", "160", "120"] if quick else ["-z", "320", "240"]),
                                                "-j", "1", "-h", "128"]),
     ]
@@ -79,7 +86,7 @@ def main():
                            "longest_launch_s": max(r.max_launch_seconds for r in runs),
                            "most_pixel_samples": st.max_launch_samples}
                     rows.append(row)
-                    print(f"{name:36s} {order:6s} render {row['render_s']:7.2f} s  {st.launches:4d} launches "
+                    print(f"{name:48s} {order:6s} render {row['render_s']:7.2f} s  {st.launches:4d} launches "
                           f"{st.tiles:4d} tiles  longest launch {row['longest_launch_s']:6.3f} s", flush=True)
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)

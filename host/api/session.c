@@ -434,18 +434,26 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         long n = jb->n;
         const cl_long *o = L.host_out[slot];
         if (jb->sf == 0) memset(L.acc, 0, sizeof(cl_long) * 3 * (size_t)n);
-        for (long i = 0; i < n; i++) {
+        for (long i = 0; i < n; i++)
             for (int c = 0; c < 3; c++) L.acc[3 * i + c] += o[4 * i + c];
-            const cl_uint *r = L.host_stats[slot] + (size_t)i * RT_STATS_PER_PIXEL;
-            stats->rays += r[RT_STAT_RAYS];
-            stats->shadow_rays += r[RT_STAT_SHADOW_RAYS];
-            stats->node_visits += r[RT_STAT_NODE_VISITS];
-            stats->prim_tests += r[RT_STAT_PRIM_TESTS];
-            if (r[RT_STAT_MAX_NODE_VISITS] > stats->max_node_visits) stats->max_node_visits = r[RT_STAT_MAX_NODE_VISITS];
-            if (r[RT_STAT_MAX_PRIM_TESTS] > stats->max_prim_tests) stats->max_prim_tests = r[RT_STAT_MAX_PRIM_TESTS];
-            stats->stack_overflows += r[RT_STAT_STACK_OVERFLOW];
-            stats->loop_limits += r[RT_STAT_LOOP_LIMIT];
-        }
+        /* the counters: integer sums and maxima of each, a row at a time (a
+         * loop the compiler vectorises; it runs while the device traces) */
+        uint64_t sum[RT_STATS_PER_PIXEL] = {0};
+        cl_uint most[RT_STATS_PER_PIXEL] = {0};
+        const cl_uint *r = L.host_stats[slot];
+        for (long i = 0; i < n; i++, r += RT_STATS_PER_PIXEL)
+            for (int c = 0; c < RT_STATS_PER_PIXEL; c++) {
+                sum[c] += r[c];
+                most[c] = r[c] > most[c] ? r[c] : most[c];
+            }
+        stats->rays += (double)sum[RT_STAT_RAYS];
+        stats->shadow_rays += (double)sum[RT_STAT_SHADOW_RAYS];
+        stats->node_visits += (double)sum[RT_STAT_NODE_VISITS];
+        stats->prim_tests += (double)sum[RT_STAT_PRIM_TESTS];
+        if (most[RT_STAT_MAX_NODE_VISITS] > stats->max_node_visits) stats->max_node_visits = most[RT_STAT_MAX_NODE_VISITS];
+        if (most[RT_STAT_MAX_PRIM_TESTS] > stats->max_prim_tests) stats->max_prim_tests = most[RT_STAT_MAX_PRIM_TESTS];
+        stats->stack_overflows += (double)sum[RT_STAT_STACK_OVERFLOW];
+        stats->loop_limits += (double)sum[RT_STAT_LOOP_LIMIT];
         stats->launches++;
         if (dt > stats->max_launch_seconds) stats->max_launch_seconds = dt;
         double traced = (double)n * jb->k;
