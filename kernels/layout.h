@@ -213,12 +213,11 @@ typedef struct rt_csg_node {
 #define RT_STAT_LOOP_LIMIT 7      /* CSG / shadow-crossing loop bounds reached */
 #define RT_STATS_PER_PIXEL 8
 
-/* Pixels of one run of the launch order (kernels/render.cl): a launch covers
- * whole runs, so the host sizes launches in multiples of it. 8: one
- * camera-ray packet (RT_PACKET divides it), and short enough that a
- * work-group of 64 work-items spans 8 runs from all over the image, so
- * work-groups cost alike and no core idles at a launch's end waiting on one
- * costly group (runs of 64 left the 2 cores 12% idle on showcase). */
-#define RT_RUN 8
+/* Pixels of one run of the launch order (kernels/render.cl): consecutive
+ * pixels traced one after another, so neighbouring rays meet the same nodes
+ * in the caches (runs of 8 made camera rays through a 100k-triangle soup
+ * 1.4-1.7x slower than row order); a launch of a few thousand pixels still
+ * spans several runs spread over the image. A multiple of RT_PACKET. */
+#define RT_RUN 512
 
 #endif

@@ -45,17 +45,22 @@ def test_launch_order_spreads_any_launch_over_the_image():
 
 def test_costly_tiles_split_into_sample_passes_with_the_same_image(tmp_path):
     """With a launch capped at 200 pixel-samples (the RT_TEST_LAUNCH_SAMPLES
-    hook) a tile is as wide as one sample a pixel allows, 200 pixels (25 runs
-    of 8), and its 16 samples go in 16 passes of one: the 1200 pixels make 6
-    tiles, 96 launches. The sums add up exactly."""
-    assert RT_RUN == 8  # the figures below
+    hook) a tile is as wide as one sample a pixel allows, 200 launch indices,
+    and its 16 samples go in 16 passes of one; the last tile, what is left of
+    the whole runs, goes in passes of up to 200 pixel-samples. The sums add
+    up exactly, and no launch traces more than 200 pixel-samples."""
     args = ["-I", "-s", SPHERE, "-z", 40, 30, "-j", 16, "--stats"]
     ref = rt(*args, "-d", tmp_path / "ref.pfm")
     assert ref.returncode == 0, ref.stderr
     r = rt(*args, "-d", tmp_path / "split.pfm", RT_TEST_LAUNCH_SAMPLES="200")
     assert r.returncode == 0, r.stderr
-    assert "96 launches, 6 tiles" in r.stderr
-    assert "(200 pixel-samples)" in r.stderr  # 200 pixels x 1 sample, never more
+    nq = (40 * 30 + RT_RUN - 1) // RT_RUN * RT_RUN  # launch indices: whole runs
+    tiles = (nq + 199) // 200
+    last = nq - 200 * (tiles - 1)
+    kmax = max(1, 200 // last)
+    passes = (16 + kmax - 1) // kmax
+    assert f"{16 * (tiles - 1) + passes} launches, {tiles} tiles" in r.stderr
+    assert "(200 pixel-samples)" in r.stderr  # a full tile's pass; the last tile's passes trace less
     assert np.array_equal(read_pfm(tmp_path / "ref.pfm"), read_pfm(tmp_path / "split.pfm"))
 
 

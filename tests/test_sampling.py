@@ -573,8 +573,8 @@ def test_determinism_tiles_and_local_sizes(tmp_path, cl_context, cl_queue):
     assert np.unique(ref.reshape(-1, 3), axis=0).shape[0] > 100
     for tile in (64, 37, 500):
         assert np.array_equal(rend(cl_context, cl_queue, path, *opts, tile=tile), ref), tile
-    assert renderer.LOCAL_SIZE == 64
-    for local in (1, 7, 16, 128):
+    assert renderer.LOCAL_SIZE == 8  # the binary's (host/api/session.c RT_LOCAL_SIZE)
+    for local in (1, 7, 16, 64, 128):
         assert np.array_equal(rend(cl_context, cl_queue, path, *opts, tile=333, local_size=local), ref), local
 
 

@@ -22,16 +22,23 @@
  * spread evenly over the image (the launch order, kernels/render.cl), so
  * every launch sees the image's mix of sky and costly geometry; and because
  * a tile too costly for one launch is split into sample passes, one tile
- * of RT_RUN pixels at one sample a pixel is the smallest launch. */
+ * of RT_GRAIN pixels at one sample a pixel is the smallest launch. */
 #define RT_MAX_TILE (1 << 16)
 #define RT_FIRST_LAUNCH 4096
-/* A tile has at least this many pixels (16 work-groups) while the budget
- * allows one sample of each: costly pixels get sample passes over a wider
- * tile rather than a narrow tile of every sample, so a launch has enough
- * work-groups to keep every core of the device busy to its end. */
+/* A tile has at least this many pixels while the budget allows one sample
+ * of each: costly pixels get sample passes over a wider tile rather than a
+ * narrow tile of every sample, so a launch has enough work-groups to keep
+ * every core of the device busy to its end. */
 #define RT_MIN_TILE 1024
 #define RT_TARGET_LAUNCH_S 0.25
-#define RT_LOCAL_SIZE 64
+/* Tiles are multiples of RT_GRAIN launch indices: one camera-ray packet
+ * (kernels/render.cl), however long the runs of the launch order are. */
+#define RT_GRAIN 8
+/* Work-items a work-group: one packet. A CPU device runs a work-group on
+ * one core, so small groups keep the cores busy to the end of a launch; with
+ * 64 (8 packets of costly pixels) a core often sat idle while the other
+ * finished the launch's last group. */
+#define RT_LOCAL_SIZE 8
 
 struct rt_session {
     char **argv;
@@ -310,7 +317,7 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
     memset(&L, 0, sizeof L);
     long total = (long)s->opts.width * s->opts.height;
     long nq = (total + RT_RUN - 1) / RT_RUN * RT_RUN; /* launch indices: whole runs */
-    long cap = nq < RT_MAX_TILE ? nq : RT_MAX_TILE;   /* RT_MAX_TILE is a multiple of RT_RUN and RT_LOCAL_SIZE */
+    long cap = nq < RT_MAX_TILE ? nq : RT_MAX_TILE;   /* RT_MAX_TILE is a multiple of RT_GRAIN and RT_LOCAL_SIZE */
     cl_int e;
     size_t total_bytes = 0;
     for (int i = 0; i < NBUF; i++) {
@@ -383,7 +390,7 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
                  * passes */
                 double want = budget / nsamples;
                 if (want < RT_MIN_TILE) want = budget < RT_MIN_TILE ? budget : RT_MIN_TILE;
-                issue_n = fixed ? s->tile : want < RT_RUN ? RT_RUN : (long)want / RT_RUN * RT_RUN;
+                issue_n = fixed ? s->tile : want < RT_GRAIN ? RT_GRAIN : (long)want / RT_GRAIN * RT_GRAIN;
                 if (issue_n > cap) issue_n = cap;
                 if (issue_n > nq - issue_first) issue_n = nq - issue_first;
             }

@@ -12,7 +12,7 @@ import pyopencl as cl
 from ._lib import lib
 from .session import Session
 
-LOCAL_SIZE = 64  # the rt binary's fixed local size (host/api/session.c)
+LOCAL_SIZE = 8  # the rt binary's fixed local size (host/api/session.c)
 STATS_PER_PIXEL = 8
 
 _programs = {}
