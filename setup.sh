@@ -2,10 +2,28 @@
 # Sets up everything rt needs on Debian 12, builds it and renders the showcase.
 #   ./setup.sh            install (apt + .venv), build, render scenes/showcase.ray
 #   ./setup.sh --no-render  install and build only
+#   ./setup.sh --apt PKG...  install just these Debian packages, if missing (bench/setup.sh)
 # Idempotent: packages already present are not reinstalled, the venv is reused.
 set -euo pipefail
 cd "$(dirname "$0")"
 ROOT=$PWD
+
+apt_ensure() { # PKG...: installs those not installed yet
+  local missing=() p
+  for p in "$@"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  [ ${#missing[@]} -gt 0 ] || return 0
+  echo "setup: installing ${missing[*]}"
+  local SUDO=; [ "$(id -u)" -ne 0 ] && SUDO=sudo
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+}
+if [ "${1:-}" = "--apt" ]; then
+  shift
+  apt_ensure "$@"
+  exit 0
+fi
 render=1
 [ "${1:-}" = "--no-render" ] && render=0
 
@@ -17,16 +35,7 @@ APT_PACKAGES=(
   python3 python3-venv python3-dev
 )
 
-missing=()
-for p in "${APT_PACKAGES[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  echo "setup: installing ${missing[*]}"
-  SUDO=; [ "$(id -u)" -ne 0 ] && SUDO=sudo
-  $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
-fi
+apt_ensure "${APT_PACKAGES[@]}"
 
 # Python venv from Debian's python3, with pinned packages
 if [ ! -x .venv/bin/python ] || ! cmp -s requirements.txt .venv/.requirements; then

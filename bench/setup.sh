@@ -6,17 +6,7 @@
 # Idempotent: installs only what is missing. Run as root (or with sudo).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PKGS=(povray libembree-dev)
-missing=()
-for p in "${PKGS[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  echo "bench/setup.sh: installing ${missing[*]}"
-  SUDO=; [ "$(id -u)" -ne 0 ] && SUDO=sudo
-  $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
-fi
+./setup.sh --apt povray libembree-dev
 [ -x .venv/bin/python ] || ./setup.sh --no-render
 # the pinned packages, in case requirements.txt changed since .venv was made
 cmp -s requirements.txt .venv/.requirements || ./setup.sh --no-render
