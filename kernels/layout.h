@@ -201,8 +201,11 @@ typedef struct rt_csg_node {
     rt_i32 pad;
 } rt_csg_node; /* 32 bytes */
 
-/* Per-work-item counters written by the kernels (one row of RT_STATS_PER_PIXEL
- * uints per pixel of a launch, summed by the host for --stats). */
+/* Counters written by the kernels for --stats: a row of RT_STATS_PER_ROW
+ * uints per block of RT_PACKET launch indices (a camera-ray packet; one
+ * pixel when RT_PACKET is 1), its pixels' sums and maxima; the host adds
+ * the rows up (rt_stats_rows in host/api/session.c: which rows a launch
+ * writes). */
 #define RT_STAT_RAYS 0           /* rays traced: camera, secondary and shadow */
 #define RT_STAT_SHADOW_RAYS 1
 #define RT_STAT_NODE_VISITS 2
@@ -211,7 +214,7 @@ typedef struct rt_csg_node {
 #define RT_STAT_MAX_PRIM_TESTS 5
 #define RT_STAT_STACK_OVERFLOW 6  /* traversal stack overflows (never silent) */
 #define RT_STAT_LOOP_LIMIT 7      /* CSG / shadow-crossing loop bounds reached */
-#define RT_STATS_PER_PIXEL 8
+#define RT_STATS_PER_ROW 8
 
 /* Pixels of one run of the launch order (kernels/render.cl): consecutive
  * pixels traced one after another, so neighbouring rays meet the same nodes

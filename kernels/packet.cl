@@ -12,18 +12,26 @@
  * are tested for those lanes only. Children are taken front to back by the
  * smallest entry distance over their lanes; a popped node is skipped by the
  * lanes whose nearest hit is nearer than their entry distance, and
- * altogether when that is every lane. Leaves test their primitives for the
- * lanes of the mask with the scalar code (accel_refs), so every primitive
- * type, CSG object, cut-out map and transform works unchanged.
+ * altogether when that is every lane. In a leaf, an untransformed sphere or
+ * triangle without a cut-out map is tested for every lane of the mask at
+ * once (sphere_lanes, triangle_lanes: the scalar tests' operations on
+ * lanes); any other primitive (CSG object, transformed or cut-out
+ * primitive, the other types) is tested lane by lane with the scalar code
+ * (accel_try), so every feature works unchanged. A lane's hit normal is
+ * computed once at the end, from its nearest primitive.
  *
  * A lane's hit is bit for bit what scene_intersect finds for that ray: its
  * slab tests are node_enter's arithmetic (RT_DEFINE_SLAB, lane by lane) with
  * its own nearest hit as the bound, so it enters every node that holds its
  * nearest primitive (the entry distance is at most that hit's t, and node
  * boxes are padded, accel.c), hence tests it; every primitive it tests is
- * tested by the same scalar code over the ray's own interval; and ties go to
+ * tested with the same arithmetic over the ray's own interval (the lane
+ * tests do the scalar tests' IEEE operations in the same order, unfused:
+ * FP_CONTRACT OFF in both); and ties go to
  * the smaller primitive id (accel_try), so the order of the tests does not
- * matter. Only its node-visit and primitive-test counts differ from the
+ * matter, nor does a repeated test of one primitive (the octree references
+ * a primitive from every leaf it overlaps; the lane tests keep no
+ * mailbox). Only its node-visit and primitive-test counts differ from the
  * scalar traversal's: they count the nodes the packet entered with the lane
  * in the mask and the primitives tested for it.
  *
@@ -61,48 +69,226 @@ static RT_INLINE float lanes_min(lanef v)
     return fmin(c.x, c.y);
 }
 
+/* A packet's rays, one a lane, and each lane's nearest hit so far. */
+typedef struct packet_t {
+    lanef ox, oy, oz, dx, dy, dz;
+    lanef ix, iy, iz; /* slab_inv(d) */
+#ifdef RT_HAS_TRIANGLE
+    lanei kx, ky, kz; /* triangle_hit's axes of each ray, */
+    lanef sx, sy, sz; /* its shear */
+    lanei tri_ok;     /* and whether d[kz] > 0 */
+#endif
+    lanef ht;    /* nearest hit t (RT_INF: none yet) */
+    lanei hp;    /* its primitive id (-1: none) */
+    lanei stale; /* its normal is still to compute (found by a lane test) */
+    lanei tests; /* minus the lane tests made for each lane */
+} packet_t;
+
 /* Child c's slab test for the lanes of mask m: their entry distances in
  * *tn (NaN in the other lanes), and the mask of the lanes that enter. */
-static RT_INLINE lanei packet_enter(__global const rt_node *nd, lanef ox, lanef oy, lanef oz, lanef ix, lanef iy,
-                                    lanef iz, lanef ht, lanei m, lanef *tn)
+static RT_INLINE lanei packet_enter(__global const rt_node *nd, const packet_t *P, lanei m, lanef *tn)
 {
     lanef t;
     lanei in = slab_lanes((lanef)(nd->lo[0]), (lanef)(nd->lo[1]), (lanef)(nd->lo[2]), (lanef)(nd->hi[0]),
-                          (lanef)(nd->hi[1]), (lanef)(nd->hi[2]), ox, oy, oz, ix, iy, iz, (lanef)(0), ht, &t) &
+                          (lanef)(nd->hi[1]), (lanef)(nd->hi[2]), P->ox, P->oy, P->oz, P->ix, P->iy, P->iz,
+                          (lanef)(0), P->ht, &t) &
                 m;
     *tn = select((lanef)(NAN), t, in);
     return in;
 }
 
+#ifdef RT_HAS_SPHERE
+/* sphere_hit over (0, inf) for every lane: its t in *t where it hits. */
+static RT_INLINE lanei sphere_lanes(const __global float *g, const packet_t *P, lanef *t)
+{
+#pragma OPENCL FP_CONTRACT OFF
+    float r = fabs(g[3]);
+    lanef dx = P->dx, dy = P->dy, dz = P->dz;
+    lanef a = dx * dx + dy * dy + dz * dz;
+    lanef fx = P->ox - g[0], fy = P->oy - g[1], fz = P->oz - g[2];
+    lanef b = -(fx * dx + fy * dy + fz * dz);
+    lanef ba = b / a;
+    lanef lx = fma(ba, dx, fx), ly = fma(ba, dy, fy), lz = fma(ba, dz, fz);
+    lanef disc = a * (r * r - (lx * lx + ly * ly + lz * lz));
+    lanef q = b + copysign(sqrt(disc), b);
+    lanef u0 = ((fx * fx + fy * fy + fz * fz) - r * r) / q, u1 = q / a;
+    lanei sw = u0 > u1;
+    lanei qz = q == (lanef)(0);
+    lanef t0 = select(select(u0, u1, sw), (lanef)(0), qz), t1 = select(select(u1, u0, sw), (lanef)(0), qz);
+    lanei in0 = t0 > (lanef)(0) & t0 < (lanef)(RT_INF);
+    lanei in1 = t1 > (lanef)(0) & t1 < (lanef)(RT_INF);
+    *t = select(t1, t0, in0);
+    return (a > (lanef)(0)) & ~(disc < (lanef)(0)) & (in0 | in1);
+}
+#endif
+
+#ifdef RT_HAS_TRIANGLE
+/* Lane k of x y z by the axis index in lane k of a (0, 1 or 2). */
+static RT_INLINE lanef lanes_pick(lanei a, lanef x, lanef y, lanef z)
+{
+    return select(select(x, y, a == (lanei)(1)), z, a == (lanei)(2));
+}
+
+/* triangle_hit over (0, inf) for every lane: its t in *t where it hits. */
+static RT_INLINE lanei triangle_lanes(const __global float *g, const packet_t *P, lanef *t)
+{
+#pragma OPENCL FP_CONTRACT OFF
+    lanef Ax = g[0] - P->ox, Ay = g[1] - P->oy, Az = g[2] - P->oz;
+    lanef Bx = g[3] - P->ox, By = g[4] - P->oy, Bz = g[5] - P->oz;
+    lanef Cx = g[6] - P->ox, Cy = g[7] - P->oy, Cz = g[8] - P->oz;
+    lanef Akz = lanes_pick(P->kz, Ax, Ay, Az), Bkz = lanes_pick(P->kz, Bx, By, Bz), Ckz = lanes_pick(P->kz, Cx, Cy, Cz);
+    lanef ax = lanes_pick(P->kx, Ax, Ay, Az) - P->sx * Akz, ay = lanes_pick(P->ky, Ax, Ay, Az) - P->sy * Akz;
+    lanef bx = lanes_pick(P->kx, Bx, By, Bz) - P->sx * Bkz, by = lanes_pick(P->ky, Bx, By, Bz) - P->sy * Bkz;
+    lanef cx = lanes_pick(P->kx, Cx, Cy, Cz) - P->sx * Ckz, cy = lanes_pick(P->ky, Cx, Cy, Cz) - P->sy * Ckz;
+    lanef cxby = cx * by, cybx = cy * bx;
+    lanef axcy = ax * cy, aycx = ay * cx;
+    lanef bxay = bx * ay, byax = by * ax;
+    lanef U = cxby - cybx;
+    lanef V = axcy - aycx;
+    lanef W = bxay - byax;
+    lanef z = (lanef)(0);
+    lanei out = ((U < z) | (V < z) | (W < z)) & ((U > z) | (V > z) | (W > z));
+    lanef det = U + V + W;
+    lanef az = P->sz * Akz, bz = P->sz * Bkz, cz = P->sz * Ckz;
+    lanef th = (U * az + V * bz + W * cz) / det;
+    *t = th;
+    return P->tri_ok & ~out & (det != z) & (th > z) & (th < (lanef)(RT_INF));
+}
+#endif
+
+/* Is primitive i tested by the lane tests? (Else lane by lane, accel_try.) */
+static RT_INLINE bool packet_simple(__global const rt_prim *p)
+{
+#ifdef RT_HAS_XFORM
+    if (p->xform >= 0) return false;
+#endif
+#ifdef RT_CUTOUT
+    if (p->flags & RT_PF_CUTOUT) return false;
+#endif
+    return p->type == RT_PRIM_SPHERE || p->type == RT_PRIM_TRIANGLE;
+}
+
+/* Tests leaf_prims[first, first + count) lane by lane with the scalar code
+ * (accel_refs, its mailbox) for the lanes of mask m; overflow: count it. */
+static void packet_refs_scalar(scene_t *S, packet_t *P, int first, int count, lanei m, const real3 *o,
+                               const real3 *d, hit_t *hit, stats_t *st, uint *tests, mailbox_t *mb, bool overflow)
+{
+    int mk[RT_PACKET], hp[RT_PACKET], sk[RT_PACKET];
+    float ht[RT_PACKET];
+    LANES_STORE(m, 0, mk);
+    LANES_STORE(P->ht, 0, ht);
+    LANES_STORE(P->hp, 0, hp);
+    LANES_STORE(P->stale, 0, sk);
+    for (int k = 0; k < RT_PACKET; k++) {
+        if (!mk[k]) continue;
+        if (overflow) st[k].overflow++;
+        S->loop_limit = &st[k].loop_limit;
+        hit[k].t = ht[k];
+        hit[k].prim = hp[k];
+        accel_refs(S, first, count, o[k], d[k], 0, RT_INF, &hit[k], false, &tests[k], &mb[k]);
+        if (hit[k].prim != hp[k] || hit[k].t != ht[k]) { /* found here: hit[k].n is its normal */
+            ht[k] = hit[k].t;
+            hp[k] = hit[k].prim;
+            sk[k] = 0;
+        }
+    }
+    P->ht = LANES_LOAD(0, ht);
+    P->hp = LANES_LOAD(0, hp);
+    P->stale = LANES_LOAD(0, sk);
+}
+
+/* Tests the primitives of leaf nd for the lanes of mask m. */
+static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_node *nd, lanei m, const real3 *o,
+                                  const real3 *d, hit_t *hit, stats_t *st, uint *tests, mailbox_t *mb)
+{
+    int first = nd->first_prim, count = nd->nprims;
+    for (int j = 0; j < count; j++) {
+        int i = S->leaf_prims[first + j];
+        __global const rt_prim *p = S->prims + i;
+        if (!packet_simple(p)) {
+            packet_refs_scalar(S, P, first + j, 1, m, o, d, hit, st, tests, mb, false);
+            continue;
+        }
+        lanef t = (lanef)(0);
+        lanei h = (lanei)(0);
+#ifdef RT_HAS_SPHERE
+        if (p->type == RT_PRIM_SPHERE) h = sphere_lanes(p->d, P, &t);
+#endif
+#ifdef RT_HAS_TRIANGLE
+        if (p->type == RT_PRIM_TRIANGLE) h = triangle_lanes(p->d, P, &t);
+#endif
+        P->tests += m;
+        lanei better = h & m & ((t < P->ht) | ((t == P->ht) & ((lanei)(i) < P->hp)));
+        if (any(better)) {
+            P->ht = select(P->ht, t, better);
+            P->hp = select(P->hp, (lanei)(i), better);
+            P->stale |= better;
+        }
+    }
+}
+
 /* Nearest hits of rays o[k] + t d[k], t in (0, inf), for the lanes k with
  * live[k]: hit[k] and the counts in st[k] as scene_intersect leaves them.
  * S->loop_limit is pointed at each lane's counter while its primitives are
- * tested. */
+ * tested lane by lane. */
 static void packet_intersect(scene_t *S, const int *live, const real3 *o, const real3 *d, hit_t *hit, stats_t *st)
 {
     __global const rt_node *nodes = S->nodes;
-    float ox[RT_PACKET], oy[RT_PACKET], oz[RT_PACKET], ix[RT_PACKET], iy[RT_PACKET], iz[RT_PACKET];
-    float ht[RT_PACKET]; /* each lane's nearest hit so far */
-    int on[RT_PACKET], mk[RT_PACKET];
+    float ox[RT_PACKET], oy[RT_PACKET], oz[RT_PACKET], dx[RT_PACKET], dy[RT_PACKET], dz[RT_PACKET];
+    float ix[RT_PACKET], iy[RT_PACKET], iz[RT_PACKET];
+    int on[RT_PACKET];
+#ifdef RT_HAS_TRIANGLE
+    int kx[RT_PACKET], ky[RT_PACKET], kz[RT_PACKET], tok[RT_PACKET];
+    float sx[RT_PACKET], sy[RT_PACKET], sz[RT_PACKET];
+#endif
     uint visits[RT_PACKET], tests[RT_PACKET];
     mailbox_t mb[RT_PACKET];
     for (int k = 0; k < RT_PACKET; k++) {
         real3 inv = slab_inv(d[k]);
         ox[k] = o[k].x, oy[k] = o[k].y, oz[k] = o[k].z;
+        dx[k] = d[k].x, dy[k] = d[k].y, dz[k] = d[k].z;
         ix[k] = inv.x, iy[k] = inv.y, iz[k] = inv.z;
-        hit[k].t = ht[k] = RT_INF;
+        hit[k].t = RT_INF;
         hit[k].prim = -1;
         on[k] = live[k] ? -1 : 0;
         visits[k] = live[k] ? 1 : 0; /* the root's test, as accel_traverse counts it */
         tests[k] = 0;
         mb[k] = (mailbox_t)(-1);
+#ifdef RT_HAS_TRIANGLE
+        { /* triangle_hit's choice of axes and shear for this ray */
+            float dd[3] = {d[k].x, d[k].y, d[k].z};
+            float ad[3] = {fabs(d[k].x), fabs(d[k].y), fabs(d[k].z)};
+            int z = (ad[0] > ad[1]) ? (ad[0] > ad[2] ? 0 : 2) : (ad[1] > ad[2] ? 1 : 2);
+            int x = z == 2 ? 0 : z + 1;
+            int y = x == 2 ? 0 : x + 1;
+            if (dd[z] < 0) {
+                int t = x;
+                x = y;
+                y = t;
+            }
+            tok[k] = ad[z] > 0 ? -1 : 0;
+            float szk = 1.0f / dd[z];
+            kx[k] = x, ky[k] = y, kz[k] = z;
+            sx[k] = dd[x] * szk, sy[k] = dd[y] * szk, sz[k] = szk;
+        }
+#endif
     }
-    lanef Ox = LANES_LOAD(0, ox), Oy = LANES_LOAD(0, oy), Oz = LANES_LOAD(0, oz);
-    lanef Ix = LANES_LOAD(0, ix), Iy = LANES_LOAD(0, iy), Iz = LANES_LOAD(0, iz);
-    lanef Ht = LANES_LOAD(0, ht);
+    packet_t P;
+    P.ox = LANES_LOAD(0, ox), P.oy = LANES_LOAD(0, oy), P.oz = LANES_LOAD(0, oz);
+    P.dx = LANES_LOAD(0, dx), P.dy = LANES_LOAD(0, dy), P.dz = LANES_LOAD(0, dz);
+    P.ix = LANES_LOAD(0, ix), P.iy = LANES_LOAD(0, iy), P.iz = LANES_LOAD(0, iz);
+#ifdef RT_HAS_TRIANGLE
+    P.kx = LANES_LOAD(0, kx), P.ky = LANES_LOAD(0, ky), P.kz = LANES_LOAD(0, kz);
+    P.sx = LANES_LOAD(0, sx), P.sy = LANES_LOAD(0, sy), P.sz = LANES_LOAD(0, sz);
+    P.tri_ok = LANES_LOAD(0, tok);
+#endif
+    P.ht = (lanef)(RT_INF);
+    P.hp = (lanei)(-1);
+    P.stale = (lanei)(0);
+    P.tests = (lanei)(0);
     lanei vis = (lanei)(0); /* minus the nodes entered after the root, per lane */
     lanef tn;
-    lanei m = packet_enter(nodes, Ox, Oy, Oz, Ix, Iy, Iz, Ht, LANES_LOAD(0, on), &tn);
+    lanei m = packet_enter(nodes, &P, LANES_LOAD(0, on), &tn);
     int stack_node[RT_NODE_STACK];
     lanef stack_t[RT_NODE_STACK];
     int sp = 0;
@@ -112,14 +298,7 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
         int fc = nd->first_child;
         int next = -1;
         if (fc < 0) {
-            LANES_STORE(m, 0, mk);
-            for (int k = 0; k < RT_PACKET; k++) {
-                if (!mk[k]) continue;
-                S->loop_limit = &st[k].loop_limit;
-                accel_refs(S, nd->first_prim, nd->nprims, o[k], d[k], 0, RT_INF, &hit[k], false, &tests[k], &mb[k]);
-                ht[k] = hit[k].t;
-            }
-            Ht = LANES_LOAD(0, ht);
+            packet_leaf(S, &P, nd, m, o, d, hit, st, tests, mb);
         } else {
             int nc = min(nd->nchildren, RT_MAX_CHILDREN);
             int ids[RT_MAX_CHILDREN];
@@ -129,7 +308,7 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
             int n = 0;
             for (int c = 0; c < nc; c++) {
                 lanef t;
-                lanei in = packet_enter(nodes + fc + c, Ox, Oy, Oz, Ix, Iy, Iz, Ht, m, &t);
+                lanei in = packet_enter(nodes + fc + c, &P, m, &t);
                 if (!any(in)) continue;
                 float key = lanes_min(t);
                 int j = n++;
@@ -157,22 +336,13 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
                     }
                     /* overflow: each lane of the child tests its whole subtree (accel.cl) */
                     __global const rt_node *ch = nodes + ids[j];
-                    LANES_STORE(ms[j], 0, mk);
-                    for (int k = 0; k < RT_PACKET; k++) {
-                        if (!mk[k]) continue;
-                        st[k].overflow++;
-                        S->loop_limit = &st[k].loop_limit;
-                        accel_refs(S, ch->first_prim, ch->nprims, o[k], d[k], 0, RT_INF, &hit[k], false, &tests[k],
-                                   &mb[k]);
-                        ht[k] = hit[k].t;
-                    }
-                    Ht = LANES_LOAD(0, ht);
+                    packet_refs_scalar(S, &P, ch->first_prim, ch->nprims, ms[j], o, d, hit, st, tests, mb, true);
                 }
             }
         }
         while (next < 0 && sp > 0) {
             sp--;
-            lanei pm = stack_t[sp] <= Ht; /* false in NaN lanes: those did not enter */
+            lanei pm = stack_t[sp] <= P.ht; /* false in NaN lanes: those did not enter */
             if (any(pm)) {
                 next = stack_node[sp];
                 m = pm;
@@ -182,8 +352,26 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
         cur = next;
         vis += m; /* -1 in each lane of the mask */
     }
-    int nv[RT_PACKET];
+    int nv[RT_PACKET], nt[RT_PACKET], hp[RT_PACKET], sk[RT_PACKET];
+    float ht[RT_PACKET];
     LANES_STORE(vis, 0, nv);
-    for (int k = 0; k < RT_PACKET; k++)
-        if (live[k]) scene_hit_done(&hit[k], visits[k] - (uint)nv[k], tests[k], &st[k]);
+    LANES_STORE(P.tests, 0, nt);
+    LANES_STORE(P.ht, 0, ht);
+    LANES_STORE(P.hp, 0, hp);
+    LANES_STORE(P.stale, 0, sk);
+    for (int k = 0; k < RT_PACKET; k++) {
+        if (!live[k]) continue;
+        hit[k].t = ht[k];
+        hit[k].prim = hp[k];
+        if (sk[k]) { /* found by a lane test: its normal, as the scalar test computes it */
+            __global const rt_prim *p = S->prims + hp[k];
+#ifdef RT_HAS_SPHERE
+            if (p->type == RT_PRIM_SPHERE) hit[k].n = sphere_normal(p->d, o[k], d[k], ht[k]);
+#endif
+#ifdef RT_HAS_TRIANGLE
+            if (p->type == RT_PRIM_TRIANGLE) hit[k].n = triangle_normal(p->d);
+#endif
+        }
+        scene_hit_done(&hit[k], visits[k] - (uint)nv[k], tests[k] - (uint)nt[k], &st[k]);
+    }
 }

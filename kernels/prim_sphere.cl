@@ -10,21 +10,30 @@
  *  - the roots are q/a and c0/q with q = b + sign(b) sqrt(disc), so neither
  *    root is a difference of nearly equal numbers. */
 
+/* The normal p - c at a hit th of the ray, outward (unnormalised). */
+static RT_INLINE real3 sphere_normal(const __global float *g, real3 o, real3 d, real th)
+{
+    return fma((real3)(th), d, o - ld3(g));
+}
+
 static RT_INLINE bool sphere_hit(const __global float *g, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
 {
-    real3 c = ld3(g);
+    /* the arithmetic is spelled out, not fused by the compiler, so that
+     * packet.cl's sphere_lanes, the same operations on lanes, gives the same bits */
+#pragma OPENCL FP_CONTRACT OFF
     real r = fabs((real)g[3]);
-    real a = dot(d, d);
+    real a = d.x * d.x + d.y * d.y + d.z * d.z;
     if (!(a > R(0))) return false;
-    real3 f = o - c;
-    real b = -dot(f, d);
-    real3 l = fma((real3)(b / a), d, f);
-    real disc = a * (r * r - dot(l, l));
+    real fx = o.x - (real)g[0], fy = o.y - (real)g[1], fz = o.z - (real)g[2];
+    real b = -(fx * d.x + fy * d.y + fz * d.z);
+    real ba = b / a;
+    real lx = fma(ba, d.x, fx), ly = fma(ba, d.y, fy), lz = fma(ba, d.z, fz);
+    real disc = a * (r * r - (lx * lx + ly * ly + lz * lz));
     if (disc < R(0)) return false;
     real q = b + copysign(sqrt(disc), b);
     real t0, t1;
     if (q != R(0)) {
-        t0 = (dot(f, f) - r * r) / q;
+        t0 = ((fx * fx + fy * fy + fz * fz) - r * r) / q;
         t1 = q / a;
         if (t0 > t1) {
             real s = t0;
@@ -42,7 +51,7 @@ static RT_INLINE bool sphere_hit(const __global float *g, real3 o, real3 d, real
     else
         return false;
     *t = th;
-    *n = fma((real3)(th), d, f); /* p - c, outward */
+    *n = sphere_normal(g, o, d, th);
     return true;
 }
 

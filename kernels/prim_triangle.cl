@@ -14,6 +14,13 @@
  * of 0 counts as inside for both triangles, so a ray on the edge hits at least
  * one of them and a ray on either side hits exactly the one on its side. */
 
+/* The geometric normal (v1 - v0) x (v2 - v0). */
+static RT_INLINE real3 triangle_normal(const __global float *g)
+{
+    real3 v0 = ld3(g), v1 = ld3(g + 3), v2 = ld3(g + 6);
+    return cross(v1 - v0, v2 - v0);
+}
+
 static RT_INLINE bool triangle_hit(const __global float *g, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
 {
 #pragma OPENCL FP_CONTRACT OFF
@@ -57,8 +64,7 @@ static RT_INLINE bool triangle_hit(const __global float *g, real3 o, real3 d, re
     real th = (U * az + V * bz + W * cz) / det;
     if (!(th > tmin && th < tmax)) return false;
     *t = th;
-    real3 v0 = ld3(g), v1 = ld3(g + 3), v2 = ld3(g + 6);
-    *n = cross(v1 - v0, v2 - v0);
+    *n = triangle_normal(g);
     return true;
 }
 

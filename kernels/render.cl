@@ -1,8 +1,9 @@
-/* The entry kernel: one work-item per pixel of a launch. A pixel has
+/* The entry kernel: one work-item per block of RT_PACKET pixels of a
+ * launch (one pixel when RT_PACKET is 1, as on a GPU). A pixel has
  * max(1,f) * max(1,j) camera samples; a launch traces samples
  * [sample_first, sample_first + sample_count) of the pixels with launch
  * indices [first_pixel, first_pixel + npixels) and writes their SUM in fixed
- * point (fix_bits below), int64 per channel. Integer sums are associative,
+ * point (fix_bits below), int64 per channel, three a pixel. Integer sums are associative,
  * so any split of a render into tiles and sample passes (rtcl.farm, the
  * host's launches) adds up to exactly the same image; the host divides by
  * the sample count.
@@ -31,11 +32,10 @@
 
 /* RT_PACKET > 1 (host/pack/features.c): a work-item renders a block of up to
  * RT_PACKET launch indices (from a multiple of RT_PACKET), tracing their
- * camera rays as one packet (packet.cl); the others in the block return at
- * once. On a
- * CPU device the work-items of a work-group run one after another on one
- * core anyway, so this costs no parallelism; each pixel's samples, shading
- * and results are the same as with one work-item a pixel (RT_PACKET 1). */
+ * camera rays as one packet (packet.cl). A CPU device runs a work-item as
+ * scalar code anyway, so this costs no parallelism; each pixel's samples,
+ * shading and results are the same as with one work-item a pixel
+ * (RT_PACKET 1). */
 #if !defined(RT_PACKET) || defined(RT_PACKET_OFF) /* RT_PACKET_OFF: a GPU (host/api/session.c) */
 #undef RT_PACKET
 #define RT_PACKET 1
@@ -94,45 +94,78 @@ static RT_INLINE long4 fix_from_real(real3 c, real scale, real limit)
 #include "camera.cl"
 #include "shade.cl"
 
-__kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *xforms,
-                        __global const rt_dev_material *materials, __global const rt_dev_light *lights,
-                        __global const rt_node *nodes, __global const int *leaf_prims,
-                        __constant const rt_frame *frame, __global const rt_dev_texture *textures,
-                        __global const float *texels, __global const rt_dev_pattern *patterns,
-                        __global const float4 *gradients, __global const rt_csg_node *csg_nodes, int first_pixel, int npixels, int sample_first,
-                        int sample_count, int order_stride, __global long4 *out, __global uint *stats)
-{
-    int gid = get_global_id(0);
-    if (gid >= npixels) return;
-    /* the block: launch indices from a multiple of RT_PACKET (or the launch's
-     * first) to the next multiple or the launch's end, so a block never
-     * spans two runs (RT_RUN % RT_PACKET == 0) whatever the tiling */
-    int lead = (int)(((long)first_pixel + gid) % RT_PACKET);
-    if (lead && gid) return;
-    int nlanes = min(RT_PACKET - lead, npixels - gid); /* launch indices gid .. gid + nlanes - 1 */
-    scene_t S;
-    S.prims = prims;
-    S.xforms = xforms;
-    S.materials = materials;
-    S.lights = lights;
-    S.nodes = nodes;
-    S.leaf_prims = leaf_prims;
-    S.frame = frame;
-    S.textures = textures;
-    S.texels = texels;
-    S.patterns = patterns;
-    S.gradients = gradients;
-    S.csg_nodes = csg_nodes; /* S.loop_limit: the stats of the lane at work */
+/* The kernels' buffer arguments (host/api/session.c kernel_buffers) */
+#define RT_SCENE_ARGS                                                                                           \
+    __global const rt_prim *prims, __global const rt_xform *xforms, __global const rt_dev_material *materials,  \
+        __global const rt_dev_light *lights, __global const rt_node *nodes, __global const int *leaf_prims,    \
+        __constant const rt_frame *frame, __global const rt_dev_texture *textures, __global const float *texels, \
+        __global const rt_dev_pattern *patterns, __global const float4 *gradients,                             \
+        __global const rt_csg_node *csg_nodes
+#define RT_SCENE_MAKE(S)                                                                                        \
+    scene_t S;                                                                                                  \
+    S.prims = prims;                                                                                            \
+    S.xforms = xforms;                                                                                          \
+    S.materials = materials;                                                                                    \
+    S.lights = lights;                                                                                          \
+    S.nodes = nodes;                                                                                            \
+    S.leaf_prims = leaf_prims;                                                                                  \
+    S.frame = frame;                                                                                            \
+    S.textures = textures;                                                                                      \
+    S.texels = texels;                                                                                          \
+    S.patterns = patterns;                                                                                      \
+    S.gradients = gradients;                                                                                    \
+    S.csg_nodes = csg_nodes /* S.loop_limit: the stats of the lane at work */
 
-    long npix = (long)frame->width * frame->height;
+/* Work-item gid's block of a launch of launch indices [first, first + n):
+ * the indices from a multiple of RT_PACKET (or the launch's first) to the
+ * next multiple or the launch's end, so a block never spans two runs
+ * (RT_RUN % RT_PACKET == 0) whatever the tiling; the host launches
+ * rt_stats_rows(first, n, RT_PACKET) work-items. Returns the block's
+ * count of launch indices (0: none), their pixels in pix[] (-1: past the
+ * block or the image: the last run's tail, which writes zeros) and the
+ * first one's offset from first in *base. */
+static RT_INLINE int block_pixels(__constant const rt_frame *F, int first, int n, int order_stride, int *pix,
+                                   int *base)
+{
+    long q0 = (long)first / RT_PACKET * RT_PACKET + (long)get_global_id(0) * RT_PACKET;
+    long qa = max(q0, (long)first), qb = min(q0 + RT_PACKET, (long)first + n);
+    if (qa >= qb) return 0;
+    long npix = (long)F->width * F->height;
     long nseg = (npix + RT_RUN - 1) / RT_RUN;
-    int pix[RT_PACKET]; /* -1: past the launch or the image (writes zeros) */
+    long p0 = (qa / RT_RUN) * order_stride % nseg * RT_RUN + qa % RT_RUN; /* one run: consecutive pixels */
+    for (int k = 0; k < RT_PACKET; k++) {
+        long p = p0 + k;
+        pix[k] = k < qb - qa && p < npix ? (int)p : -1;
+    }
+    *base = (int)(qa - first);
+    return (int)(qb - qa);
+}
+
+/* Camera sample s (jitter sample j of nj) of the block's pixels: rays o, d
+ * and their random streams; live[k]: lane k has a ray to trace. */
+static RT_INLINE void block_camera_rays(__constant const rt_frame *F, const int *pix, int s, int j, int nj,
+                                        rng_t *rng, real3 *o, real3 *d, int *live)
+{
+    for (int k = 0; k < RT_PACKET; k++) {
+        live[k] = 0;
+        if (pix[k] < 0) continue;
+        int px = pix[k] % F->width, py = pix[k] / F->width;
+        rng[k] = rng_make((uint)F->seed, (uint)pix[k], (uint)s);
+        real2 sub = camera_subpixel(F, j, nj, &rng[k]);
+        live[k] = camera_ray(F, (real)px + sub.x, (real)py + sub.y, &rng[k], &o[k], &d[k]);
+    }
+}
+
+__kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_first, int sample_count,
+                        int order_stride, __global long *out, __global uint *stats)
+{
+    int pix[RT_PACKET], base;
+    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, &base);
+    if (!nlanes) return;
+    RT_SCENE_MAKE(S);
     stats_t st[RT_PACKET];
     long4 sum[RT_PACKET];
     for (int k = 0; k < RT_PACKET; k++) {
-        long q = (long)first_pixel + gid + k;
-        long p = (q / RT_RUN) * order_stride % nseg * RT_RUN + q % RT_RUN;
-        pix[k] = k < nlanes && p < npix ? (int)p : -1;
         st[k] = (stats_t){0, 0, 0, 0, 0, 0, 0, 0};
         sum[k] = (long4)(0, 0, 0, 0);
     }
@@ -143,18 +176,10 @@ __kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *
     real fix_scale = ldexp(R(1), bits), fix_limit = ldexp(R(1), 62 - bits) / (real)(nf * nj);
     int s_end = min(sample_first + sample_count, nf * nj);
     for (int s = sample_first; s < s_end; s++) {
-        int j = s % nj; /* jitter sample within focal-blur sample s / nj */
         rng_t rng[RT_PACKET];
         real3 o[RT_PACKET], d[RT_PACKET];
-        int live[RT_PACKET]; /* a camera ray to trace */
-        for (int k = 0; k < RT_PACKET; k++) {
-            live[k] = 0;
-            if (pix[k] < 0) continue;
-            int px = pix[k] % frame->width, py = pix[k] / frame->width;
-            rng[k] = rng_make((uint)frame->seed, (uint)pix[k], (uint)s);
-            real2 sub = camera_subpixel(frame, j, nj, &rng[k]);
-            live[k] = camera_ray(frame, (real)px + sub.x, (real)py + sub.y, &rng[k], &o[k], &d[k]);
-        }
+        int live[RT_PACKET];
+        block_camera_rays(frame, pix, s, s % nj, nj, rng, o, d, live); /* jitter sample s % nj of lens sample s / nj */
 #if RT_PACKET > 1
         hit_t first[RT_PACKET];
         packet_intersect(&S, live, o, d, first, st);
@@ -171,16 +196,60 @@ __kernel void rt_render(__global const rt_prim *prims, __global const rt_xform *
         }
     }
 
+    /* the sums, three int64 a pixel; the block's counters in the work-item's
+     * row (its lanes' sums and maxima) */
+    stats_t t = st[0];
     for (int k = 0; k < nlanes; k++) {
-        out[gid + k] = sum[k];
-        __global uint *row = stats + (size_t)(gid + k) * RT_STATS_PER_PIXEL;
-        row[RT_STAT_RAYS] = st[k].rays;
-        row[RT_STAT_SHADOW_RAYS] = st[k].shadow_rays;
-        row[RT_STAT_NODE_VISITS] = st[k].visits;
-        row[RT_STAT_PRIM_TESTS] = st[k].tests;
-        row[RT_STAT_MAX_NODE_VISITS] = st[k].max_visits;
-        row[RT_STAT_MAX_PRIM_TESTS] = st[k].max_tests;
-        row[RT_STAT_STACK_OVERFLOW] = st[k].overflow;
-        row[RT_STAT_LOOP_LIMIT] = st[k].loop_limit;
+        vstore3(sum[k].xyz, base + k, out);
+        if (k == 0) continue;
+        t.rays += st[k].rays;
+        t.shadow_rays += st[k].shadow_rays;
+        t.visits += st[k].visits;
+        t.tests += st[k].tests;
+        t.max_visits = max(t.max_visits, st[k].max_visits);
+        t.max_tests = max(t.max_tests, st[k].max_tests);
+        t.overflow += st[k].overflow;
+        t.loop_limit += st[k].loop_limit;
+    }
+    __global uint *row = stats + (size_t)get_global_id(0) * RT_STATS_PER_ROW;
+    row[RT_STAT_RAYS] = t.rays;
+    row[RT_STAT_SHADOW_RAYS] = t.shadow_rays;
+    row[RT_STAT_NODE_VISITS] = t.visits;
+    row[RT_STAT_PRIM_TESTS] = t.tests;
+    row[RT_STAT_MAX_NODE_VISITS] = t.max_visits;
+    row[RT_STAT_MAX_PRIM_TESTS] = t.max_tests;
+    row[RT_STAT_STACK_OVERFLOW] = t.overflow;
+    row[RT_STAT_LOOP_LIMIT] = t.loop_limit;
+}
+
+/* Camera rays only (rtcl.renderer.cast; bench/embree_bench.py): the nearest
+ * hit of each pixel's first camera ray (sample 0, as rt_render traces it:
+ * the same traversal, packets included), pixels [first_pixel, first_pixel
+ * + npixels) in row-major order: its primitive id (-1: none; for a CSG
+ * object the member hit) and distance t (inf: none). No shading. */
+__kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, __global int *out_prim, __global float *out_t)
+{
+    int pix[RT_PACKET], base;
+    int nlanes = block_pixels(frame, first_pixel, npixels, 1, pix, &base);
+    if (!nlanes) return;
+    RT_SCENE_MAKE(S);
+    stats_t st[RT_PACKET];
+    rng_t rng[RT_PACKET];
+    real3 o[RT_PACKET], d[RT_PACKET];
+    int live[RT_PACKET];
+    hit_t h[RT_PACKET];
+    for (int k = 0; k < RT_PACKET; k++) st[k] = (stats_t){0, 0, 0, 0, 0, 0, 0, 0};
+    block_camera_rays(frame, pix, 0, 0, max(1, frame->jitter), rng, o, d, live);
+#if RT_PACKET > 1
+    packet_intersect(&S, live, o, d, h, st);
+#endif
+    for (int k = 0; k < nlanes; k++) {
+#if RT_PACKET == 1
+        S.loop_limit = &st[k].loop_limit;
+        if (live[k]) scene_intersect(&S, o[k], d[k], 0, RT_INF, &h[k], &st[k]);
+#endif
+        bool hit = live[k] && h[k].prim >= 0;
+        out_prim[base + k] = hit ? h[k].prim : -1;
+        out_t[base + k] = hit ? (float)h[k].t : INFINITY;
     }
 }

@@ -61,18 +61,22 @@ def test_scene_error_raises_with_location(tmp_path):
 
 
 def test_sample_passes_and_tiles_sum_to_the_full_render(cl_context, cl_queue):
-    """Fixed-point sums of disjoint sample ranges and pixel ranges add up to exactly the one-launch image."""
+    """Fixed-point sums of disjoint sample ranges and pixel ranges add up to exactly the one-launch
+    image, and their counters to its counters."""
     from rtcl.renderer import fix_mean, render_sums
 
     scene = ROOT / "scenes" / "showcase.ray"
     with rtcl.Session(scene, "-z", "24", "16", "-j", "5", "-h", "2", "-r", "2") as s:
         assert s.samples == 5
-        full, _ = render(s, cl_context, cl_queue)
+        full, full_stats = render(s, cl_context, cl_queue)
         n = s.width * s.height
         total = np.zeros((n, 3), np.int64)
+        rays = 0
         for first, count in ((0, 2), (2, 1), (3, 2)):
-            for p0, pn in ((0, 100), (100, n - 100)):
-                sums, _ = render_sums(s, cl_context, cl_queue, p0, pn, first, count)
+            for p0, pn in ((0, 100), (100, n - 100)):  # 100: not a multiple of the packet
+                sums, st = render_sums(s, cl_context, cl_queue, p0, pn, first, count)
                 total[p0:p0 + pn] += sums
+                rays += int(st[:, 0].astype(np.int64).sum())
         assembled = fix_mean(total, s.samples).reshape(full.shape)
     assert np.array_equal(assembled, full)
+    assert rays == int(full_stats[:, 0].astype(np.int64).sum())  # every ray counted once, in some row

@@ -34,7 +34,7 @@ def write(tmp_path, name, body):
     return p
 
 
-def rend(ctx, queue, scene, *opts, tile=65536, local_size=renderer.LOCAL_SIZE):
+def rend(ctx, queue, scene, *opts, tile=65536, local_size=None):
     with rtcl.Session(scene, *opts) as s:
         assert s.warnings == [], s.warnings
         img, _ = render(s, ctx, queue, tile=tile, local_size=local_size)
@@ -563,10 +563,11 @@ DET_OPTS = ("-z", 40, 30, "-j", 4, "-h", 4, "-f", 2)
 
 def test_determinism_tiles_and_local_sizes(tmp_path, cl_context, cl_queue):
     """Same seed: bit-identical images whatever the tile (whole image, 64,
-    37, 500 pixels per launch) or the work-group size (the host's 64, and
-    1, 7, 16, 128: rtcl.renderer launches the kernel from pyopencl with that
-    local size, the global size rounded up to a multiple of it). A kernel
-    that keyed its random numbers on get_local_id fails this test."""
+    37, 500 pixels per launch) or the work-group size (the host's, one
+    packet of 8 pixels, and 1, 7, 16, 64, 128 work-items: rtcl.renderer
+    launches the kernel from pyopencl with that local size, the global size
+    rounded up to a multiple of it). A kernel that keyed its random numbers
+    on get_local_id fails this test."""
     path = determinism_scene(tmp_path)
     opts = DET_OPTS + ("--seed", 5)
     ref = rend(cl_context, cl_queue, path, *opts)

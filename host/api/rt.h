@@ -79,6 +79,8 @@ int rt_session_samples(const rt_session *s);
 int rt_fix_bits(int nsamples);
 /* Pixel value from a kernel's fixed-point sample sum: sum * 2^-bits / nsamples. */
 float rt_fix_mean(int64_t sum, int nsamples);
+/* rt_fix_mean of sum[0 .. n) into out[0 .. n). */
+void rt_fix_means(const int64_t *sum, long n, int nsamples, float *out);
 
 /* Pixels per launch used by rt_session_render; 0 = adaptive (the default). */
 void rt_session_set_tile(rt_session *s, int pixels);
@@ -91,6 +93,10 @@ void rt_session_set_tile(rt_session *s, int pixels);
 void rt_session_set_row_order(rt_session *s, int on);
 long rt_launch_stride(long npixels);
 long rt_launch_pixel(long q, long npixels, long stride);
+/* A launch of launch indices [first, first + n) writes its counters
+ * (kernels/layout.h RT_STAT_*) as this many rows, one a block of packet
+ * indices (the kernel's RT_PACKET: first / packet is row 0). */
+long rt_stats_rows(long first, long n, int packet);
 
 /* Replaces the scene's camera (interactive mode): eye, viewing direction, up
  * and half-height angle in degrees, made orthonormal as the parser does for

@@ -34,10 +34,11 @@
 /* Tiles are multiples of RT_GRAIN launch indices: one camera-ray packet
  * (kernels/render.cl), however long the runs of the launch order are. */
 #define RT_GRAIN 8
-/* Work-items a work-group: one packet. A CPU device runs a work-group on
- * one core, so small groups keep the cores busy to the end of a launch; with
- * 64 (8 packets of costly pixels) a core often sat idle while the other
- * finished the launch's last group. */
+/* Pixels a work-group: one packet on a CPU device (a work-item a packet,
+ * kernels/render.cl), 8 work-items of a pixel each on a GPU. A CPU device
+ * runs a work-group on one core, so small groups keep the cores busy to the
+ * end of a launch; with 64 pixels (8 packets of costly pixels) a core often
+ * sat idle while the other finished the launch's last group. */
 #define RT_LOCAL_SIZE 8
 
 struct rt_session {
@@ -168,6 +169,19 @@ long rt_launch_pixel(long q, long npixels, long stride)
     return p < npixels ? p : -1;
 }
 
+long rt_stats_rows(long first, long n, int packet)
+{
+    if (packet < 1) packet = 1;
+    return n > 0 ? (first + n - 1) / packet - first / packet + 1 : 0;
+}
+
+/* Camera rays a work-item (RT_PACKET in the kernel's defines; 1 without). */
+static int packet_of(const char *defines)
+{
+    const char *p = strstr(defines, "RT_PACKET=");
+    return p ? atoi(p + strlen("RT_PACKET=")) : 1;
+}
+
 /* The kernel's buffer arguments, in order (kernels/render.cl rt_render);
  * the scalar and output arguments follow them. */
 static const char *const kernel_buffers[] = {"prims",  "xforms",   "materials", "lights",   "nodes",    "leaf_prims",
@@ -235,15 +249,24 @@ float rt_fix_mean(int64_t sum, int nsamples)
     return (float)(ldexp((double)sum, -rt_fix_bits(nsamples)) / (double)nsamples);
 }
 
+/* rt_fix_mean of n sums: the same two operations (the scale is a power of two). */
+void rt_fix_means(const int64_t *sum, long n, int nsamples, float *out)
+{
+    double unit = ldexp(1.0, -rt_fix_bits(nsamples)), ns = (double)nsamples;
+    for (long i = 0; i < n; i++) out[i] = (float)((double)sum[i] * unit / ns);
+}
+
 /* Two launches are in flight at once (double buffering): while the device
  * traces one, the host adds up the one before, so the device never waits
- * for the host. Each slot has its own output buffers. */
+ * for the host. Each slot has its own output buffers, allocated in host
+ * memory and mapped to read them (no copy on a CPU device); a slot is
+ * unmapped before its next launch is enqueued. */
 typedef struct launch_state {
     cl_mem bufs[NBUF];
     cl_mem out[2], stats[2];
-    cl_event done[2]; /* the slot's last read-back */
-    cl_long *host_out[2];
-    cl_uint *host_stats[2];
+    cl_event done[2]; /* the slot's map of its stats, the last of its launch */
+    const cl_long *host_out[2]; /* the slot's maps while it is being added up */
+    const cl_uint *host_stats[2];
     cl_long *acc; /* a tile's sums over its sample passes */
 } launch_state;
 
@@ -257,16 +280,45 @@ typedef struct launch_job {
 static void release(launch_state *L, cl_command_queue q)
 {
     if (q) clFinish(q); /* nothing in flight uses what is freed */
+    for (int i = 0; i < 2; i++) {
+        if (q && L->host_out[i]) clEnqueueUnmapMemObject(q, L->out[i], (void *)L->host_out[i], 0, NULL, NULL);
+        if (q && L->host_stats[i]) clEnqueueUnmapMemObject(q, L->stats[i], (void *)L->host_stats[i], 0, NULL, NULL);
+    }
+    if (q) clFinish(q);
     for (int i = 0; i < NBUF; i++)
         if (L->bufs[i]) clReleaseMemObject(L->bufs[i]);
     for (int i = 0; i < 2; i++) {
         if (L->out[i]) clReleaseMemObject(L->out[i]);
         if (L->stats[i]) clReleaseMemObject(L->stats[i]);
         if (L->done[i]) clReleaseEvent(L->done[i]);
-        free(L->host_out[i]);
-        free(L->host_stats[i]);
     }
     free(L->acc);
+}
+
+/* Maps the results of the launch in slot b (n launch indices from first),
+ * after it in the queue; L->done[b] completes when both are readable. */
+static cl_int map_results(launch_state *L, cl_command_queue q, int b, long first, long n, int packet)
+{
+    cl_int e;
+    void *o = clEnqueueMapBuffer(q, L->out[b], CL_FALSE, CL_MAP_READ, 0, sizeof(cl_long) * 3 * (size_t)n, 0, NULL,
+                                 NULL, &e);
+    if (e != CL_SUCCESS) return e;
+    L->host_out[b] = o;
+    size_t rows = (size_t)rt_stats_rows(first, n, packet);
+    void *st = clEnqueueMapBuffer(q, L->stats[b], CL_FALSE, CL_MAP_READ, 0, sizeof(cl_uint) * RT_STATS_PER_ROW * rows,
+                                  0, NULL, &L->done[b], &e);
+    if (e != CL_SUCCESS) return e;
+    L->host_stats[b] = st;
+    return CL_SUCCESS;
+}
+
+static cl_int unmap_results(launch_state *L, cl_command_queue q, int b)
+{
+    cl_int e = clEnqueueUnmapMemObject(q, L->out[b], (void *)L->host_out[b], 0, NULL, NULL);
+    L->host_out[b] = NULL;
+    cl_int e2 = clEnqueueUnmapMemObject(q, L->stats[b], (void *)L->host_stats[b], 0, NULL, NULL);
+    L->host_stats[b] = NULL;
+    return e != CL_SUCCESS ? e : e2;
 }
 
 /* Test hook (tests/test_hardening.py): RT_TEST_FAULT=launch makes every
@@ -312,6 +364,8 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
     }
     stats->build_seconds = prog.build_seconds;
     stats->build_cached = prog.cached;
+    int packet = packet_of(defines);
+    if (strstr(defines, "RT_PACKET_OFF")) packet = 1;
 
     launch_state L;
     memset(&L, 0, sizeof L);
@@ -339,17 +393,13 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         goto fail;
     }
     for (int i = 0; i < 2; i++) {
-        L.out[i] = clCreateBuffer(cl.ctx, CL_MEM_WRITE_ONLY, sizeof(cl_long4) * (size_t)cap, NULL, &e);
+        cl_mem_flags f = CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR;
+        L.out[i] = clCreateBuffer(cl.ctx, f, sizeof(cl_long) * 3 * (size_t)cap, NULL, &e);
         CL_CHECK(e, "clCreateBuffer (image)");
-        L.stats[i] =
-            clCreateBuffer(cl.ctx, CL_MEM_WRITE_ONLY, sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)cap, NULL, &e);
+        /* a tile of cap indices from any first spans at most cap / packet + 2 blocks */
+        size_t rows = (size_t)cap / (size_t)packet + 2;
+        L.stats[i] = clCreateBuffer(cl.ctx, f, sizeof(cl_uint) * RT_STATS_PER_ROW * rows, NULL, &e);
         CL_CHECK(e, "clCreateBuffer (stats)");
-        L.host_out[i] = malloc(sizeof(cl_long4) * (size_t)cap);
-        L.host_stats[i] = malloc(sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)cap);
-        if (!L.host_out[i] || !L.host_stats[i]) {
-            snprintf(err, errlen, "out of memory");
-            goto fail;
-        }
     }
     L.acc = malloc(sizeof(cl_long) * 3 * (size_t)cap);
     if (!L.acc) {
@@ -412,19 +462,14 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
             CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 3, sizeof ck, &ck), "clSetKernelArg");
             CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 5, sizeof(cl_mem), &L.out[b]), "clSetKernelArg");
             CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 6, sizeof(cl_mem), &L.stats[b]), "clSetKernelArg");
-            size_t local = RT_LOCAL_SIZE;
-            size_t global = ((size_t)jb->n + local - 1) / local * local;
+            size_t local = RT_LOCAL_SIZE / packet; /* work-items: a block of packet pixels each */
+            size_t items = (size_t)rt_stats_rows(jb->first, jb->n, packet);
+            size_t global = (items + local - 1) / local * local;
             cl_int fault = launch_fault();
             CL_CHECK(fault ? fault
                            : clEnqueueNDRangeKernel(cl.queue, prog.kernel, 1, NULL, &global, &local, 0, NULL, NULL),
                      "clEnqueueNDRangeKernel (rt_render)");
-            CL_CHECK(clEnqueueReadBuffer(cl.queue, L.out[b], CL_FALSE, 0, sizeof(cl_long4) * (size_t)jb->n,
-                                         L.host_out[b], 0, NULL, NULL),
-                     "clEnqueueReadBuffer (image)");
-            CL_CHECK(clEnqueueReadBuffer(cl.queue, L.stats[b], CL_FALSE, 0,
-                                         sizeof(cl_uint) * RT_STATS_PER_PIXEL * (size_t)jb->n, L.host_stats[b], 0,
-                                         NULL, &L.done[b]),
-                     "clEnqueueReadBuffer (stats)");
+            CL_CHECK(map_results(&L, cl.queue, b, jb->first, jb->n, packet), "clEnqueueMapBuffer (results)");
             CL_CHECK(clFlush(cl.queue), "clFlush");
             jb->enqueued = now();
             pending++;
@@ -440,16 +485,19 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         last_done = t;
         long n = jb->n;
         const cl_long *o = L.host_out[slot];
-        if (jb->sf == 0) memset(L.acc, 0, sizeof(cl_long) * 3 * (size_t)n);
-        for (long i = 0; i < n; i++)
-            for (int c = 0; c < 3; c++) L.acc[3 * i + c] += o[4 * i + c];
+        int whole = jb->sf == 0 && jb->k >= nsamples; /* every sample of the tile in this one launch */
+        if (!whole) {
+            if (jb->sf == 0) memset(L.acc, 0, sizeof(cl_long) * 3 * (size_t)n);
+            for (long i = 0; i < 3 * n; i++) L.acc[i] += o[i];
+        }
         /* the counters: integer sums and maxima of each, a row at a time (a
          * loop the compiler vectorises; it runs while the device traces) */
-        uint64_t sum[RT_STATS_PER_PIXEL] = {0};
-        cl_uint most[RT_STATS_PER_PIXEL] = {0};
+        uint64_t sum[RT_STATS_PER_ROW] = {0};
+        cl_uint most[RT_STATS_PER_ROW] = {0};
         const cl_uint *r = L.host_stats[slot];
-        for (long i = 0; i < n; i++, r += RT_STATS_PER_PIXEL)
-            for (int c = 0; c < RT_STATS_PER_PIXEL; c++) {
+        long rows = rt_stats_rows(jb->first, n, packet);
+        for (long i = 0; i < rows; i++, r += RT_STATS_PER_ROW)
+            for (int c = 0; c < RT_STATS_PER_ROW; c++) {
                 sum[c] += r[c];
                 most[c] = r[c] > most[c] ? r[c] : most[c];
             }
@@ -472,14 +520,19 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
             if (budget > (double)cap * nsamples) budget = (double)cap * nsamples; /* the most a launch can take */
         }
         if (jb->sf + jb->k >= nsamples) { /* the tile is done */
-            for (long i = 0; i < n; i++) {
+            const cl_long *a = whole ? o : L.acc;
+            for (long i = 0; i < n;) { /* a run of the launch order at a time: consecutive pixels */
                 long px = rt_launch_pixel(jb->first + i, total, stride);
-                if (px < 0) continue;
-                for (int c = 0; c < 3; c++) rgb[3 * px + c] = rt_fix_mean(L.acc[3 * i + c], nsamples);
+                long len = RT_RUN - (jb->first + i) % RT_RUN;
+                if (len > n - i) len = n - i;
+                if (px >= 0) /* the image's last run ends early */
+                    rt_fix_means(a + 3 * i, 3 * (len < total - px ? len : total - px), nsamples, rgb + 3 * px);
+                i += len;
             }
             done = jb->first + n;
             stats->tiles++;
         }
+        CL_CHECK(unmap_results(&L, cl.queue, slot), "clEnqueueUnmapMemObject (results)");
         slot ^= 1;
         pending--;
         if (progress) progress(user, done < total ? done : total, total, now() - t0, stats->rays);

@@ -65,6 +65,7 @@ def _load():
         "rt_session_set_row_order": (None, [P, I]),
         "rt_launch_stride": (ctypes.c_long, [ctypes.c_long]),
         "rt_launch_pixel": (ctypes.c_long, [ctypes.c_long, ctypes.c_long, ctypes.c_long]),
+        "rt_stats_rows": (ctypes.c_long, [ctypes.c_long, ctypes.c_long, I]),
         "rt_fix_bits": (I, [I]),
         "rt_session_image_size": (None, [P, ctypes.POINTER(I), ctypes.POINTER(I)]),
         "rt_session_samples": (I, [P]),

@@ -6,14 +6,16 @@ device (tests/test_roundtrip.py checks it).
 The kernel returns fixed-point sample sums (int64, 2^-32 units) for a range
 of samples; sums of disjoint ranges add up exactly, so tiles and sample
 passes can be rendered anywhere (rtcl.farm) and assembled bit-identically."""
+import re
+
 import numpy as np
 import pyopencl as cl
 
 from ._lib import lib
 from .session import Session
 
-LOCAL_SIZE = 8  # the rt binary's fixed local size (host/api/session.c)
-STATS_PER_PIXEL = 8
+LOCAL_SIZE = 8  # pixels a work-group in the rt binary (host/api/session.c RT_LOCAL_SIZE)
+STATS_PER_ROW = 8  # counters a row (kernels/layout.h RT_STAT_*)
 
 _programs = {}
 
@@ -46,11 +48,26 @@ def launch_pixels(npixels, first, count, stride):
     return np.array([lib.rt_launch_pixel(q, npixels, stride) for q in range(first, first + count)], np.int64)
 
 
+def packet_of(build_options):
+    """Camera rays a work-item of a kernel built with these options (its RT_PACKET)."""
+    m = re.search(r"-DRT_PACKET=(\d+)", build_options)
+    return int(m.group(1)) if m else 1
+
+
+def scene_buffers(session: Session, ctx):
+    """The scene's device buffers, in the kernels' argument order."""
+    mf = cl.mem_flags
+    return [cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.frombuffer(session.buffer(n), np.uint8))
+            for n in session.kernel_buffers()]
+
+
 def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sample_first=0, sample_count=None,
-                tile=65536, local_size=LOCAL_SIZE):
-    """Fixed-point sums (npixels, 3) int64 and per-pixel stats (npixels, 8) uint32 for
-    pixels [first_pixel, first_pixel + npixels) (row-major: launch order stride 1) and
-    samples [sample_first, sample_first + sample_count)."""
+                tile=65536, local_size=None):
+    """Fixed-point sums (npixels, 3) int64 and the counters (rows, 8) uint32 (a row a
+    block of RT_PACKET pixels; their sums and maxima are the render's) for pixels
+    [first_pixel, first_pixel + npixels) (row-major: launch order stride 1) and samples
+    [sample_first, sample_first + sample_count). A work-item renders a block (kernels/render.cl);
+    local_size is work-items a work-group, by default the binary's (LOCAL_SIZE pixels)."""
     total = session.width * session.height
     if npixels is None:
         npixels = total - first_pixel
@@ -58,30 +75,35 @@ def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sampl
         sample_count = session.samples - sample_first
     prg = build(ctx, session.build_options)
     mf = cl.mem_flags
-    bufs = [cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.frombuffer(session.buffer(n), np.uint8))
-            for n in session.kernel_buffers()]
+    bufs = scene_buffers(session, ctx)
     cap = min(npixels, tile)
-    cap = (cap + local_size - 1) // local_size * local_size
-    out = cl.Buffer(ctx, mf.WRITE_ONLY, 32 * cap)
-    st = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * STATS_PER_PIXEL * cap)
-    sums = np.empty((npixels, 4), np.int64)
-    stats = np.empty((npixels, STATS_PER_PIXEL), np.uint32)
+    packet = packet_of(session.build_options)
+    if local_size is None:
+        local_size = max(1, LOCAL_SIZE // packet)
+    out = cl.Buffer(ctx, mf.WRITE_ONLY, 24 * cap)
+    st = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * STATS_PER_ROW * (cap // packet + 2))  # rows of cap indices from any first
+    sums = np.empty((npixels, 3), np.int64)
+    rows = []
     knl = cl.Kernel(prg, "rt_render")
     done = 0
     while done < npixels:
         n = min(cap, npixels - done)
-        glob = (n + local_size - 1) // local_size * local_size
+        items = lib.rt_stats_rows(first_pixel + done, n, packet)
+        glob = (items + local_size - 1) // local_size * local_size
         knl(queue, (glob,), (local_size,), *bufs, np.int32(first_pixel + done), np.int32(n),
             np.int32(sample_first), np.int32(sample_count), np.int32(1), out, st)
         cl.enqueue_copy(queue, sums[done:done + n], out)
-        cl.enqueue_copy(queue, stats[done:done + n], st)
+        r = np.empty((items, STATS_PER_ROW), np.uint32)
+        cl.enqueue_copy(queue, r, st)
+        rows.append(r)
         done += n
     queue.finish()
-    return sums[:, :3].copy(), stats
+    return sums, np.concatenate(rows)
 
 
-def render(session: Session, ctx=None, queue=None, tile=65536, local_size=LOCAL_SIZE):
-    """Returns (image (H, W, 3) float32 linear radiance, stats array (H*W, 8) uint32)."""
+def render(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
+    """Returns (image (H, W, 3) float32 linear radiance, the counters (rows, 8) uint32:
+    see render_sums)."""
     if ctx is None:
         ctx = cl.create_some_context(interactive=False)
     if queue is None:
@@ -89,6 +111,34 @@ def render(session: Session, ctx=None, queue=None, tile=65536, local_size=LOCAL_
     sums, stats = render_sums(session, ctx, queue, tile=tile, local_size=local_size)
     img = fix_mean(sums, session.samples)
     return img.reshape(session.height, session.width, 3), stats
+
+
+def cast(session: Session, ctx, queue, bufs=None, tile=65536, local_size=None):
+    """Camera rays only (kernels/render.cl rt_cast): each pixel's first camera ray, traced
+    as rt_render traces it (same traversal, camera-ray packets included), no shading.
+    Returns (prim, t): (H, W) int32 primitive ids (-1: no hit) and (H, W) float32
+    distances (inf: no hit). bufs: scene_buffers(session, ctx), to reuse them."""
+    total = session.width * session.height
+    prg = build(ctx, session.build_options)
+    packet = packet_of(session.build_options)
+    if local_size is None:
+        local_size = max(1, LOCAL_SIZE // packet)
+    if bufs is None:
+        bufs = scene_buffers(session, ctx)
+    mf = cl.mem_flags
+    cap = min(total, tile)
+    prim_buf, t_buf = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * cap), cl.Buffer(ctx, mf.WRITE_ONLY, 4 * cap)
+    prim, t = np.empty(total, np.int32), np.empty(total, np.float32)
+    knl = cl.Kernel(prg, "rt_cast")
+    for done in range(0, total, cap):
+        n = min(cap, total - done)
+        items = lib.rt_stats_rows(done, n, packet)
+        glob = (items + local_size - 1) // local_size * local_size
+        knl(queue, (glob,), (local_size,), *bufs, np.int32(done), np.int32(n), prim_buf, t_buf)
+        cl.enqueue_copy(queue, prim[done:done + n], prim_buf)
+        cl.enqueue_copy(queue, t[done:done + n], t_buf)
+    queue.finish()
+    return prim.reshape(session.height, session.width), t.reshape(session.height, session.width)
 
 
 def render_scene(scene, *options, ctx=None, queue=None):

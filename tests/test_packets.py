@@ -1,0 +1,148 @@
+"""Camera-ray packets (kernels/packet.cl): a work-item traces the camera rays of
+RT_PACKET neighbouring pixels together, slab-testing nodes and testing
+untransformed spheres and triangles for all lanes at once. The promise is
+that this changes nothing but speed: every lane's nearest hit (primitive and
+t, to the bit) and so every image is what one ray a work-item
+(RT_PACKET=1, the scalar traversal of accel.cl) gives. These tests hold
+packets of 4 and 8 to that on scenes built to find a difference: exact ties
+(coincident triangles and spheres, where the smaller primitive id must win
+whatever the order of the tests), closed meshes seen edge-on (shared edges:
+the watertight test's arithmetic in lanes), tiny and huge primitives,
+transformed, cut-out and CSG primitives (tested lane by lane), with the octree (duplicate references) and the bounding-box
+hierarchy; and they check rt_cast (camera rays only, what
+bench/embree_bench.py times) against the rendered image."""
+import math
+
+import numpy as np
+import pytest
+
+from rtcl import Session
+from rtcl._lib import lib
+from rtcl.renderer import cast, packet_of, render
+from rtutil import ROOT
+
+SIZE = ("-z", "48", "36")
+
+
+def soup_scene(path, seed=3):
+    """Random spheres and triangles, each with an exact duplicate somewhere in
+    the list (ties), a closed octahedron mesh seen edge-on, a tiny and a huge
+    sphere."""
+    rng = np.random.default_rng(seed)
+    L = ["#version HMCCS155FALL2002", "#camera 0 0 12 0 0 -1 0 1 0 25", "#background 0.1 0.2 0.3",
+         "#ambient 0.3 0.3 0.3",
+         "#material -n m1 -- 0.2 0.2 0.2 0.7 0.3 0.1 0 0 0 0 0 0 0 0 1",
+         "#material -n m2 -- 0.3 0.1 0.1 0.2 0.6 0.3 0.3 0.3 0.3 0 0 0 10 0 1",
+         "#light_point -- 1 1 1 5 5 10 1 0 0"]
+    items = []
+    for _ in range(120):
+        c = rng.uniform(-5, 5, 3)
+        if rng.random() < 0.5:
+            items.append(f"#sphere -m m1 -- {c[0]:.6g} {c[1]:.6g} {c[2]:.6g} {rng.uniform(0.05, 0.6):.6g}")
+        else:
+            v = c + rng.normal(0, 0.8, (3, 3))
+            items.append("#triangle -m m2 -- " + " ".join(f"{x:.6g}" for x in v.ravel()))
+    # exact duplicates in the other material: which one wins shows in the image
+    swap = {"-m m1": "-m m2", "-m m2": "-m m1"}
+    items += [swap[items[i][items[i].index("-m"):][:5]].join(items[i].split(items[i][items[i].index("-m"):][:5], 1))
+              for i in rng.choice(len(items), 30, replace=False)]
+    rng.shuffle(items)
+    L += items
+    # a closed octahedron: every edge shared, seen edge-on from the camera
+    P = [(2, 0, 0), (-2, 0, 0), (0, 2, 0), (0, -2, 0), (0, 0, 2), (0, 0, -2)]
+    for a, b in ((0, 2), (2, 1), (1, 3), (3, 0)):
+        for z in (4, 5):
+            tri = [P[a], P[b], P[z]]
+            L.append("#triangle -m m2 -- " + " ".join(f"{x + 1.5:.6g} {y - 1:.6g} {w:.6g}" for x, y, w in tri))
+    L.append("#sphere -m m1 -- 0.3 0.2 0 1e-3")
+    L.append("#sphere -m m2 -- 0 0 -1000 200")
+    path.write_text("\n".join(L) + "\n")
+    return path
+
+
+def session(path, *opts, packet, monkeypatch):
+    monkeypatch.setenv("RT_PACKET", str(packet))
+    s = Session(str(path), *SIZE, *opts)
+    assert packet_of(s.build_options) == (packet if packet > 1 else 1), s.build_options
+    return s
+
+
+@pytest.mark.parametrize("accel", ["octree", "bbox"])
+def test_packet_hits_are_the_scalar_hits(tmp_path, cl_context, cl_queue, monkeypatch, accel):
+    """rt_cast with packets of 4 and 8 against one ray a work-item: the same
+    primitive and the same t bits at every pixel, jittered rays included."""
+    path = soup_scene(tmp_path / "soup.ray")
+    out = {}
+    for packet in ((1, 4, 8) if accel == "octree" else (1, 8)):
+        with session(path, "--accel", accel, "-j", "4", packet=packet, monkeypatch=monkeypatch) as s:
+            out[packet] = cast(s, cl_context, cl_queue)
+    prim, t = out[1]
+    assert 0.3 < np.mean(prim >= 0) < 1, "the scene fills part of the image"
+    assert len(np.unique(prim[prim >= 0])) > 40, "many primitives are hit"
+    for packet, (p, tt) in out.items():
+        assert np.array_equal(p, prim), f"RT_PACKET={packet}: {np.count_nonzero(p != prim)} pixels hit another primitive"
+        assert np.array_equal(tt.view(np.uint32), t.view(np.uint32)), f"RT_PACKET={packet}: t differs"
+
+
+def test_exact_ties_go_to_the_smaller_id(tmp_path, cl_context, cl_queue, monkeypatch):
+    """Two identical spheres and two identical triangles: whichever the lane
+    tests meet first, the pixel's hit is the primitive of the smaller id."""
+    path = tmp_path / "ties.ray"
+    path.write_text("#version HMCCS155FALL2002\n#camera 0 0 10 0 0 -1 0 1 0 20\n"
+                    "#material -n m -- 0.2 0.2 0.2 0 0 0 0 0 0 0 0 0 0 0 1\n"
+                    "#sphere -m m -- -1.5 0 0 1\n#triangle -m m -- 0 -1 0 3 -1 0 1.5 1.5 0\n"
+                    "#sphere -m m -- -1.5 0 0 1\n#triangle -m m -- 0 -1 0 3 -1 0 1.5 1.5 0\n")
+    for packet in (1, 8):
+        with session(path, packet=packet, monkeypatch=monkeypatch) as s:
+            prim, _ = cast(s, cl_context, cl_queue)
+        assert set(np.unique(prim)) == {-1, 0, 1}, (packet, np.unique(prim))
+
+
+@pytest.mark.parametrize("scene,opts", [
+    ("soup", ("-j", "2", "-r", "2")),
+    ("showcase.ray", ("-j", "2", "-r", "3")),
+    ("csg.ray", ("-r", "2")),
+    ("maps.ray", ("-r", "1")),
+    ("primitives.ray", ("-r", "2")),
+])
+def test_packet_images_are_bit_identical(tmp_path, cl_context, cl_queue, monkeypatch, scene, opts):
+    """Whole renders (shading, shadows, reflection, refraction; CSG, maps,
+    cut-outs and transforms take the lane-by-lane path): RT_PACKET=8 gives
+    the very image of RT_PACKET=1, and the same count of rays."""
+    path = soup_scene(tmp_path / "soup.ray") if scene == "soup" else ROOT / "scenes" / scene
+    imgs, rays = {}, {}
+    for packet in (1, 8):
+        with session(path, *opts, packet=packet, monkeypatch=monkeypatch) as s:
+            imgs[packet], st = render(s, cl_context, cl_queue)
+            rays[packet] = int(st[:, 0].astype(np.int64).sum())
+            expect_rows = lib.rt_stats_rows(0, s.width * s.height, packet)
+        assert st.shape == (expect_rows, 8), "one row of counters a block (kernels/layout.h)"
+    assert np.array_equal(imgs[1], imgs[8]), f"{np.count_nonzero(np.any(imgs[1] != imgs[8], -1))} pixels differ"
+    assert rays[1] == rays[8]
+
+
+def test_cast_finds_what_the_render_shows(tmp_path, cl_context, cl_queue):
+    """rt_cast's misses are exactly the pixels that show the background in a
+    one-sample render without lights (ambient only: every hit is darker than
+    the bright background), and its t is the distance to a visible surface:
+    for the big sphere at the image centre, |eye - c| - r."""
+    path = tmp_path / "one.ray"
+    path.write_text("#version HMCCS155FALL2002\n#camera 0 0 10 0 0 -1 0 1 0 20\n#background 1 1 1\n"
+                    "#ambient 1 1 1\n#material -n m -- 0.2 0.2 0.2 0 0 0 0 0 0 0 0 0 0 0 1\n"
+                    "#sphere -m m -- 0 0 0 2\n#triangle -m m -- 2 2 -1 4 2 -1 3 3.5 -1\n")
+    with Session(str(path), *SIZE, "-j", "1", "-r", "0") as s:
+        img, _ = render(s, cl_context, cl_queue)
+        prim, t = cast(s, cl_context, cl_queue)
+        w, h = s.width, s.height
+    bg = np.all(img == 1.0, axis=-1)
+    assert np.array_equal(bg, prim < 0)
+    assert {0, 1} <= set(np.unique(prim))
+    assert np.isinf(t[prim < 0]).all() and (t[prim >= 0] > 0).all()
+    # the centre pixel's ray passes within half a pixel of the axis: t = 8 to float precision
+    assert math.isclose(float(t[h // 2, w // 2]), 8.0, rel_tol=1e-3)
+
+
+@pytest.mark.parametrize("first,n,packet", [(0, 1, 8), (0, 8, 8), (3, 5, 8), (3, 6, 8), (7, 10, 8), (100, 333, 4),
+                                            (5, 7, 1), (0, 0, 8)])
+def test_stats_rows_are_the_blocks_a_launch_touches(first, n, packet):
+    assert lib.rt_stats_rows(first, n, packet) == len({q // packet for q in range(first, first + n)})
