@@ -5,17 +5,25 @@
 
 Scenes: bench/gen_scenes.py spheres (10k, 100k) and soup (100k triangles), and
 scenes/primitives-free benchmark scenes made only of untransformed spheres and triangles
-(snowman). Their lights are removed, so rt traces camera rays only (-j 1, -r 0: one ray a
-pixel; shading is ambient only). rt: the rt binary with --stats, "render S s" (kernel
-launches and the host's work between them; warm kernel cache), all cores (PoCL's default)
-and one core (taskset -c 0 and POCL_MAX_PTHREAD_COUNT=1; Debian's PoCL 3.1 ignores
-POCL_CPU_MAX_CU_NUM), median of --repeats runs; by default (octree, camera rays in 8-ray
-packets, kernels/packet.cl), and on all cores also with one ray a work-item (RT_PACKET=1,
-the kernel before packets) and with --accel bbox. Embree: bench/embree_rays.c, compiled
-here (cc -O3 -fopenmp ... -lembree3), the same spheres (RTC_GEOMETRY_TYPE_SPHERE_POINT) and
-triangles as librt packs them (Session.buffer("prims")) and the same camera rays, one
-thread and all threads, rtcIntersect1 and rtcIntersect8 (4x2 pixel packets), median of
---repeats. The hit counts are compared (rt: pixels not showing the background).
+(snowman). Their lights are removed.
+
+rt's primary-ray rate is the work Embree's figure measures: each pixel's camera ray
+generated, traced to its nearest hit (primitive and distance written back), no shading:
+rtcl.renderer.cast, the kernel rt_cast of kernels/render.cl, which traces camera rays
+exactly as rt_render does (the same traversal and primitive tests, camera-ray packets
+included). Timed in a child process (the kernel built and the scene uploaded first), the
+whole cast of the image (launches and read-back), median of --repeats; all cores (PoCL's
+default) and one core (taskset -c 0 and POCL_MAX_PTHREAD_COUNT=1; Debian's PoCL 3.1 ignores
+POCL_CPU_MAX_CU_NUM); by default (octree, 8-ray packets) and on all cores also with one ray
+a work-item (RT_PACKET=1) and with --accel bbox. Beside it, the rt binary's full render of
+the same scene at -j 1 -r 0 (camera rays, ambient shading, the image summed and written;
+"render S s" of --stats, warm kernel cache), all cores.
+
+Embree: bench/embree_rays.c, compiled here (cc -O3 -fopenmp ... -lembree3), the same spheres
+(RTC_GEOMETRY_TYPE_SPHERE_POINT) and triangles as librt packs them (Session.buffer("prims"))
+and the same camera rays, one thread and all threads, rtcIntersect1 and rtcIntersect8 (4x2
+pixel packets), median of --repeats. The hit counts are compared (rt: pixels rt_cast finds a
+hit for).
 """
 import argparse
 import json
@@ -27,6 +35,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 
@@ -103,6 +112,34 @@ def run_rt(scene, size, env_extra, repeats, prefix=(), extra=()):
     return {"seconds": med, "runs": secs, "camera_rays": cam, "mrays": cam / med / 1e6}
 
 
+def cast_worker(scene, size, repeats, opts):
+    """In the child: the median seconds of rtcl.renderer.cast over the image, and its hits."""
+    import pyopencl as cl
+    from rtcl.renderer import cast, scene_buffers
+
+    ctx = cl.create_some_context(interactive=False)
+    queue = cl.CommandQueue(ctx)
+    with Session(str(scene), "-z", *map(str, size), "-j", "1", "-r", "0", *opts) as s:
+        bufs = scene_buffers(s, ctx)
+        prim, _ = cast(s, ctx, queue, bufs)  # builds the kernel, warms the caches
+        secs = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            cast(s, ctx, queue, bufs)
+            secs.append(time.perf_counter() - t0)
+        return {"runs": secs, "hits": int(np.count_nonzero(prim >= 0)), "rays": s.width * s.height}
+
+
+def run_cast(scene, size, env_extra, repeats, prefix=(), extra=()):
+    env = dict(os.environ, **env_extra)
+    cmd = [*prefix, sys.executable, __file__, "--cast-worker", str(scene), *map(str, size), str(repeats), *extra]
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    r = json.loads(p.stdout.strip().splitlines()[-1])
+    r["seconds"] = statistics.median(r["runs"])
+    r["mrays"] = r["rays"] / r["seconds"] / 1e6
+    return r
+
+
 def run_embree(exe, dumpfile, threads, repeats):
     pre = ["taskset", "-c", "0"] if threads == 1 else []
     p = subprocess.run([*pre, str(exe), str(dumpfile), str(threads), str(repeats)], capture_output=True, text=True,
@@ -133,15 +170,13 @@ def bench(size=(1280, 960), repeats=5, log=print):
             src.write_text(strip_lights(pathlib.Path(path).read_text(errors="replace")))
             with Session(str(src), "-z", *map(str, size), "-j", "1", "-r", "0") as s:
                 ns, nt, skipped = dump(s, tmp / "scene.bin")
-                img, st = s.render_native()
-                bg = np.array(read(s)["frame"]["background"][:3], np.float32)
-            rt_hits = int(np.count_nonzero(np.any(np.abs(img - bg) > 1e-6, axis=-1)))
-            row = {"scene": name, "spheres": ns, "triangles": nt, "skipped": skipped, "size": list(size),
-                   "rt_hits": rt_hits}
-            row["rt_all"] = run_rt(src, size, {}, repeats)
-            row["rt_1"] = run_rt(src, size, {"POCL_MAX_PTHREAD_COUNT": "1"}, repeats, ("taskset", "-c", "0"))
-            row["rt_all_scalar"] = run_rt(src, size, {"RT_PACKET": "1"}, repeats)
-            row["rt_all_bbox"] = run_rt(src, size, {}, repeats, extra=("--accel", "bbox"))
+            row = {"scene": name, "spheres": ns, "triangles": nt, "skipped": skipped, "size": list(size)}
+            row["rt_all"] = run_cast(src, size, {}, repeats)
+            row["rt_1"] = run_cast(src, size, {"POCL_MAX_PTHREAD_COUNT": "1"}, repeats, ("taskset", "-c", "0"))
+            row["rt_all_scalar"] = run_cast(src, size, {"RT_PACKET": "1"}, repeats)
+            row["rt_all_bbox"] = run_cast(src, size, {}, repeats, extra=("--accel", "bbox"))
+            row["render_all"] = run_rt(src, size, {}, repeats)
+            row["rt_hits"] = row["rt_all"]["hits"]
             row["embree_all"] = run_embree(exe, tmp / "scene.bin", nthreads, repeats)
             row["embree_1"] = run_embree(exe, tmp / "scene.bin", 1, repeats)
             for k in ("all", "1"):
@@ -150,16 +185,16 @@ def bench(size=(1280, 960), repeats=5, log=print):
             rows.append(row)
             log(f"embree: {name}: rt {row['rt_all']['mrays']:.2f} Mrays/s ({nthreads} cores), "
                 f"{row['rt_1']['mrays']:.2f} (1); embree {row['embree_all']['packet8']['mrays']:.2f} / "
-                f"{row['embree_1']['packet8']['mrays']:.2f} (packet8), hits rt {rt_hits} embree "
+                f"{row['embree_1']['packet8']['mrays']:.2f} (packet8), hits rt {row['rt_hits']} embree "
                 f"{row['embree_all']['single']['hits']}")
     return rows, nthreads
 
 
 def markdown(rows, nthreads):
     L = [f"| scene | spheres / triangles | rt Mrays/s, 1 core / {nthreads} | rt, {nthreads}: one ray a work-item "
-         f"/ --accel bbox | Embree single-ray, 1 / {nthreads} | Embree 8-ray packets, 1 / {nthreads} | "
-         f"Embree best / rt, 1 core | Embree best / rt, {nthreads} | hits rt / Embree |",
-         "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+         f"/ --accel bbox | rt render, {nthreads} | Embree single-ray, 1 / {nthreads} | Embree 8-ray packets, "
+         f"1 / {nthreads} | Embree best / rt, 1 core | Embree best / rt, {nthreads} | hits rt / Embree |",
+         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
 
     def mr(r, k):
         return f"{r[k]['mrays']:.2f}" if k in r else "-"
@@ -168,6 +203,7 @@ def markdown(rows, nthreads):
         e1, ea = r["embree_1"], r["embree_all"]
         L.append(f"| {r['scene']} | {r['spheres']} / {r['triangles']} | {r['rt_1']['mrays']:.2f} / "
                  f"{r['rt_all']['mrays']:.2f} | {mr(r, 'rt_all_scalar')} / {mr(r, 'rt_all_bbox')} | "
+                 f"{mr(r, 'render_all')} | "
                  f"{e1['single']['mrays']:.2f} / {ea['single']['mrays']:.2f} | "
                  f"{e1['packet8']['mrays']:.2f} / {ea['packet8']['mrays']:.2f} | {r['ratio_1']:.2f}x | "
                  f"**{r['ratio_all']:.2f}x** | {r['rt_hits']} / {ea['single']['hits']} |")
@@ -175,6 +211,10 @@ def markdown(rows, nthreads):
 
 
 def main():
+    if len(sys.argv) > 1 and sys.argv[1] == "--cast-worker":
+        scene, w, h, repeats, *opts = sys.argv[2:]
+        print(json.dumps(cast_worker(scene, (int(w), int(h)), int(repeats), opts)))
+        return
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", type=int, nargs=2, default=(1280, 960))
     ap.add_argument("--repeats", type=int, default=5)

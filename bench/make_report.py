@@ -173,7 +173,8 @@ def embree_section():
     from embree_bench import markdown
 
     doc = (HERE / "embree_bench.py").read_text().split('"""')[1]
-    L += [" ".join(doc.split("\n\n")[2].split()), "", markdown(d["rows"], d["threads"])]
+    L += [" ".join(par.split()) + "\n" for par in doc.split("\n\n")[2:]]
+    L += [markdown(d["rows"], d["threads"])]
     worst = max(r["ratio_all"] for r in d["rows"])
     best = min(r["ratio_all"] for r in d["rows"])
     ok = worst <= 2

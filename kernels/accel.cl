@@ -33,6 +33,16 @@
  * and all three kinds, and camera-ray packets (packet.cl), which visit nodes
  * in another order, give identical images. */
 
+/* Keeps hit (t, n) of primitive id if nearer than *hit, or as near and of a smaller id. */
+static RT_INLINE bool accel_keep(hit_t *hit, bool found, real t, real3 n, int id)
+{
+    if (!found || !(t < hit->t || (t == hit->t && id < hit->prim))) return false;
+    hit->t = t;
+    hit->prim = id;
+    hit->n = n;
+    return true;
+}
+
 /* Tests primitive i over the ray's own interval and keeps its hit if nearer. */
 static RT_INLINE bool accel_try(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
                                 uint *tests)
@@ -41,12 +51,29 @@ static RT_INLINE bool accel_try(const scene_t *S, int i, real3 o, real3 d, real 
     real3 nn;
     int id = i;
     (*tests)++;
-    if (!prim_hit(S, i, o, d, tmin, tmax0, &t, &nn, &id) || !(t < hit->t || (t == hit->t && id < hit->prim)))
-        return false;
-    hit->t = t;
-    hit->prim = id;
-    hit->n = nn;
-    return true;
+    bool found = prim_hit(S, i, o, d, tmin, tmax0, &t, &nn, &id);
+    return accel_keep(hit, found, t, nn, id);
+}
+
+/* accel_try for a leaf's reference: a plain sphere or triangle from the
+ * copy of its geometry in the reference (the very test prim_hit makes). */
+static RT_INLINE bool accel_try_ref(const scene_t *S, __global const rt_ref *r, real3 o, real3 d, real tmin,
+                                    real tmax0, hit_t *hit, uint *tests)
+{
+    real t;
+    real3 nn;
+    bool found;
+    switch (r->kind) {
+#ifdef RT_HAS_SPHERE
+    case RT_REF_SPHERE: found = sphere_hit(r->g, o, d, tmin, tmax0, &t, &nn); break;
+#endif
+#ifdef RT_HAS_TRIANGLE
+    case RT_REF_TRIANGLE: found = triangle_hit(r->g, o, d, tmin, tmax0, &t, &nn); break;
+#endif
+    default: return accel_try(S, r->prim, o, d, tmin, tmax0, hit, tests);
+    }
+    (*tests)++;
+    return accel_keep(hit, found, t, nn, r->prim);
 }
 
 #ifndef RT_NODE_STACK
@@ -117,17 +144,18 @@ static RT_INLINE bool node_enter(__global const rt_node *nd, real3 o, real3 inv,
  * sign right. */
 static RT_INLINE real3 slab_inv(real3 d) { return clamp(R(1) / d, (real3)(-RT_REAL_MAX), (real3)(RT_REAL_MAX)); }
 
-/* Tests leaf_prims[first, first + count). True when any-hit mode found a blocker. */
+/* Tests refs[first, first + count). True when any-hit mode found a blocker. */
 static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o, real3 d, real tmin, real tmax0,
                                  hit_t *hit, bool any_hit, uint *tests, mailbox_t *mb)
 {
     for (int j = 0; j < count; j++) {
-        int i = S->leaf_prims[first + j];
+        __global const rt_ref *r = S->refs + first + j;
 #ifdef RT_ACCEL_OCTREE
+        int i = r->prim;
         if (MAILBOX_SEEN(*mb, i)) continue;
         MAILBOX_PUSH(*mb, i);
 #endif
-        if (accel_try(S, i, o, d, tmin, tmax0, hit, tests) && any_hit) return true;
+        if (accel_try_ref(S, r, o, d, tmin, tmax0, hit, tests) && any_hit) return true;
     }
     return false;
 }

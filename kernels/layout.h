@@ -159,8 +159,8 @@ typedef struct rt_dev_pattern {
 
 /* Acceleration node (octree or bounding-box hierarchy, flattened).
  * Interior: first_child >= 0 and nchildren children stored contiguously
- * from first_child. Leaf: first_child < 0, primitives are
- * leaf_prims[first_prim .. first_prim + nprims). */
+ * from first_child. Leaf: first_child < 0, its references are
+ * leaf_refs[first_prim .. first_prim + nprims). */
 typedef struct rt_node {
     rt_f32 lo[3];
     rt_i32 first_child;
@@ -170,6 +170,21 @@ typedef struct rt_node {
     rt_i32 nprims;
     rt_i32 pad[2];
 } rt_node; /* 48 bytes */
+
+/* A leaf's reference to a top-level object (host/pack/pack.c rt_pack_refs):
+ * its index in prims and, for an untransformed sphere or triangle without a
+ * cut-out map, a copy of its geometry (d[0..3] or d[0..8]), so that a
+ * leaf's tests read consecutive memory instead of one primitive record
+ * each (kernels/accel.cl, packet.cl). RT_REF_OTHER: test prims[prim]. */
+#define RT_REF_OTHER 0
+#define RT_REF_SPHERE 1
+#define RT_REF_TRIANGLE 2
+typedef struct rt_ref {
+    rt_f32 g[9];
+    rt_i32 prim;
+    rt_i32 kind;
+    rt_i32 pad;
+} rt_ref; /* 48 bytes */
 
 /* CSG tree node (extensions.md 5; kernels/csg.cl). A CSG object's nodes are
  * csg_nodes[first_node .. root] (the root last) in evaluation order: every

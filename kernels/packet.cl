@@ -156,19 +156,7 @@ static RT_INLINE lanei triangle_lanes(const __global float *g, const packet_t *P
 }
 #endif
 
-/* Is primitive i tested by the lane tests? (Else lane by lane, accel_try.) */
-static RT_INLINE bool packet_simple(__global const rt_prim *p)
-{
-#ifdef RT_HAS_XFORM
-    if (p->xform >= 0) return false;
-#endif
-#ifdef RT_CUTOUT
-    if (p->flags & RT_PF_CUTOUT) return false;
-#endif
-    return p->type == RT_PRIM_SPHERE || p->type == RT_PRIM_TRIANGLE;
-}
-
-/* Tests leaf_prims[first, first + count) lane by lane with the scalar code
+/* Tests refs[first, first + count) lane by lane with the scalar code
  * (accel_refs, its mailbox) for the lanes of mask m; overflow: count it. */
 static void packet_refs_scalar(scene_t *S, packet_t *P, int first, int count, lanei m, const real3 *o,
                                const real3 *d, hit_t *hit, stats_t *st, uint *tests, mailbox_t *mb, bool overflow)
@@ -203,19 +191,20 @@ static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_nod
 {
     int first = nd->first_prim, count = nd->nprims;
     for (int j = 0; j < count; j++) {
-        int i = S->leaf_prims[first + j];
-        __global const rt_prim *p = S->prims + i;
-        if (!packet_simple(p)) {
+        __global const rt_ref *r = S->refs + first + j;
+        int kind = r->kind;
+        if (kind == RT_REF_OTHER) {
             packet_refs_scalar(S, P, first + j, 1, m, o, d, hit, st, tests, mb, false);
             continue;
         }
+        int i = r->prim;
         lanef t = (lanef)(0);
         lanei h = (lanei)(0);
 #ifdef RT_HAS_SPHERE
-        if (p->type == RT_PRIM_SPHERE) h = sphere_lanes(p->d, P, &t);
+        if (kind == RT_REF_SPHERE) h = sphere_lanes(r->g, P, &t);
 #endif
 #ifdef RT_HAS_TRIANGLE
-        if (p->type == RT_PRIM_TRIANGLE) h = triangle_lanes(p->d, P, &t);
+        if (kind == RT_REF_TRIANGLE) h = triangle_lanes(r->g, P, &t);
 #endif
         P->tests += m;
         lanei better = h & m & ((t < P->ht) | ((t == P->ht) & ((lanei)(i) < P->hp)));
@@ -228,14 +217,15 @@ static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_nod
 }
 
 /* Nearest hits of rays o[k] + t d[k], t in (0, inf), for the lanes k with
- * live[k]: hit[k] and the counts in st[k] as scene_intersect leaves them.
+ * live[k]: hit[k] and the counts in st[k] as scene_intersect leaves them
+ * (hit[k].n only with normals; without, t and prim alone).
  * S->loop_limit is pointed at each lane's counter while its primitives are
  * tested lane by lane. */
-static void packet_intersect(scene_t *S, const int *live, const real3 *o, const real3 *d, hit_t *hit, stats_t *st)
+static void packet_intersect(scene_t *S, const int *live, const real3 *o, const real3 *d, hit_t *hit, stats_t *st,
+                             bool normals)
 {
     __global const rt_node *nodes = S->nodes;
     float ox[RT_PACKET], oy[RT_PACKET], oz[RT_PACKET], dx[RT_PACKET], dy[RT_PACKET], dz[RT_PACKET];
-    float ix[RT_PACKET], iy[RT_PACKET], iz[RT_PACKET];
     int on[RT_PACKET];
 #ifdef RT_HAS_TRIANGLE
     int kx[RT_PACKET], ky[RT_PACKET], kz[RT_PACKET], tok[RT_PACKET];
@@ -244,10 +234,8 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
     uint visits[RT_PACKET], tests[RT_PACKET];
     mailbox_t mb[RT_PACKET];
     for (int k = 0; k < RT_PACKET; k++) {
-        real3 inv = slab_inv(d[k]);
         ox[k] = o[k].x, oy[k] = o[k].y, oz[k] = o[k].z;
         dx[k] = d[k].x, dy[k] = d[k].y, dz[k] = d[k].z;
-        ix[k] = inv.x, iy[k] = inv.y, iz[k] = inv.z;
         hit[k].t = RT_INF;
         hit[k].prim = -1;
         on[k] = live[k] ? -1 : 0;
@@ -276,7 +264,10 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
     packet_t P;
     P.ox = LANES_LOAD(0, ox), P.oy = LANES_LOAD(0, oy), P.oz = LANES_LOAD(0, oz);
     P.dx = LANES_LOAD(0, dx), P.dy = LANES_LOAD(0, dy), P.dz = LANES_LOAD(0, dz);
-    P.ix = LANES_LOAD(0, ix), P.iy = LANES_LOAD(0, iy), P.iz = LANES_LOAD(0, iz);
+    /* slab_inv lane by lane */
+    P.ix = clamp((lanef)(1) / P.dx, (lanef)(-RT_REAL_MAX), (lanef)(RT_REAL_MAX));
+    P.iy = clamp((lanef)(1) / P.dy, (lanef)(-RT_REAL_MAX), (lanef)(RT_REAL_MAX));
+    P.iz = clamp((lanef)(1) / P.dz, (lanef)(-RT_REAL_MAX), (lanef)(RT_REAL_MAX));
 #ifdef RT_HAS_TRIANGLE
     P.kx = LANES_LOAD(0, kx), P.ky = LANES_LOAD(0, ky), P.kz = LANES_LOAD(0, kz);
     P.sx = LANES_LOAD(0, sx), P.sy = LANES_LOAD(0, sy), P.sz = LANES_LOAD(0, sz);
@@ -363,6 +354,10 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
         if (!live[k]) continue;
         hit[k].t = ht[k];
         hit[k].prim = hp[k];
+        if (!normals) {
+            stats_ray(&st[k], visits[k] - (uint)nv[k], tests[k] - (uint)nt[k]);
+            continue;
+        }
         if (sk[k]) { /* found by a lane test: its normal, as the scalar test computes it */
             __global const rt_prim *p = S->prims + hp[k];
 #ifdef RT_HAS_SPHERE

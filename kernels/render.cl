@@ -97,7 +97,7 @@ static RT_INLINE long4 fix_from_real(real3 c, real scale, real limit)
 /* The kernels' buffer arguments (host/api/session.c kernel_buffers) */
 #define RT_SCENE_ARGS                                                                                           \
     __global const rt_prim *prims, __global const rt_xform *xforms, __global const rt_dev_material *materials,  \
-        __global const rt_dev_light *lights, __global const rt_node *nodes, __global const int *leaf_prims,    \
+        __global const rt_dev_light *lights, __global const rt_node *nodes, __global const rt_ref *refs,        \
         __constant const rt_frame *frame, __global const rt_dev_texture *textures, __global const float *texels, \
         __global const rt_dev_pattern *patterns, __global const float4 *gradients,                             \
         __global const rt_csg_node *csg_nodes
@@ -108,7 +108,7 @@ static RT_INLINE long4 fix_from_real(real3 c, real scale, real limit)
     S.materials = materials;                                                                                    \
     S.lights = lights;                                                                                          \
     S.nodes = nodes;                                                                                            \
-    S.leaf_prims = leaf_prims;                                                                                  \
+    S.refs = refs;                                                                                              \
     S.frame = frame;                                                                                            \
     S.textures = textures;                                                                                      \
     S.texels = texels;                                                                                          \
@@ -146,10 +146,11 @@ static RT_INLINE int block_pixels(__constant const rt_frame *F, int first, int n
 static RT_INLINE void block_camera_rays(__constant const rt_frame *F, const int *pix, int s, int j, int nj,
                                         rng_t *rng, real3 *o, real3 *d, int *live)
 {
-    for (int k = 0; k < RT_PACKET; k++) {
+    int px = pix[0] % F->width, py = pix[0] / F->width; /* the block's pixels are consecutive */
+    for (int k = 0; k < RT_PACKET; k++, px++) {
+        if (px == F->width) px = 0, py++;
         live[k] = 0;
         if (pix[k] < 0) continue;
-        int px = pix[k] % F->width, py = pix[k] / F->width;
         rng[k] = rng_make((uint)F->seed, (uint)pix[k], (uint)s);
         real2 sub = camera_subpixel(F, j, nj, &rng[k]);
         live[k] = camera_ray(F, (real)px + sub.x, (real)py + sub.y, &rng[k], &o[k], &d[k]);
@@ -182,7 +183,7 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
         block_camera_rays(frame, pix, s, s % nj, nj, rng, o, d, live); /* jitter sample s % nj of lens sample s / nj */
 #if RT_PACKET > 1
         hit_t first[RT_PACKET];
-        packet_intersect(&S, live, o, d, first, st);
+        packet_intersect(&S, live, o, d, first, st, true);
 #endif
         for (int k = 0; k < RT_PACKET; k++) {
             if (pix[k] < 0) continue;
@@ -241,7 +242,7 @@ __kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, __global int 
     for (int k = 0; k < RT_PACKET; k++) st[k] = (stats_t){0, 0, 0, 0, 0, 0, 0, 0};
     block_camera_rays(frame, pix, 0, 0, max(1, frame->jitter), rng, o, d, live);
 #if RT_PACKET > 1
-    packet_intersect(&S, live, o, d, h, st);
+    packet_intersect(&S, live, o, d, h, st, false);
 #endif
     for (int k = 0; k < nlanes; k++) {
 #if RT_PACKET == 1

@@ -7,7 +7,7 @@ typedef struct scene_t {
     __global const rt_dev_material *materials;
     __global const rt_dev_light *lights;
     __global const rt_node *nodes;
-    __global const int *leaf_prims;
+    __global const rt_ref *refs; /* the leaves' references (layout.h) */
     __constant const rt_frame *frame;
     __global const rt_dev_texture *textures; /* maps (maps.cl) */
     __global const float *texels;

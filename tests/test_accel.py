@@ -25,6 +25,7 @@ rtcl = pytest.importorskip("rtcl")
 
 RT_STAT_STACK_OVERFLOW = 6
 NODE_BYTES = 48  # sizeof(rt_node), kernels/layout.h
+REF_BYTES = 48  # sizeof(rt_ref): a leaf reference with its copy of a plain sphere or triangle
 
 
 def _gen():
@@ -125,7 +126,7 @@ def test_random_scenes_identical_for_every_kind(tmp_path, seed):
         assert_same(img, ref, " ".join(map(str, opts)))
         assert st.stack_overflows == 0
         assert st.prim_tests < st0.prim_tests  # it does skip work
-        assert st.accel_bytes == NODE_BYTES * st.accel_nodes + 4 * st.accel_refs
+        assert st.accel_bytes == NODE_BYTES * st.accel_nodes + REF_BYTES * st.accel_refs
         assert 1 <= st.accel_stack and 0 <= st.accel_depth <= 48
 
 

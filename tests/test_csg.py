@@ -51,23 +51,17 @@ GENERIC = ("--kernel", "generic")  # one kernel for every scene here (the loop-b
 # ---------------------------------------------------------------- the probe kernel
 
 def _probe_source():
-    src = (KERNELS / "render.cl").read_text()
-    m = re.search(r"__kernel void rt_render\((.*?)\bint first_pixel", src, re.S)
-    params = m.group(1).strip().rstrip(",")
-    body = src[m.end():]
-    # the scene's buffers as rt_render sets them up; its stats are per lane
-    # (a camera-ray packet), the probe's are one ray's
-    stats = "stats_t st = {0, 0, 0, 0, 0, 0, 0, 0};"
-    assigns = [a for a in re.findall(r"^\s*(S\.\w+ = [^;]+;)", body, re.M) if not a.startswith("S.loop_limit")]
-    assigns = "\n    ".join(assigns + ["S.loop_limit = &st.loop_limit;"])
-    return f"""#include "render.cl"
-__kernel void csg_probe({params}, int nrays, __global const float *rays, __global float *out)
-{{
+    # the scene's buffers and scene_t as rt_render sets them up (RT_SCENE_ARGS,
+    # RT_SCENE_MAKE in render.cl); its stats are per lane (a camera-ray packet),
+    # the probe's are one ray's
+    return """#include "render.cl"
+__kernel void csg_probe(RT_SCENE_ARGS, int nrays, __global const float *rays, __global float *out)
+{
     int gid = get_global_id(0);
     if (gid >= nrays) return;
-    {stats}
-    scene_t S;
-    {assigns}
+    stats_t st = {0, 0, 0, 0, 0, 0, 0, 0};
+    RT_SCENE_MAKE(S);
+    S.loop_limit = &st.loop_limit;
     __global const float *r = rays + 8 * gid;
     real3 o = (real3)(r[0], r[1], r[2]), d = (real3)(r[3], r[4], r[5]);
     hit_t h;
@@ -81,7 +75,7 @@ __kernel void csg_probe({params}, int nrays, __global const float *rays, __globa
     w[5] = (float)st.loop_limit;
     w[6] = (float)st.tests;
     w[7] = 0.0f;
-}}
+}
 """
 
 

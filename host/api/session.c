@@ -49,6 +49,7 @@ struct rt_session {
     rt_scene *scene;
     rt_packed packed;
     rt_accel_tree accel;
+    rt_ref *refs; /* the leaves' references (kernels/layout.h) */
     rt_frame frame;
     char defines[40960]; /* room for 16 -pf expressions of up to 2 KB of code */
     char build_options[45056];
@@ -107,6 +108,11 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
         rt_diag_error(&s->diag, NULL, 0, 0, "out of memory building the acceleration structure");
         return 2;
     }
+    s->refs = rt_pack_refs(&s->packed, s->accel.leaf_prims, s->accel.nleaf_prims);
+    if (!s->refs) {
+        rt_diag_error(&s->diag, NULL, 0, 0, "out of memory building the acceleration structure");
+        return 2;
+    }
     rt_warn_unrendered(&s->packed, s->scene, &s->opts, &s->diag);
     if (rt_kernel_defines(&s->packed, s->scene, &s->opts, s->accel.stack_depth, s->defines, sizeof s->defines)) {
         rt_diag_error(&s->diag, NULL, 0, 0, "kernel defines too long");
@@ -123,6 +129,7 @@ void rt_session_close(rt_session *s)
     if (s->scene) rt_scene_free(s->scene);
     rt_packed_free(&s->packed);
     rt_accel_free(&s->accel);
+    free(s->refs);
     rt_diag_free(&s->diag);
     if (s->argv)
         for (int i = 0; i < s->argc; i++) free(s->argv[i]);
@@ -184,7 +191,7 @@ static int packet_of(const char *defines)
 
 /* The kernel's buffer arguments, in order (kernels/render.cl rt_render);
  * the scalar and output arguments follow them. */
-static const char *const kernel_buffers[] = {"prims",  "xforms",   "materials", "lights",   "nodes",    "leaf_prims",
+static const char *const kernel_buffers[] = {"prims",  "xforms",   "materials", "lights",   "nodes",    "leaf_refs",
                                              "frame",  "textures", "texels",    "patterns", "gradients",
                                              "csg_nodes"};
 #define NBUF ((int)(sizeof kernel_buffers / sizeof *kernel_buffers))
@@ -214,6 +221,7 @@ int rt_session_buffer(const rt_session *s, const char *name, const void **data, 
     B("materials", p->materials, p->nmaterials, rt_dev_material)
     B("lights", p->lights, p->nlights, rt_dev_light)
     B("nodes", s->accel.nodes, s->accel.nnodes, rt_node)
+    B("leaf_refs", s->refs, s->accel.nleaf_prims, rt_ref)
     B("leaf_prims", s->accel.leaf_prims, s->accel.nleaf_prims, int)
     B("frame", &s->frame, 1, rt_frame)
     B("textures", p->textures, p->ntextures, rt_dev_texture)
@@ -348,7 +356,8 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
     stats->accel_depth = s->accel.depth;
     stats->accel_stack = s->accel.stack_depth;
     stats->accel_refs = s->accel.nleaf_prims;
-    stats->accel_bytes = (double)s->accel.bytes;
+    /* what the device holds of the hierarchy: nodes and references */
+    stats->accel_bytes = (double)(sizeof(rt_node) * (size_t)s->accel.nnodes + sizeof(rt_ref) * (size_t)s->accel.nleaf_prims);
     stats->accel_build_seconds = s->accel.build_seconds;
     stats->parse_seconds = s->parse_seconds;
     rt_cl cl;

@@ -832,3 +832,21 @@ void rt_packed_free(rt_packed *p)
     rt_pack_maps_free(p);
     memset(p, 0, sizeof *p);
 }
+
+rt_ref *rt_pack_refs(const rt_packed *p, const int *leaf_prims, int n)
+{
+    rt_ref *r = calloc(n > 0 ? (size_t)n : 1, sizeof *r);
+    if (!r) return NULL;
+    for (int j = 0; j < n; j++) {
+        const rt_prim *q = &p->prims[leaf_prims[j]];
+        r[j].prim = leaf_prims[j];
+        int plain = q->xform < 0 && !(q->flags & RT_PF_CUTOUT);
+        r[j].kind = !plain ? RT_REF_OTHER
+                    : q->type == RT_PRIM_SPHERE ? RT_REF_SPHERE
+                    : q->type == RT_PRIM_TRIANGLE ? RT_REF_TRIANGLE
+                                                  : RT_REF_OTHER;
+        int ng = r[j].kind == RT_REF_SPHERE ? 4 : r[j].kind == RT_REF_TRIANGLE ? 9 : 0;
+        memcpy(r[j].g, q->d, sizeof(float) * (size_t)ng);
+    }
+    return r;
+}

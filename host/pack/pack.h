@@ -67,4 +67,8 @@ typedef struct rt_pack_opts {
 int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag, rt_packed *out);
 void rt_packed_free(rt_packed *p);
 
+/* The leaves' references (kernels/layout.h rt_ref) for leaf_prims[0 .. n):
+ * a malloc'd array, or NULL when out of memory. */
+rt_ref *rt_pack_refs(const rt_packed *p, const int *leaf_prims, int n);
+
 #endif
