@@ -77,6 +77,9 @@ typedef struct packet_t {
     lanei kx, ky, kz; /* triangle_hit's axes of each ray, */
     lanef sx, sy, sz; /* its shear */
     lanei tri_ok;     /* and whether d[kz] > 0 */
+    int tri_same;     /* every lane has the same kx ky kz: */
+    int kx0, ky0, kz0; /* those */
+    lanef okx, oky, okz; /* o[kx], o[ky], o[kz] of each lane */
 #endif
     lanef ht;    /* nearest hit t (RT_INF: none yet) */
     lanei hp;    /* its primitive id (-1: none) */
@@ -129,17 +132,30 @@ static RT_INLINE lanef lanes_pick(lanei a, lanef x, lanef y, lanef z)
     return select(select(x, y, a == (lanei)(1)), z, a == (lanei)(2));
 }
 
-/* triangle_hit over (0, inf) for every lane: its t in *t where it hits. */
+/* triangle_hit over (0, inf) for every lane: its t in *t where it hits. The
+ * vertices relative to each lane's origin, on that lane's axes kx ky kz: by
+ * index when every lane has the same axes (coherent rays nearly always do),
+ * else picked lane by lane; the same values either way. */
 static RT_INLINE lanei triangle_lanes(const __global float *g, const packet_t *P, lanef *t)
 {
 #pragma OPENCL FP_CONTRACT OFF
-    lanef Ax = g[0] - P->ox, Ay = g[1] - P->oy, Az = g[2] - P->oz;
-    lanef Bx = g[3] - P->ox, By = g[4] - P->oy, Bz = g[5] - P->oz;
-    lanef Cx = g[6] - P->ox, Cy = g[7] - P->oy, Cz = g[8] - P->oz;
-    lanef Akz = lanes_pick(P->kz, Ax, Ay, Az), Bkz = lanes_pick(P->kz, Bx, By, Bz), Ckz = lanes_pick(P->kz, Cx, Cy, Cz);
-    lanef ax = lanes_pick(P->kx, Ax, Ay, Az) - P->sx * Akz, ay = lanes_pick(P->ky, Ax, Ay, Az) - P->sy * Akz;
-    lanef bx = lanes_pick(P->kx, Bx, By, Bz) - P->sx * Bkz, by = lanes_pick(P->ky, Bx, By, Bz) - P->sy * Bkz;
-    lanef cx = lanes_pick(P->kx, Cx, Cy, Cz) - P->sx * Ckz, cy = lanes_pick(P->ky, Cx, Cy, Cz) - P->sy * Ckz;
+    lanef Akx, Aky, Akz, Bkx, Bky, Bkz, Ckx, Cky, Ckz;
+    if (P->tri_same) {
+        int x = P->kx0, y = P->ky0, z = P->kz0;
+        Akx = g[x] - P->okx, Aky = g[y] - P->oky, Akz = g[z] - P->okz;
+        Bkx = g[3 + x] - P->okx, Bky = g[3 + y] - P->oky, Bkz = g[3 + z] - P->okz;
+        Ckx = g[6 + x] - P->okx, Cky = g[6 + y] - P->oky, Ckz = g[6 + z] - P->okz;
+    } else {
+        lanef Ax = g[0] - P->ox, Ay = g[1] - P->oy, Az = g[2] - P->oz;
+        lanef Bx = g[3] - P->ox, By = g[4] - P->oy, Bz = g[5] - P->oz;
+        lanef Cx = g[6] - P->ox, Cy = g[7] - P->oy, Cz = g[8] - P->oz;
+        Akx = lanes_pick(P->kx, Ax, Ay, Az), Aky = lanes_pick(P->ky, Ax, Ay, Az), Akz = lanes_pick(P->kz, Ax, Ay, Az);
+        Bkx = lanes_pick(P->kx, Bx, By, Bz), Bky = lanes_pick(P->ky, Bx, By, Bz), Bkz = lanes_pick(P->kz, Bx, By, Bz);
+        Ckx = lanes_pick(P->kx, Cx, Cy, Cz), Cky = lanes_pick(P->ky, Cx, Cy, Cz), Ckz = lanes_pick(P->kz, Cx, Cy, Cz);
+    }
+    lanef ax = Akx - P->sx * Akz, ay = Aky - P->sy * Akz;
+    lanef bx = Bkx - P->sx * Bkz, by = Bky - P->sy * Bkz;
+    lanef cx = Ckx - P->sx * Ckz, cy = Cky - P->sy * Ckz;
     lanef cxby = cx * by, cybx = cy * bx;
     lanef axcy = ax * cy, aycx = ay * cx;
     lanef bxay = bx * ay, byax = by * ax;
@@ -272,6 +288,11 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
     P.kx = LANES_LOAD(0, kx), P.ky = LANES_LOAD(0, ky), P.kz = LANES_LOAD(0, kz);
     P.sx = LANES_LOAD(0, sx), P.sy = LANES_LOAD(0, sy), P.sz = LANES_LOAD(0, sz);
     P.tri_ok = LANES_LOAD(0, tok);
+    P.kx0 = kx[0], P.ky0 = ky[0], P.kz0 = kz[0];
+    P.tri_same = all(P.kx == (lanei)(kx[0])) && all(P.ky == (lanei)(ky[0])) && all(P.kz == (lanei)(kz[0]));
+    P.okx = lanes_pick(P.kx, P.ox, P.oy, P.oz);
+    P.oky = lanes_pick(P.ky, P.ox, P.oy, P.oz);
+    P.okz = lanes_pick(P.kz, P.ox, P.oy, P.oz);
 #endif
     P.ht = (lanef)(RT_INF);
     P.hp = (lanei)(-1);
