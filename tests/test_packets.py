@@ -24,12 +24,13 @@ from rtutil import ROOT
 SIZE = ("-z", "48", "36")
 
 
-def soup_scene(path, seed=3):
+def soup_scene(path, seed=3, angle=25):
     """Random spheres and triangles, each with an exact duplicate somewhere in
     the list (ties), a closed octahedron mesh seen edge-on, a tiny and a huge
     sphere."""
     rng = np.random.default_rng(seed)
-    L = ["#version HMCCS155FALL2002", "#camera 0 0 12 0 0 -1 0 1 0 25", "#background 0.1 0.2 0.3",
+    eye = 12 if angle < 45 else 6
+    L = ["#version HMCCS155FALL2002", f"#camera 0 0 {eye} 0 0 -1 0 1 0 {angle}", "#background 0.1 0.2 0.3",
          "#ambient 0.3 0.3 0.3",
          "#material -n m1 -- 0.2 0.2 0.2 0.7 0.3 0.1 0 0 0 0 0 0 0 0 1",
          "#material -n m2 -- 0.3 0.1 0.1 0.2 0.6 0.3 0.3 0.3 0.3 0 0 0 10 0 1",
@@ -67,11 +68,14 @@ def session(path, *opts, packet, monkeypatch):
     return s
 
 
-@pytest.mark.parametrize("accel", ["octree", "bbox"])
-def test_packet_hits_are_the_scalar_hits(tmp_path, cl_context, cl_queue, monkeypatch, accel):
+@pytest.mark.parametrize("accel,angle", [("octree", 25), ("bbox", 25), ("octree", 60)])
+def test_packet_hits_are_the_scalar_hits(tmp_path, cl_context, cl_queue, monkeypatch, accel, angle):
     """rt_cast with packets of 4 and 8 against one ray a work-item: the same
-    primitive and the same t bits at every pixel, jittered rays included."""
-    path = soup_scene(tmp_path / "soup.ray")
+    primitive and the same t bits at every pixel, jittered rays included. At a
+    half-angle of 60 degrees some packets hold rays whose largest direction
+    axis differs (|d.x| > |d.z| near the image's sides), so the triangle lane
+    test takes its lane-by-lane axis path there, elsewhere the shared one."""
+    path = soup_scene(tmp_path / "soup.ray", angle=angle)
     out = {}
     for packet in ((1, 4, 8) if accel == "octree" else (1, 8)):
         with session(path, "--accel", accel, "-j", "4", packet=packet, monkeypatch=monkeypatch) as s:
