@@ -123,13 +123,19 @@ typedef int mailbox_t; /* unused */
         T x0 = (lox - ox) * ix, x1 = (hix - ox) * ix;                                                             \
         T y0 = (loy - oy) * iy, y1 = (hiy - oy) * iy;                                                             \
         T z0 = (loz - oz) * iz, z1 = (hiz - oz) * iz;                                                             \
-        T tn = fmax(fmax(fmin(x0, x1), fmin(y0, y1)), fmin(z0, z1));                                              \
-        T tf = fmin(fmin(fmax(x0, x1), fmax(y0, y1)), fmax(z0, z1));                                              \
-        tn = fmax(tn - fabs(tn) * RT_SLAB_REL, tmin);                                                             \
-        tf = fmin(tf + fabs(tf) * RT_SLAB_REL, tmax);                                                             \
+        T tn = SLAB_MAX(SLAB_MAX(SLAB_MIN(x0, x1), SLAB_MIN(y0, y1)), SLAB_MIN(z0, z1));                          \
+        T tf = SLAB_MIN(SLAB_MIN(SLAB_MAX(x0, x1), SLAB_MAX(y0, y1)), SLAB_MAX(z0, z1));                          \
+        tn = SLAB_MAX(tn - fabs(tn) * RT_SLAB_REL, tmin);                                                         \
+        tf = SLAB_MIN(tf + fabs(tf) * RT_SLAB_REL, tmax);                                                         \
         *tnear = tn;                                                                                              \
         return tn <= tf;                                                                                          \
     }
+/* min and max for the slab test, whose operands are never NaN (inv is
+ * finite, the boxes are finite; tmin, tmax are not NaN): a compare and a
+ * select, one instruction on a CPU, where fmin/fmax cost three (their NaN
+ * rule). Scalar and vector alike (?: selects lane by lane on vectors). */
+#define SLAB_MIN(a, b) ((a) < (b) ? (a) : (b))
+#define SLAB_MAX(a, b) ((a) > (b) ? (a) : (b))
 RT_DEFINE_SLAB(slab_enter, real, int)
 
 /* Entry distance of the ray into node nd's box within (tmin, tmax). */
