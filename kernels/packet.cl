@@ -57,6 +57,19 @@ typedef int8 lanei;
 
 RT_DEFINE_SLAB(slab_lanes, lanef, lanei)
 
+/* Whether any lane of mask m is set: an OR tree (any() compiled to a lane
+ * by lane test with a branch each). */
+static RT_INLINE bool lanes_any(lanei m)
+{
+#if RT_PACKET == 8
+    int4 a = m.lo | m.hi;
+#else
+    int4 a = m;
+#endif
+    int2 b = a.lo | a.hi;
+    return (b.x | b.y) != 0;
+}
+
 /* Smallest lane of v; NaN lanes (fmin ignores them) do not count. */
 static RT_INLINE float lanes_min(lanef v)
 {
@@ -224,7 +237,7 @@ static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_nod
 #endif
         P->tests += m;
         lanei better = h & m & ((t < P->ht) | ((t == P->ht) & ((lanei)(i) < P->hp)));
-        if (any(better)) {
+        if (lanes_any(better)) {
             P->ht = select(P->ht, t, better);
             P->hp = select(P->hp, (lanei)(i), better);
             P->stale |= better;
@@ -305,7 +318,7 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
     lanef stack_t[RT_NODE_STACK];
     int sp = 0;
     int cur = 0;
-    while (any(m)) {
+    while (lanes_any(m)) {
         __global const rt_node *nd = nodes + cur;
         int fc = nd->first_child;
         int next = -1;
@@ -321,7 +334,7 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
             for (int c = 0; c < nc; c++) {
                 lanef t;
                 lanei in = packet_enter(nodes + fc + c, &P, m, &t);
-                if (!any(in)) continue;
+                if (!lanes_any(in)) continue;
                 float key = lanes_min(t);
                 int j = n++;
                 while (j > 0 && keys[j - 1] > key) {
@@ -355,7 +368,7 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
         while (next < 0 && sp > 0) {
             sp--;
             lanei pm = stack_t[sp] <= P.ht; /* false in NaN lanes: those did not enter */
-            if (any(pm)) {
+            if (lanes_any(pm)) {
                 next = stack_node[sp];
                 m = pm;
             }
