@@ -92,20 +92,33 @@ static RT_INLINE bool accel_try_ref(const scene_t *S, __global const rt_ref *r, 
 #define RT_SLAB_REL R(1e-6)
 #endif
 
+/* any() of a comparison mask as an OR tree: PoCL compiles any() to a test
+ * and a branch per lane (1.2-1.4x of a packet traversal's time went there). */
+static RT_INLINE bool any4(int4 m)
+{
+    int2 b = m.lo | m.hi;
+    return (b.x | b.y) < 0;
+}
+static RT_INLINE bool any8(int8 m) { return any4(m.lo | m.hi); }
+static RT_INLINE bool any16(int16 m) { return any8(m.lo | m.hi); }
+
 #if defined(RT_ACCEL_OCTREE)
 #if RT_MAILBOX == 16
 typedef int16 mailbox_t;
+#define MAILBOX_ANY any16
 #define MAILBOX_PUSH(m, i) ((m) = (int16)((i), (m).s0123, (m).s456789ab, (m).scde))
 #elif RT_MAILBOX == 8
 typedef int8 mailbox_t;
+#define MAILBOX_ANY any8
 #define MAILBOX_PUSH(m, i) ((m) = (int8)((i), (m).s0123, (m).s456))
 #elif RT_MAILBOX == 4
 typedef int4 mailbox_t;
+#define MAILBOX_ANY any4
 #define MAILBOX_PUSH(m, i) ((m) = (int4)((i), (m).s012))
 #else
 #error "RT_MAILBOX must be 4, 8 or 16"
 #endif
-#define MAILBOX_SEEN(m, i) any((m) == (mailbox_t)(i))
+#define MAILBOX_SEEN(m, i) MAILBOX_ANY((m) == (mailbox_t)(i))
 #else
 typedef int mailbox_t; /* unused */
 #endif

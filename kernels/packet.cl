@@ -57,18 +57,12 @@ typedef int8 lanei;
 
 RT_DEFINE_SLAB(slab_lanes, lanef, lanei)
 
-/* Whether any lane of mask m is set: an OR tree (any() compiled to a lane
- * by lane test with a branch each). */
-static RT_INLINE bool lanes_any(lanei m)
-{
+/* Whether any lane of mask m is set (accel.cl any4, any8: not any()). */
 #if RT_PACKET == 8
-    int4 a = m.lo | m.hi;
+#define lanes_any any8
 #else
-    int4 a = m;
+#define lanes_any any4
 #endif
-    int2 b = a.lo | a.hi;
-    return (b.x | b.y) != 0;
-}
 
 /* Smallest lane of v; NaN lanes (fmin ignores them) do not count. */
 static RT_INLINE float lanes_min(lanef v)
@@ -302,7 +296,7 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
     P.sx = LANES_LOAD(0, sx), P.sy = LANES_LOAD(0, sy), P.sz = LANES_LOAD(0, sz);
     P.tri_ok = LANES_LOAD(0, tok);
     P.kx0 = kx[0], P.ky0 = ky[0], P.kz0 = kz[0];
-    P.tri_same = all(P.kx == (lanei)(kx[0])) && all(P.ky == (lanei)(ky[0])) && all(P.kz == (lanei)(kz[0]));
+    P.tri_same = !lanes_any((P.kx != (lanei)(kx[0])) | (P.ky != (lanei)(ky[0])) | (P.kz != (lanei)(kz[0])));
     P.okx = lanes_pick(P.kx, P.ox, P.oy, P.oz);
     P.oky = lanes_pick(P.ky, P.ox, P.oy, P.oz);
     P.okz = lanes_pick(P.kz, P.ox, P.oy, P.oz);
