@@ -113,11 +113,12 @@ def render(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
     return img.reshape(session.height, session.width, 3), stats
 
 
-def cast(session: Session, ctx, queue, bufs=None, tile=65536, local_size=None):
+def cast(session: Session, ctx, queue, bufs=None, tile=1 << 20, local_size=None):
     """Camera rays only (kernels/render.cl rt_cast): each pixel's first camera ray, traced
     as rt_render traces it (same traversal, camera-ray packets included), no shading.
     Returns (prim, t): (H, W) int32 primitive ids (-1: no hit) and (H, W) float32
-    distances (inf: no hit). bufs: scene_buffers(session, ctx), to reuse them."""
+    distances (inf: no hit). bufs: scene_buffers(session, ctx), to reuse them. Launches of up
+    to tile pixels (the whole of most images: one launch keeps every core busy to its end)."""
     total = session.width * session.height
     prg = build(ctx, session.build_options)
     packet = packet_of(session.build_options)
@@ -135,8 +136,8 @@ def cast(session: Session, ctx, queue, bufs=None, tile=65536, local_size=None):
         items = lib.rt_stats_rows(done, n, packet)
         glob = (items + local_size - 1) // local_size * local_size
         knl(queue, (glob,), (local_size,), *bufs, np.int32(done), np.int32(n), prim_buf, t_buf)
-        cl.enqueue_copy(queue, prim[done:done + n], prim_buf)
-        cl.enqueue_copy(queue, t[done:done + n], t_buf)
+        cl.enqueue_copy(queue, prim[done:done + n], prim_buf, is_blocking=False)  # in order: before the next launch
+        cl.enqueue_copy(queue, t[done:done + n], t_buf, is_blocking=False)
     queue.finish()
     return prim.reshape(session.height, session.width), t.reshape(session.height, session.width)
 
