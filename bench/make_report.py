@@ -188,24 +188,40 @@ def embree_section():
             v = sorted(f(r) for r in rows)
             return f"{v[0]:.2f}x to {v[-1]:.2f}x"
 
+        def best(r):
+            return max(r["embree_all"]["single"]["mrays"], r["embree_all"]["packet8"]["mrays"])
+
         many = [r for r in rows if r["spheres"] + r["triangles"] > 1]
+        missed = [r for r in d["rows"] if r["ratio_all"] > 2]
+        soup = [r for r in missed if r["triangles"] > 1]
         L += [f"rt traces camera rays in packets of 8 (a work-item takes 8 consecutive pixels of a run; "
-              f"kernels/packet.cl): against one ray a work-item (RT_PACKET=1) that is "
+              f"kernels/packet.cl: node boxes slab-tested and untransformed spheres and triangles tested for "
+              f"all 8 lanes at once): against one ray a work-item (RT_PACKET=1) that is "
               f"{span(lambda r: r['rt_all']['mrays'] / r['rt_all_scalar']['mrays'])} the rate on "
-              f"{d['threads']} threads, with identical images. The bounding-box hierarchy (--accel bbox) "
-              f"gives {span(lambda r: r['rt_all_bbox']['mrays'] / r['rt_all']['mrays'])} the default octree's "
-              f"rate" + (f" (on the scenes of many primitives, Embree's best is then "
-                         f"{min(max(r['embree_all']['single']['mrays'], r['embree_all']['packet8']['mrays']) / r['rt_all_bbox']['mrays'] for r in many):.1f}x to "
-                         f"{max(max(r['embree_all']['single']['mrays'], r['embree_all']['packet8']['mrays']) / r['rt_all_bbox']['mrays'] for r in many):.1f}x rt's)"
-                         if many else "") + ". "
-              "rt's render time is the launch loop's: two launches are in flight, so the host's work "
-              "(reading back a launch's sums and counters and adding them up, one thread) overlaps the "
-              "device's tracing of the next. Timed alone (pyopencl's event profiling of the same kernels, "
-              "row order; measured once by hand, not by this script), packets made the kernel 1.2x "
-              "(spheres 100k) to 2x (spheres 10k) as fast and changed nothing on snowman, whose kernel "
-              "time is the per-pixel work around its one sphere test. What is left to close the gap: "
-              "primitive tests for all lanes at once (leaves test one ray at a time) and wider, SoA "
-              "node layouts as Embree's.", ""]
+              f"{d['threads']} threads, with identical hits (tests/test_packets.py). The bounding-box "
+              f"hierarchy (--accel bbox) gives {span(lambda r: r['rt_all_bbox']['mrays'] / r['rt_all']['mrays'])} "
+              f"the default octree's rate"
+              + (f" (on the scenes of many primitives, Embree's best is then "
+                 f"{min(best(r) / r['rt_all_bbox']['mrays'] for r in many):.1f}x to "
+                 f"{max(best(r) / r['rt_all_bbox']['mrays'] for r in many):.1f}x rt's)" if many else "") + ". "
+              f"The full render (rt binary, ambient shading, fixed-point sums read back and added up by the "
+              f"host while the next launch runs) reaches "
+              f"{span(lambda r: r['render_all']['mrays'] / r['rt_all']['mrays'])} the primary-ray rate.", ""]
+        L += ["What made the difference since the first measurement (4.3x to 12.9x): the lane tests of "
+              "spheres and triangles (before, leaves tested a packet's rays one at a time); leaf references "
+              "that carry a copy of their sphere or triangle (a leaf's tests read consecutive memory; 17% "
+              "of the kernel's time had been the first load of each primitive record); compare-and-select "
+              "min/max in the slab test (fmin/fmax's NaN rule costs three instructions each on this CPU) and "
+              "masks tested with an OR tree (PoCL compiles any() to a branch a lane: 1.2x to 1.4x by "
+              "itself). Tried and measured no better here: 16-ray packets, children visited in octant order "
+              "instead of sorted, a packet mailbox for the octree's repeated references, a depth-first node "
+              "numbering, prefetching."
+              + (" Missed on " + ", ".join(f"{r['scene']} ({r['ratio_all']:.2f}x)" for r in missed) + "."
+                 if missed else "")
+              + (" The triangle soup's rays mostly miss (one in ten hits), so its time is the traversal of "
+                 "the octree's boxes (skipping the leaf tests saves only 16%, measured by hand); closing that "
+                 "gap needs wider nodes tested as SoA vectors and smaller nodes (Embree's BVH4/8 with "
+                 "quantised boxes), which rt does not have." if soup else ""), ""]
     return L
 
 
