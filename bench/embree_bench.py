@@ -14,7 +14,7 @@ exactly as rt_render does (the same traversal and primitive tests, camera-ray pa
 included). Timed in a child process (the kernel built and the scene uploaded first), the
 whole cast of the image (launches and read-back), median of --repeats; all cores (PoCL's
 default) and one core (taskset -c 0 and POCL_MAX_PTHREAD_COUNT=1; Debian's PoCL 3.1 ignores
-POCL_CPU_MAX_CU_NUM); by default (octree, 8-ray packets) and on all cores also with one ray
+POCL_CPU_MAX_CU_NUM); by default (octree, 16-ray packets) and on all cores also with one ray
 a work-item (RT_PACKET=1) and with --accel bbox. Beside it, the rt binary's full render of
 the same scene at -j 1 -r 0 (camera rays, ambient shading, the image summed and written;
 "render S s" of --stats, warm kernel cache), all cores.

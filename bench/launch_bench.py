@@ -1,7 +1,7 @@
 """Kernel launch durations (issue 9: "no single kernel runs for more than about
 a second"): librt sizes each launch from the one before, aiming at 0.25 s
 (host/api/session.c). This renders scenes of very uneven per-pixel cost in
-the default launch order (runs of 512 pixels spread over the image, tiles
+the default launch order (runs of 512 pixels, strips of 128 x 4, spread over the image, tiles
 split into sample passes) and in row-major order (what the interactive view
 uses, and what every render used before), and reports the longest launch.
 
@@ -102,7 +102,7 @@ def report(rows, argv, load):
            f"Command: `.venv/bin/python bench/launch_bench.py {argv}`; {os.cpu_count()} cores, PoCL, warm kernel cache, "
            f"load average {load[0]:.1f} at the start and {load[1]:.1f} at the end (a shared machine: times are noisy, "
            "the ratios between the two orders are what counts). "
-           "spread = the default launch order (runs of 512 pixels spread over the image, costly tiles in sample "
+           "spread = the default launch order (runs of 512 pixels, strips of 128 x 4, spread over the image, costly tiles in sample "
            "passes); rows = row-major order with the same launch sizing.", "",
            "| scene | order | render s | launches | tiles | longest launch s | most pixel-samples in a launch |",
            "|---|---|---:|---:|---:|---:|---:|"]

@@ -194,9 +194,9 @@ def embree_section():
         many = [r for r in rows if r["spheres"] + r["triangles"] > 1]
         missed = [r for r in d["rows"] if r["ratio_all"] > 2]
         soup = [r for r in missed if r["triangles"] > 1]
-        L += [f"rt traces camera rays in packets of 8 (a work-item takes 8 consecutive pixels of a run; "
-              f"kernels/packet.cl: node boxes slab-tested and untransformed spheres and triangles tested for "
-              f"all 8 lanes at once): against one ray a work-item (RT_PACKET=1) that is "
+        L += [f"rt traces camera rays in packets of 16 (a work-item takes a 4 x 4 tile of a run of the "
+              f"launch order; kernels/packet.cl: node boxes slab-tested and untransformed spheres and "
+              f"triangles tested for all 16 lanes at once): against one ray a work-item (RT_PACKET=1) that is "
               f"{span(lambda r: r['rt_all']['mrays'] / r['rt_all_scalar']['mrays'])} the rate on "
               f"{d['threads']} threads, with identical hits (tests/test_packets.py). The bounding-box "
               f"hierarchy (--accel bbox) gives {span(lambda r: r['rt_all_bbox']['mrays'] / r['rt_all']['mrays'])} "

@@ -231,11 +231,16 @@ typedef struct rt_csg_node {
 #define RT_STAT_LOOP_LIMIT 7      /* CSG / shadow-crossing loop bounds reached */
 #define RT_STATS_PER_ROW 8
 
-/* Pixels of one run of the launch order (kernels/render.cl): consecutive
- * pixels traced one after another, so neighbouring rays meet the same nodes
- * in the caches (runs of 8 made camera rays through a 100k-triangle soup
- * 1.4-1.7x slower than row order); a launch of a few thousand pixels still
+/* Launch indices of one run of the launch order (kernels/render.cl): a
+ * strip of RT_STRIP_W x RT_STRIP_H pixels, in 4 x 4 tiles from left to
+ * right, each tile row by row. Neighbouring pixels are traced one after
+ * another, so their rays meet the same nodes in the caches (runs of 8 made
+ * camera rays through a 100k-triangle soup 1.4-1.7x slower than row
+ * order), and a 4 x 4 tile is a camera-ray packet of 16 (packet.cl: 1.2-1.3x
+ * the rate of 16 pixels in a row); a launch of a few thousand pixels still
  * spans several runs spread over the image. A multiple of RT_PACKET. */
 #define RT_RUN 512
+#define RT_STRIP_W 128
+#define RT_STRIP_H 4
 
 #endif

@@ -1,6 +1,7 @@
-/* Camera-ray packets: RT_PACKET (4 or 8: it divides RT_RUN) rays traverse the acceleration
- * structure together (render.cl: the camera rays of RT_PACKET neighbouring
- * pixels; host/pack/features.c decides when).
+/* Camera-ray packets: RT_PACKET (4, 8 or 16: it divides RT_RUN) rays traverse the
+ * acceleration structure together (render.cl: the camera rays of RT_PACKET
+ * neighbouring pixels, a 4 x 4 tile for 16 in the batch renders' launch
+ * order; host/pack/features.c decides when).
  *
  * Neighbouring camera rays are coherent: they cross nearly the same nodes in
  * nearly the same order. PoCL runs a work-item as scalar code, but explicit
@@ -51,14 +52,21 @@ typedef float8 lanef;
 typedef int8 lanei;
 #define LANES_LOAD vload8
 #define LANES_STORE vstore8
+#elif RT_PACKET == 16
+typedef float16 lanef;
+typedef int16 lanei;
+#define LANES_LOAD vload16
+#define LANES_STORE vstore16
 #else
-#error "RT_PACKET must be 1, 4 or 8"
+#error "RT_PACKET must be 1, 4, 8 or 16"
 #endif
 
 RT_DEFINE_SLAB(slab_lanes, lanef, lanei)
 
-/* Whether any lane of mask m is set (accel.cl any4, any8: not any()). */
-#if RT_PACKET == 8
+/* Whether any lane of mask m is set (accel.cl any4, any8, any16: not any()). */
+#if RT_PACKET == 16
+#define lanes_any any16
+#elif RT_PACKET == 8
 #define lanes_any any8
 #else
 #define lanes_any any4
@@ -67,7 +75,10 @@ RT_DEFINE_SLAB(slab_lanes, lanef, lanei)
 /* Smallest lane of v; NaN lanes (fmin ignores them) do not count. */
 static RT_INLINE float lanes_min(lanef v)
 {
-#if RT_PACKET == 8
+#if RT_PACKET == 16
+    float8 a = fmin(v.lo, v.hi);
+    float4 b = fmin(a.lo, a.hi);
+#elif RT_PACKET == 8
     float4 b = fmin(v.lo, v.hi);
 #else
     float4 b = v;

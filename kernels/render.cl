@@ -8,14 +8,17 @@
  * host's launches) adds up to exactly the same image; the host divides by
  * the sample count.
  *
- * Launch order: launch index q names pixel seg * RT_RUN + q % RT_RUN, where
- * seg = (q / RT_RUN) * order_stride mod nseg and nseg = ceil(W H / RT_RUN):
- * runs of RT_RUN consecutive pixels, the runs permuted (order_stride is
- * coprime to nseg). order_stride 1 is row-major; the host's batch renders
- * use a stride near nseg / golden ratio, so the runs of any one launch are
- * spread evenly over the image and its cost is the image's average, not
- * that of whatever rows it lands on (host/api/session.c). A launch index
- * past the image (the last run's tail) writes zeros.
+ * Launch order (launch_pixel): order_stride 0 is row-major, launch index q
+ * names pixel q. Order s >= 1: the image is cut into strips of RT_STRIP_W x
+ * RT_STRIP_H pixels (layout.h), nseg of them, row of strips by row; run
+ * q / RT_RUN is strip (q / RT_RUN) * s mod nseg (s is coprime to nseg), and
+ * within it q % RT_RUN walks 4 x 4 tiles left to right, each row by row.
+ * The host's batch renders use s near nseg / golden ratio, so the runs of
+ * any one launch are spread evenly over the image and its cost is the
+ * image's average, not that of whatever rows it lands on
+ * (block_pixels; host/api/session.c rt_launch_pixel). A launch index
+ * outside the image (the edge strips' overhang, the row-major tail) writes
+ * zeros.
  *
  * Every feature is switched by a -D define from the host's feature analysis
  * (host/pack/features.c); absent features compile no code. */
@@ -121,47 +124,56 @@ static RT_INLINE long4 fix_from_real(real3 c, real scale, real limit)
  * next multiple or the launch's end, so a block never spans two runs
  * (RT_RUN % RT_PACKET == 0) whatever the tiling; the host launches
  * rt_stats_rows(first, n, RT_PACKET) work-items. Returns the block's
- * count of launch indices (0: none), their pixels in pix[] (-1: past the
- * block or the image: the last run's tail, which writes zeros) and the
- * first one's offset from first in *base. */
-static RT_INLINE int block_pixels(__constant const rt_frame *F, int first, int n, int order_stride, int *pix,
-                                   int *base)
+ * count of launch indices (0: none), their pixels in pix[] and px[], py[]
+ * (pix -1: past the block or outside the image, which writes zeros) and
+ * the first one's offset from first in *base. */
+static RT_INLINE int block_pixels(__constant const rt_frame *F, int first, int n, int order, int *pix, int *px,
+                                  int *py, int *base)
 {
     long q0 = (long)first / RT_PACKET * RT_PACKET + (long)get_global_id(0) * RT_PACKET;
     long qa = max(q0, (long)first), qb = min(q0 + RT_PACKET, (long)first + n);
     if (qa >= qb) return 0;
-    long npix = (long)F->width * F->height;
-    long nseg = (npix + RT_RUN - 1) / RT_RUN;
-    long p0 = (qa / RT_RUN) * order_stride % nseg * RT_RUN + qa % RT_RUN; /* one run: consecutive pixels */
-    for (int k = 0; k < RT_PACKET; k++) {
-        long p = p0 + k;
-        pix[k] = k < qb - qa && p < npix ? (int)p : -1;
+    int w = F->width, h = F->height;
+    if (order == 0) { /* row-major: pixel q */
+        int x = (int)(qa % w), y = (int)(qa / w);
+        for (int k = 0; k < RT_PACKET; k++, x++) {
+            if (x == w) x = 0, y++;
+            px[k] = x, py[k] = y;
+        }
+    } else { /* the block lies in one run: strip (qa / RT_RUN) * order mod nseg */
+        long sw = (w + RT_STRIP_W - 1) / RT_STRIP_W, nseg = sw * ((h + RT_STRIP_H - 1) / RT_STRIP_H);
+        long seg = (qa / RT_RUN) * order % nseg;
+        int x0 = (int)(seg % sw) * RT_STRIP_W, y0 = (int)(seg / sw) * RT_STRIP_H, k0 = (int)(qa % RT_RUN);
+        for (int k = 0; k < RT_PACKET; k++) {
+            int i = k0 + k; /* 4 x 4 tile i / 16, row by row */
+            px[k] = x0 + (i / 16) * 4 + i % 4, py[k] = y0 + (i % 16) / 4;
+        }
     }
+    for (int k = 0; k < RT_PACKET; k++)
+        pix[k] = k < qb - qa && px[k] < w && py[k] < h ? py[k] * w + px[k] : -1;
     *base = (int)(qa - first);
     return (int)(qb - qa);
 }
 
 /* Camera sample s (jitter sample j of nj) of the block's pixels: rays o, d
  * and their random streams; live[k]: lane k has a ray to trace. */
-static RT_INLINE void block_camera_rays(__constant const rt_frame *F, const int *pix, int s, int j, int nj,
-                                        rng_t *rng, real3 *o, real3 *d, int *live)
+static RT_INLINE void block_camera_rays(__constant const rt_frame *F, const int *pix, const int *px, const int *py,
+                                        int s, int j, int nj, rng_t *rng, real3 *o, real3 *d, int *live)
 {
-    int px = pix[0] % F->width, py = pix[0] / F->width; /* the block's pixels are consecutive */
-    for (int k = 0; k < RT_PACKET; k++, px++) {
-        if (px == F->width) px = 0, py++;
+    for (int k = 0; k < RT_PACKET; k++) {
         live[k] = 0;
         if (pix[k] < 0) continue;
         rng[k] = rng_make((uint)F->seed, (uint)pix[k], (uint)s);
         real2 sub = camera_subpixel(F, j, nj, &rng[k]);
-        live[k] = camera_ray(F, (real)px + sub.x, (real)py + sub.y, &rng[k], &o[k], &d[k]);
+        live[k] = camera_ray(F, (real)px[k] + sub.x, (real)py[k] + sub.y, &rng[k], &o[k], &d[k]);
     }
 }
 
 __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_first, int sample_count,
                         int order_stride, __global long *out, __global uint *stats)
 {
-    int pix[RT_PACKET], base;
-    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, &base);
+    int pix[RT_PACKET], px[RT_PACKET], py[RT_PACKET], base;
+    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, px, py, &base);
     if (!nlanes) return;
     RT_SCENE_MAKE(S);
     stats_t st[RT_PACKET];
@@ -180,7 +192,7 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
         rng_t rng[RT_PACKET];
         real3 o[RT_PACKET], d[RT_PACKET];
         int live[RT_PACKET];
-        block_camera_rays(frame, pix, s, s % nj, nj, rng, o, d, live); /* jitter sample s % nj of lens sample s / nj */
+        block_camera_rays(frame, pix, px, py, s, s % nj, nj, rng, o, d, live); /* jitter sample s % nj of lens sample s / nj */
 #if RT_PACKET > 1
         hit_t first[RT_PACKET];
         packet_intersect(&S, live, o, d, first, st, true);
@@ -225,13 +237,15 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
 
 /* Camera rays only (rtcl.renderer.cast; bench/embree_bench.py): the nearest
  * hit of each pixel's first camera ray (sample 0, as rt_render traces it:
- * the same traversal, packets included), pixels [first_pixel, first_pixel
- * + npixels) in row-major order: its primitive id (-1: none; for a CSG
- * object the member hit) and distance t (inf: none). No shading. */
-__kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, __global int *out_prim, __global float *out_t)
+ * the same traversal, packets included) for launch indices [first_pixel,
+ * first_pixel + npixels) of order order_stride: at the pixel's index (y W +
+ * x) in out_prim its primitive id (-1: none; for a CSG object the member
+ * hit) and in out_t its distance t (inf: none). No shading. */
+__kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, int order_stride, __global int *out_prim,
+                      __global float *out_t)
 {
-    int pix[RT_PACKET], base;
-    int nlanes = block_pixels(frame, first_pixel, npixels, 1, pix, &base);
+    int pix[RT_PACKET], px[RT_PACKET], py[RT_PACKET], base;
+    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, px, py, &base);
     if (!nlanes) return;
     RT_SCENE_MAKE(S);
     stats_t st[RT_PACKET];
@@ -240,17 +254,18 @@ __kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, __global int 
     int live[RT_PACKET];
     hit_t h[RT_PACKET];
     for (int k = 0; k < RT_PACKET; k++) st[k] = (stats_t){0, 0, 0, 0, 0, 0, 0, 0};
-    block_camera_rays(frame, pix, 0, 0, max(1, frame->jitter), rng, o, d, live);
+    block_camera_rays(frame, pix, px, py, 0, 0, max(1, frame->jitter), rng, o, d, live);
 #if RT_PACKET > 1
     packet_intersect(&S, live, o, d, h, st, false);
 #endif
     for (int k = 0; k < nlanes; k++) {
+        if (pix[k] < 0) continue;
 #if RT_PACKET == 1
         S.loop_limit = &st[k].loop_limit;
         if (live[k]) scene_intersect(&S, o[k], d[k], 0, RT_INF, &h[k], &st[k]);
 #endif
         bool hit = live[k] && h[k].prim >= 0;
-        out_prim[base + k] = hit ? h[k].prim : -1;
-        out_t[base + k] = hit ? (float)h[k].t : INFINITY;
+        out_prim[pix[k]] = hit ? h[k].prim : -1;
+        out_t[pix[k]] = hit ? (float)h[k].t : INFINITY;
     }
 }

@@ -415,7 +415,8 @@ def test_interrupt_with_partial_writes_the_finished_tiles(tmp_path):
     lit = img.reshape(-1, 3).max(axis=1) > 0  # every rendered pixel has ambient light
     # the launch order (kernels/render.cl): the finished tiles are the first launch indices
     total = W * H
-    order = launch_pixels(total, 0, (total + RT_RUN - 1) // RT_RUN * RT_RUN, lib.rt_launch_stride(total))
+    stride = lib.rt_launch_stride(W, H)
+    order = launch_pixels(W, H, 0, lib.rt_launch_count(W, H, stride), stride)
     order = order[order >= 0]
     assert sorted(order.tolist()) == list(range(total)), "the launch order is a permutation of the pixels"
     lit = lit[order]

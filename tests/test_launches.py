@@ -17,18 +17,25 @@ def rt(*args, **env):
     return run_rt(*args, extra_env=env)
 
 
-@pytest.mark.parametrize("npixels", [1, 2, 63, 64, 65, 129, 640 * 480, 16384 * 3 + 5])
-def test_launch_order_is_a_permutation_of_whole_runs(npixels):
-    stride = lib.rt_launch_stride(npixels)
-    nq = (npixels + RT_RUN - 1) // RT_RUN * RT_RUN
-    order = launch_pixels(npixels, 0, nq, stride)
+@pytest.mark.parametrize("w,h", [(1, 1), (2, 1), (7, 9), (128, 4), (129, 5), (640, 480), (1000, 3), (3, 1000)])
+def test_launch_order_is_a_permutation_of_strips_of_tiles(w, h):
+    """Every pixel exactly once; a run is one strip of 128 x 4 pixels (what
+    of it lies inside the image), and each aligned block of 16 launch indices
+    (a camera-ray packet) is one 4 x 4 tile of it, row by row."""
+    stride = lib.rt_launch_stride(w, h)
+    nq = lib.rt_launch_count(w, h, stride)
+    sw, sh = (w + 127) // 128, (h + 3) // 4
+    assert nq == sw * sh * RT_RUN
+    order = launch_pixels(w, h, 0, nq, stride)
     inside = order[order >= 0]
-    assert np.array_equal(np.sort(inside), np.arange(npixels)), "every pixel exactly once"
-    assert np.count_nonzero(order < 0) == nq - npixels, "only the last run's tail lies past the image"
-    runs = order.reshape(-1, RT_RUN)
-    for r in runs:  # a run is RT_RUN consecutive pixels (what the tail leaves of it)
-        r = r[r >= 0]
-        assert np.array_equal(r, np.arange(r[0], r[0] + len(r)))
+    assert np.array_equal(np.sort(inside), np.arange(w * h)), "every pixel exactly once"
+    for r, run in enumerate(order.reshape(-1, RT_RUN)):
+        q = r * RT_RUN + np.arange(RT_RUN)
+        strip = r * stride % (sw * sh)
+        x = strip % sw * 128 + q % RT_RUN // 16 * 4 + q % 4
+        y = strip // sw * 4 + q % 16 // 4
+        expect = np.where((x < w) & (y < h), y * w + x, -1)
+        assert np.array_equal(run, expect), f"run {r}"
 
 
 def test_launch_order_spreads_any_launch_over_the_image():
@@ -36,31 +43,33 @@ def test_launch_order_spreads_any_launch_over_the_image():
     tenth of its rows: that is what makes a launch cost the image's average."""
     w, h = 640, 480
     n = w * h
-    order = launch_pixels(n, 0, n // 50 // RT_RUN * RT_RUN, lib.rt_launch_stride(n))
+    order = launch_pixels(w, h, 0, n // 50 // RT_RUN * RT_RUN, lib.rt_launch_stride(w, h))
     rows = order[order >= 0] // w
     assert len(np.unique(rows * 10 // h)) == 10
-    # and row-major is stride 1
-    assert np.array_equal(launch_pixels(n, 100, 200, 1), np.arange(100, 300))
+    # and row-major is order 0
+    assert np.array_equal(launch_pixels(w, h, 100, 200, 0), np.arange(100, 300))
+    assert lib.rt_launch_count(w, h, 0) == n
 
 
 def test_costly_tiles_split_into_sample_passes_with_the_same_image(tmp_path):
-    """With a launch capped at 200 pixel-samples (the RT_TEST_LAUNCH_SAMPLES
-    hook) a tile is as wide as one sample a pixel allows, 200 launch indices,
-    and its 16 samples go in 16 passes of one; the last tile, what is left of
-    the whole runs, goes in passes of up to 200 pixel-samples. The sums add
-    up exactly, and no launch traces more than 200 pixel-samples."""
+    """With a launch capped at 192 pixel-samples (the RT_TEST_LAUNCH_SAMPLES
+    hook) a tile is as wide as one sample a pixel allows, 192 launch indices
+    (a multiple of the 16 of a packet), and its 16 samples go in 16 passes of
+    one; the last tile, what is left of the whole runs, goes in passes of up
+    to 192 pixel-samples. The sums add up exactly, and no launch traces more
+    than 192 pixel-samples."""
     args = ["-I", "-s", SPHERE, "-z", 40, 30, "-j", 16, "--stats"]
     ref = rt(*args, "-d", tmp_path / "ref.pfm")
     assert ref.returncode == 0, ref.stderr
-    r = rt(*args, "-d", tmp_path / "split.pfm", RT_TEST_LAUNCH_SAMPLES="200")
+    r = rt(*args, "-d", tmp_path / "split.pfm", RT_TEST_LAUNCH_SAMPLES="192")
     assert r.returncode == 0, r.stderr
-    nq = (40 * 30 + RT_RUN - 1) // RT_RUN * RT_RUN  # launch indices: whole runs
-    tiles = (nq + 199) // 200
-    last = nq - 200 * (tiles - 1)
-    kmax = max(1, 200 // last)
+    nq = lib.rt_launch_count(40, 30, lib.rt_launch_stride(40, 30))  # launch indices: whole runs
+    tiles = (nq + 191) // 192
+    last = nq - 192 * (tiles - 1)
+    kmax = max(1, 192 // last)
     passes = (16 + kmax - 1) // kmax
     assert f"{16 * (tiles - 1) + passes} launches, {tiles} tiles" in r.stderr
-    assert "(200 pixel-samples)" in r.stderr  # a full tile's pass; the last tile's passes trace less
+    assert "(192 pixel-samples)" in r.stderr  # a full tile's pass; the last tile's passes trace less
     assert np.array_equal(read_pfm(tmp_path / "ref.pfm"), read_pfm(tmp_path / "split.pfm"))
 
 

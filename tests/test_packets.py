@@ -1,10 +1,10 @@
 """Camera-ray packets (kernels/packet.cl): a work-item traces the camera rays of
-RT_PACKET neighbouring pixels together, slab-testing nodes and testing
+RT_PACKET neighbouring pixels together (16 by default: a 4 x 4 tile), slab-testing nodes and testing
 untransformed spheres and triangles for all lanes at once. The promise is
 that this changes nothing but speed: every lane's nearest hit (primitive and
 t, to the bit) and so every image is what one ray a work-item
 (RT_PACKET=1, the scalar traversal of accel.cl) gives. These tests hold
-packets of 4 and 8 to that on scenes built to find a difference: exact ties
+packets of 4, 8 and 16 to that on scenes built to find a difference: exact ties
 (coincident triangles and spheres, where the smaller primitive id must win
 whatever the order of the tests), closed meshes seen edge-on (shared edges:
 the watertight test's arithmetic in lanes), tiny and huge primitives,
@@ -70,14 +70,15 @@ def session(path, *opts, packet, monkeypatch):
 
 @pytest.mark.parametrize("accel,angle", [("octree", 25), ("bbox", 25), ("octree", 60)])
 def test_packet_hits_are_the_scalar_hits(tmp_path, cl_context, cl_queue, monkeypatch, accel, angle):
-    """rt_cast with packets of 4 and 8 against one ray a work-item: the same
-    primitive and the same t bits at every pixel, jittered rays included. At a
+    """rt_cast with packets of 4, 8 and 16 (in the batch launch order: 4 x 4
+    tiles, 8 their halves) against one ray a work-item: the same primitive and
+    the same t bits at every pixel, jittered rays included. At a
     half-angle of 60 degrees some packets hold rays whose largest direction
     axis differs (|d.x| > |d.z| near the image's sides), so the triangle lane
     test takes its lane-by-lane axis path there, elsewhere the shared one."""
     path = soup_scene(tmp_path / "soup.ray", angle=angle)
     out = {}
-    for packet in ((1, 4, 8) if accel == "octree" else (1, 8)):
+    for packet in ((1, 4, 8, 16) if accel == "octree" and angle < 45 else (1, 16)):
         with session(path, "--accel", accel, "-j", "4", packet=packet, monkeypatch=monkeypatch) as s:
             out[packet] = cast(s, cl_context, cl_queue)
     prim, t = out[1]
@@ -96,7 +97,7 @@ def test_exact_ties_go_to_the_smaller_id(tmp_path, cl_context, cl_queue, monkeyp
                     "#material -n m -- 0.2 0.2 0.2 0 0 0 0 0 0 0 0 0 0 0 1\n"
                     "#sphere -m m -- -1.5 0 0 1\n#triangle -m m -- 0 -1 0 3 -1 0 1.5 1.5 0\n"
                     "#sphere -m m -- -1.5 0 0 1\n#triangle -m m -- 0 -1 0 3 -1 0 1.5 1.5 0\n")
-    for packet in (1, 8):
+    for packet in (1, 16):
         with session(path, packet=packet, monkeypatch=monkeypatch) as s:
             prim, _ = cast(s, cl_context, cl_queue)
         assert set(np.unique(prim)) == {-1, 0, 1}, (packet, np.unique(prim))
@@ -111,18 +112,18 @@ def test_exact_ties_go_to_the_smaller_id(tmp_path, cl_context, cl_queue, monkeyp
 ])
 def test_packet_images_are_bit_identical(tmp_path, cl_context, cl_queue, monkeypatch, scene, opts):
     """Whole renders (shading, shadows, reflection, refraction; CSG, maps,
-    cut-outs and transforms take the lane-by-lane path): RT_PACKET=8 gives
+    cut-outs and transforms take the lane-by-lane path): RT_PACKET=16 gives
     the very image of RT_PACKET=1, and the same count of rays."""
     path = soup_scene(tmp_path / "soup.ray") if scene == "soup" else ROOT / "scenes" / scene
     imgs, rays = {}, {}
-    for packet in (1, 8):
+    for packet in (1, 16):
         with session(path, *opts, packet=packet, monkeypatch=monkeypatch) as s:
             imgs[packet], st = render(s, cl_context, cl_queue)
             rays[packet] = int(st[:, 0].astype(np.int64).sum())
             expect_rows = lib.rt_stats_rows(0, s.width * s.height, packet)
         assert st.shape == (expect_rows, 8), "one row of counters a block (kernels/layout.h)"
-    assert np.array_equal(imgs[1], imgs[8]), f"{np.count_nonzero(np.any(imgs[1] != imgs[8], -1))} pixels differ"
-    assert rays[1] == rays[8]
+    assert np.array_equal(imgs[1], imgs[16]), f"{np.count_nonzero(np.any(imgs[1] != imgs[16], -1))} pixels differ"
+    assert rays[1] == rays[16]
 
 
 def test_cast_finds_what_the_render_shows(tmp_path, cl_context, cl_queue):

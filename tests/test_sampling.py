@@ -564,7 +564,7 @@ DET_OPTS = ("-z", 40, 30, "-j", 4, "-h", 4, "-f", 2)
 def test_determinism_tiles_and_local_sizes(tmp_path, cl_context, cl_queue):
     """Same seed: bit-identical images whatever the tile (whole image, 64,
     37, 500 pixels per launch) or the work-group size (the host's, one
-    packet of 8 pixels, and 1, 7, 16, 64, 128 work-items: rtcl.renderer
+    packet of 16 pixels, and 1, 7, 16, 64, 128 work-items: rtcl.renderer
     launches the kernel from pyopencl with that local size, the global size
     rounded up to a multiple of it). A kernel that keyed its random numbers
     on get_local_id fails this test."""
@@ -574,7 +574,7 @@ def test_determinism_tiles_and_local_sizes(tmp_path, cl_context, cl_queue):
     assert np.unique(ref.reshape(-1, 3), axis=0).shape[0] > 100
     for tile in (64, 37, 500):
         assert np.array_equal(rend(cl_context, cl_queue, path, *opts, tile=tile), ref), tile
-    assert renderer.LOCAL_SIZE == 8  # the binary's (host/api/session.c RT_LOCAL_SIZE)
+    assert renderer.LOCAL_SIZE == 16  # the binary's (host/api/session.c RT_LOCAL_SIZE)
     for local in (1, 7, 16, 64, 128):
         assert np.array_equal(rend(cl_context, cl_queue, path, *opts, tile=333, local_size=local), ref), local
 

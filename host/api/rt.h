@@ -86,13 +86,17 @@ void rt_fix_means(const int64_t *sum, long n, int nsamples, float *out);
 void rt_session_set_tile(rt_session *s, int pixels);
 
 /* Launch order (kernels/render.cl): by default a launch's pixels are runs of
- * RT_RUN spread over the image, so launch costs are even; row-major order
- * (for the interactive view, which draws the finished rows) with on = 1.
- * rt_launch_stride gives the default order's run stride for an image of
- * npixels, rt_launch_pixel the pixel of launch index q (-1 past the image). */
+ * RT_RUN, strips of 128 x 4 pixels in 4 x 4 tiles, spread over the image, so
+ * launch costs are even; row-major order (for the interactive view, which
+ * draws the finished rows) with on = 1. rt_launch_stride gives the default
+ * order's run stride for a width x height image (0 names row-major order),
+ * rt_launch_count the launch indices of a render in order stride, and
+ * rt_launch_pixel the pixel (y * width + x) of launch index q (-1 outside
+ * the image). */
 void rt_session_set_row_order(rt_session *s, int on);
-long rt_launch_stride(long npixels);
-long rt_launch_pixel(long q, long npixels, long stride);
+long rt_launch_stride(long width, long height);
+long rt_launch_count(long width, long height, long stride);
+long rt_launch_pixel(long q, long width, long height, long stride);
 /* A launch of launch indices [first, first + n) writes its counters
  * (kernels/layout.h RT_STAT_*) as this many rows, one a block of packet
  * indices (the kernel's RT_PACKET: first / packet is row 0). */

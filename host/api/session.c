@@ -33,13 +33,13 @@
 #define RT_TARGET_LAUNCH_S 0.25
 /* Tiles are multiples of RT_GRAIN launch indices: one camera-ray packet
  * (kernels/render.cl), however long the runs of the launch order are. */
-#define RT_GRAIN 8
+#define RT_GRAIN 16
 /* Pixels a work-group: one packet on a CPU device (a work-item a packet,
- * kernels/render.cl), 8 work-items of a pixel each on a GPU. A CPU device
+ * kernels/render.cl), 16 work-items of a pixel each on a GPU. A CPU device
  * runs a work-group on one core, so small groups keep the cores busy to the
  * end of a launch; with 64 pixels (8 packets of costly pixels) a core often
  * sat idle while the other finished the launch's last group. */
-#define RT_LOCAL_SIZE 8
+#define RT_LOCAL_SIZE 16
 
 struct rt_session {
     char **argv;
@@ -156,24 +156,42 @@ static long gcd_long(long a, long b)
     return a;
 }
 
-/* The launch order's run stride (kernels/render.cl): the integer nearest
- * nruns / golden ratio that is coprime to nruns, so q -> q * stride mod
- * nruns is a permutation and consecutive runs land far apart, evenly (the
- * golden ratio's multiples mod 1 are the most even sequence there is). */
-long rt_launch_stride(long npixels)
+/* Strips of the launch order (kernels/render.cl) in a width x height image. */
+static long launch_strips(long width, long height)
 {
-    long nruns = (npixels + RT_RUN - 1) / RT_RUN;
+    return ((width + RT_STRIP_W - 1) / RT_STRIP_W) * ((height + RT_STRIP_H - 1) / RT_STRIP_H);
+}
+
+/* The launch order's run stride (kernels/render.cl): the integer nearest
+ * nstrips / golden ratio that is coprime to nstrips, so q -> q * stride mod
+ * nstrips is a permutation and consecutive runs land far apart, evenly (the
+ * golden ratio's multiples mod 1 are the most even sequence there is). */
+long rt_launch_stride(long width, long height)
+{
+    long nruns = launch_strips(width, height);
     if (nruns <= 2) return 1;
     long st = (long)floor(0.6180339887498949 * (double)nruns + 0.5);
     while (gcd_long(st, nruns) != 1) st++;
     return st;
 }
 
-long rt_launch_pixel(long q, long npixels, long stride)
+long rt_launch_count(long width, long height, long stride)
 {
-    long nruns = (npixels + RT_RUN - 1) / RT_RUN;
-    long p = (q / RT_RUN) * stride % nruns * RT_RUN + q % RT_RUN;
-    return p < npixels ? p : -1;
+    return stride == 0 ? width * height : launch_strips(width, height) * RT_RUN;
+}
+
+long rt_launch_pixel(long q, long width, long height, long stride)
+{
+    long x, y;
+    if (stride == 0) {
+        x = q % width, y = q / width;
+    } else {
+        long sw = (width + RT_STRIP_W - 1) / RT_STRIP_W;
+        long seg = (q / RT_RUN) * stride % launch_strips(width, height), k = q % RT_RUN;
+        x = seg % sw * RT_STRIP_W + k / 16 * 4 + k % 4;
+        y = seg / sw * RT_STRIP_H + k % 16 / 4;
+    }
+    return x < width && y < height && q >= 0 ? y * width + x : -1;
 }
 
 long rt_stats_rows(long first, long n, int packet)
@@ -378,9 +396,10 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
 
     launch_state L;
     memset(&L, 0, sizeof L);
-    long total = (long)s->opts.width * s->opts.height;
-    long nq = (total + RT_RUN - 1) / RT_RUN * RT_RUN; /* launch indices: whole runs */
-    long cap = nq < RT_MAX_TILE ? nq : RT_MAX_TILE;   /* RT_MAX_TILE is a multiple of RT_GRAIN and RT_LOCAL_SIZE */
+    long W = s->opts.width, H = s->opts.height, total = W * H;
+    long stride = s->row_order ? 0 : rt_launch_stride(W, H);
+    long nq = rt_launch_count(W, H, stride);        /* launch indices */
+    long cap = nq < RT_MAX_TILE ? nq : RT_MAX_TILE; /* RT_MAX_TILE is a multiple of RT_GRAIN and RT_LOCAL_SIZE */
     cl_int e;
     size_t total_bytes = 0;
     for (int i = 0; i < NBUF; i++) {
@@ -420,7 +439,6 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
 
     double t0 = now(), c0 = cpu_now();
     memset(rgb, 0, sizeof(float) * 3 * (size_t)total); /* a pixel stays black until its tile is done */
-    long stride = s->row_order ? 1 : rt_launch_stride(total);
     cl_int cl_stride = (cl_int)stride;
     CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 4, sizeof cl_stride, &cl_stride), "clSetKernelArg");
     int fixed = s->tile > 0; /* a set tile: one launch a tile, every sample (tests) */
@@ -431,6 +449,7 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
     long issue_first = 0, issue_n = 0; /* the tile being issued */
     int issue_sf = 0;                  /* its next sample pass */
     long done = 0;                     /* launch indices of finished tiles */
+    long pixels_done = 0;              /* their pixels */
     launch_job job[2];
     int slot = 0, pending = 0; /* job[slot] is the oldest in flight; pending: how many are */
     double last_done = t0;
@@ -530,13 +549,26 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         }
         if (jb->sf + jb->k >= nsamples) { /* the tile is done */
             const cl_long *a = whole ? o : L.acc;
-            for (long i = 0; i < n;) { /* a run of the launch order at a time: consecutive pixels */
-                long px = rt_launch_pixel(jb->first + i, total, stride);
-                long len = RT_RUN - (jb->first + i) % RT_RUN;
-                if (len > n - i) len = n - i;
-                if (px >= 0) /* the image's last run ends early */
-                    rt_fix_means(a + 3 * i, 3 * (len < total - px ? len : total - px), nsamples, rgb + 3 * px);
-                i += len;
+            long q = jb->first, end = jb->first + n;
+            if (stride == 0 && q < total) { /* row-major: consecutive pixels */
+                long len = (end < total ? end : total) - q;
+                rt_fix_means(a, 3 * len, nsamples, rgb + 3 * q);
+                pixels_done += len;
+            }
+            long sw = (W + RT_STRIP_W - 1) / RT_STRIP_W, nstrips = sw * ((H + RT_STRIP_H - 1) / RT_STRIP_H);
+            while (stride != 0 && q < end) { /* a run (a strip) at a time */
+                long seg = (q / RT_RUN) * stride % nstrips, run_end = (q / RT_RUN + 1) * RT_RUN;
+                long x0 = seg % sw * RT_STRIP_W, y0 = seg / sw * RT_STRIP_H;
+                if (run_end > end) run_end = end;
+                for (long len; q < run_end; q += len) { /* a row of a 4 x 4 tile: 4 consecutive pixels */
+                    long k = q % RT_RUN, x = x0 + k / 16 * 4 + k % 4, y = y0 + k % 16 / 4;
+                    len = 4 - q % 4;
+                    if (len > run_end - q) len = run_end - q;
+                    long m = len < W - x ? len : W - x; /* the strip's overhang lies outside the image */
+                    if (y >= H || m <= 0) continue;
+                    rt_fix_means(a + 3 * (q - jb->first), 3 * m, nsamples, rgb + 3 * (y * W + x));
+                    pixels_done += m;
+                }
             }
             done = jb->first + n;
             stats->tiles++;
@@ -544,12 +576,12 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
         CL_CHECK(unmap_results(&L, cl.queue, slot), "clEnqueueUnmapMemObject (results)");
         slot ^= 1;
         pending--;
-        if (progress) progress(user, done < total ? done : total, total, now() - t0, stats->rays);
+        if (progress) progress(user, pixels_done, total, now() - t0, stats->rays);
     }
     if (done < nq && stop && *stop) stats->interrupted = 1;
     stats->render_seconds = now() - t0;
     stats->render_cpu_seconds = cpu_now() - c0;
-    stats->camera_rays = (double)(done < total ? done : total) * nsamples;
+    stats->camera_rays = (double)pixels_done * nsamples;
     release(&L, cl.queue);
     rt_cl_program_release(&prog);
     rt_cl_close(&cl);

@@ -46,15 +46,17 @@ static int csg_max_loop(const rt_packed *p)
  * (octree or bbox) and are float only; they are left out with a lens (depth
  * of field): lens samples scatter the origins of neighbouring rays, so the
  * packets lose the coherence they live on. Images are identical either way.
- * RT_PACKET=N in the environment (1, 4 or 8) overrides it, to compare. */
-#define RT_PACKET_LANES 8
+ * 16: a 4 x 4 tile of the launch order (kernels/layout.h RT_STRIP_W), 1.2-1.3x
+ * the camera-ray rate of 8 in a row (bench/embree_bench.py). RT_PACKET=N in
+ * the environment (1, 4, 8 or 16) overrides it, to compare. */
+#define RT_PACKET_LANES 16
 
 static int packet_lanes(const rt_scene *scene, const rt_options *o)
 {
     if (o->accel == RT_ACCEL_NONE || o->double_precision) return 1;
     const char *e = getenv("RT_PACKET");
     int n = e ? atoi(e) : 0;
-    if (n == 1 || n == 4 || n == 8) return n; /* it must divide RT_RUN (kernels/layout.h) */
+    if (n == 1 || n == 4 || n == 8 || n == 16) return n; /* it must divide RT_RUN and RT_LOCAL_SIZE */
     if (scene->has_focal_blur && scene->aperture > 0) return 1;
     return RT_PACKET_LANES;
 }

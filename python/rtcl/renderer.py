@@ -14,7 +14,7 @@ import pyopencl as cl
 from ._lib import lib
 from .session import Session
 
-LOCAL_SIZE = 8  # pixels a work-group in the rt binary (host/api/session.c RT_LOCAL_SIZE)
+LOCAL_SIZE = 16  # pixels a work-group in the rt binary (host/api/session.c RT_LOCAL_SIZE)
 STATS_PER_ROW = 8  # counters a row (kernels/layout.h RT_STAT_*)
 
 _programs = {}
@@ -42,10 +42,11 @@ def fix_mean(sums, nsamples):
     return ((sums.astype(np.float64) / 2.0 ** fix_bits(nsamples)) / float(nsamples)).astype(np.float32)
 
 
-def launch_pixels(npixels, first, count, stride):
-    """Pixel indices of launch indices [first, first + count) in the launch order of the
-    given run stride (kernels/render.cl; -1 past the image); stride 1 is row-major."""
-    return np.array([lib.rt_launch_pixel(q, npixels, stride) for q in range(first, first + count)], np.int64)
+def launch_pixels(width, height, first, count, stride):
+    """Pixel indices (y * width + x) of launch indices [first, first + count) in the launch
+    order of the given run stride (kernels/render.cl; -1 outside the image); stride 0 is
+    row-major."""
+    return np.array([lib.rt_launch_pixel(q, width, height, stride) for q in range(first, first + count)], np.int64)
 
 
 def packet_of(build_options):
@@ -91,7 +92,7 @@ def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sampl
         items = lib.rt_stats_rows(first_pixel + done, n, packet)
         glob = (items + local_size - 1) // local_size * local_size
         knl(queue, (glob,), (local_size,), *bufs, np.int32(first_pixel + done), np.int32(n),
-            np.int32(sample_first), np.int32(sample_count), np.int32(1), out, st)
+            np.int32(sample_first), np.int32(sample_count), np.int32(0), out, st)  # order 0: row-major
         cl.enqueue_copy(queue, sums[done:done + n], out)
         r = np.empty((items, STATS_PER_ROW), np.uint32)
         cl.enqueue_copy(queue, r, st)
@@ -115,31 +116,32 @@ def render(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
 
 def cast(session: Session, ctx, queue, bufs=None, tile=1 << 20, local_size=None):
     """Camera rays only (kernels/render.cl rt_cast): each pixel's first camera ray, traced
-    as rt_render traces it (same traversal, camera-ray packets included), no shading.
-    Returns (prim, t): (H, W) int32 primitive ids (-1: no hit) and (H, W) float32
-    distances (inf: no hit). bufs: scene_buffers(session, ctx), to reuse them. Launches of up
-    to tile pixels (the whole of most images: one launch keeps every core busy to its end)."""
-    total = session.width * session.height
+    as rt_render traces it in the rt binary's launch order (the same traversal and
+    camera-ray packets, 4 x 4 tiles of 16), no shading. Returns (prim, t): (H, W) int32
+    primitive ids (-1: no hit) and (H, W) float32 distances (inf: no hit). bufs:
+    scene_buffers(session, ctx), to reuse them. Launches of up to tile launch indices (the
+    whole of most images: one launch keeps every core busy to its end)."""
+    w, h = session.width, session.height
     prg = build(ctx, session.build_options)
     packet = packet_of(session.build_options)
     if local_size is None:
         local_size = max(1, LOCAL_SIZE // packet)
     if bufs is None:
         bufs = scene_buffers(session, ctx)
+    stride = lib.rt_launch_stride(w, h)
+    nq = lib.rt_launch_count(w, h, stride)
     mf = cl.mem_flags
-    cap = min(total, tile)
-    prim_buf, t_buf = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * cap), cl.Buffer(ctx, mf.WRITE_ONLY, 4 * cap)
-    prim, t = np.empty(total, np.int32), np.empty(total, np.float32)
+    prim_buf, t_buf = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * w * h), cl.Buffer(ctx, mf.WRITE_ONLY, 4 * w * h)
     knl = cl.Kernel(prg, "rt_cast")
-    for done in range(0, total, cap):
-        n = min(cap, total - done)
+    for done in range(0, nq, tile):
+        n = min(tile, nq - done)
         items = lib.rt_stats_rows(done, n, packet)
         glob = (items + local_size - 1) // local_size * local_size
-        knl(queue, (glob,), (local_size,), *bufs, np.int32(done), np.int32(n), prim_buf, t_buf)
-        cl.enqueue_copy(queue, prim[done:done + n], prim_buf, is_blocking=False)  # in order: before the next launch
-        cl.enqueue_copy(queue, t[done:done + n], t_buf, is_blocking=False)
-    queue.finish()
-    return prim.reshape(session.height, session.width), t.reshape(session.height, session.width)
+        knl(queue, (glob,), (local_size,), *bufs, np.int32(done), np.int32(n), np.int32(stride), prim_buf, t_buf)
+    prim, t = np.empty(w * h, np.int32), np.empty(w * h, np.float32)
+    cl.enqueue_copy(queue, prim, prim_buf)  # every pixel written once: the order is a permutation
+    cl.enqueue_copy(queue, t, t_buf)
+    return prim.reshape(h, w), t.reshape(h, w)
 
 
 def render_scene(scene, *options, ctx=None, queue=None):
