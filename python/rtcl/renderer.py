@@ -114,13 +114,13 @@ def render(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
     return img.reshape(session.height, session.width, 3), stats
 
 
-def cast(session: Session, ctx, queue, bufs=None, tile=1 << 20, local_size=None):
+def cast(session: Session, ctx, queue, bufs=None, tile=None, local_size=None):
     """Camera rays only (kernels/render.cl rt_cast): each pixel's first camera ray, traced
     as rt_render traces it in the rt binary's launch order (the same traversal and
     camera-ray packets, 4 x 4 tiles of 16), no shading. Returns (prim, t): (H, W) int32
     primitive ids (-1: no hit) and (H, W) float32 distances (inf: no hit). bufs:
-    scene_buffers(session, ctx), to reuse them. Launches of up to tile launch indices (the
-    whole of most images: one launch keeps every core busy to its end)."""
+    scene_buffers(session, ctx), to reuse them. Launches of up to tile launch indices, by
+    default one launch for the image (it keeps every core busy to its end)."""
     w, h = session.width, session.height
     prg = build(ctx, session.build_options)
     packet = packet_of(session.build_options)
@@ -130,6 +130,7 @@ def cast(session: Session, ctx, queue, bufs=None, tile=1 << 20, local_size=None)
         bufs = scene_buffers(session, ctx)
     stride = lib.rt_launch_stride(w, h)
     nq = lib.rt_launch_count(w, h, stride)
+    tile = tile or nq
     mf = cl.mem_flags
     prim_buf, t_buf = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * w * h), cl.Buffer(ctx, mf.WRITE_ONLY, 4 * w * h)
     knl = cl.Kernel(prg, "rt_cast")
