@@ -72,19 +72,19 @@ RT_DEFINE_SLAB(slab_lanes, lanef, lanei)
 #define lanes_any any4
 #endif
 
-/* Smallest lane of v; NaN lanes (fmin ignores them) do not count. */
+/* Smallest lane of v (no lane is NaN): compare-and-select, as SLAB_MIN. */
 static RT_INLINE float lanes_min(lanef v)
 {
 #if RT_PACKET == 16
-    float8 a = fmin(v.lo, v.hi);
-    float4 b = fmin(a.lo, a.hi);
+    float8 a = SLAB_MIN(v.lo, v.hi);
+    float4 b = SLAB_MIN(a.lo, a.hi);
 #elif RT_PACKET == 8
-    float4 b = fmin(v.lo, v.hi);
+    float4 b = SLAB_MIN(v.lo, v.hi);
 #else
     float4 b = v;
 #endif
-    float2 c = fmin(b.lo, b.hi);
-    return fmin(c.x, c.y);
+    float2 c = SLAB_MIN(b.lo, b.hi);
+    return SLAB_MIN(c.x, c.y);
 }
 
 /* A packet's rays, one a lane, and each lane's nearest hit so far. */
@@ -340,7 +340,7 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
                 lanef t;
                 lanei in = packet_enter(nodes + fc + c, &P, m, &t);
                 if (!lanes_any(in)) continue;
-                float key = lanes_min(t);
+                float key = lanes_min(select((lanef)(INFINITY), t, in)); /* over the lanes that enter */
                 int j = n++;
                 while (j > 0 && keys[j - 1] > key) {
                     keys[j] = keys[j - 1];
