@@ -54,7 +54,14 @@
 
 #define RT_OCT_REF_FACTOR 8
 #define RT_OCT_MIN_AXIS_RATIO 0.25
-#define RT_OCT_NODE_COST 0.5 /* a child's slab test, in primitive tests */
+/* A child's slab test, in primitive tests: about one, now that both are lane
+ * tests of a packet (kernels/packet.cl). Measured on camera rays (1280 x 960,
+ * bench/embree_bench.py scenes, interleaved in one process): 1.0 against the
+ * 0.5 of scalar tests gave 1.1-1.2x the rate on the 100k-sphere and
+ * 100k-triangle scenes (half the nodes, three quarters of the references),
+ * the same on 10k spheres, and lit renders with shadows and reflections as
+ * fast or faster; 2.0 was no better. */
+#define RT_OCT_NODE_COST 1.0
 
 typedef struct obox {
     double lo[3], hi[3];
