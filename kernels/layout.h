@@ -242,5 +242,8 @@ typedef struct rt_csg_node {
 #define RT_RUN 512
 #define RT_STRIP_W 128
 #define RT_STRIP_H 4
+/* Launch index k of a run (0 <= k < RT_RUN): its pixel's offset from the strip's corner. */
+#define RT_RUN_X(k) ((k) / 16 * 4 + (k) % 4)
+#define RT_RUN_Y(k) ((k) % 16 / 4)
 
 #endif

@@ -146,7 +146,7 @@ static RT_INLINE int block_pixels(__constant const rt_frame *F, int first, int n
         int x0 = (int)(seg % sw) * RT_STRIP_W, y0 = (int)(seg / sw) * RT_STRIP_H, k0 = (int)(qa % RT_RUN);
         for (int k = 0; k < RT_PACKET; k++) {
             int i = k0 + k; /* 4 x 4 tile i / 16, row by row */
-            px[k] = x0 + (i / 16) * 4 + i % 4, py[k] = y0 + (i % 16) / 4;
+            px[k] = x0 + RT_RUN_X(i), py[k] = y0 + RT_RUN_Y(i);
         }
     }
     for (int k = 0; k < RT_PACKET; k++)

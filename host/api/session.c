@@ -180,16 +180,22 @@ long rt_launch_count(long width, long height, long stride)
     return stride == 0 ? width * height : launch_strips(width, height) * RT_RUN;
 }
 
+/* The corner of the strip that launch index q's run covers (stride >= 1). */
+static void run_corner(long q, long width, long height, long stride, long *x0, long *y0)
+{
+    long sw = (width + RT_STRIP_W - 1) / RT_STRIP_W;
+    long seg = (q / RT_RUN) * stride % launch_strips(width, height);
+    *x0 = seg % sw * RT_STRIP_W, *y0 = seg / sw * RT_STRIP_H;
+}
+
 long rt_launch_pixel(long q, long width, long height, long stride)
 {
     long x, y;
     if (stride == 0) {
         x = q % width, y = q / width;
     } else {
-        long sw = (width + RT_STRIP_W - 1) / RT_STRIP_W;
-        long seg = (q / RT_RUN) * stride % launch_strips(width, height), k = q % RT_RUN;
-        x = seg % sw * RT_STRIP_W + k / 16 * 4 + k % 4;
-        y = seg / sw * RT_STRIP_H + k % 16 / 4;
+        run_corner(q, width, height, stride, &x, &y);
+        x += RT_RUN_X(q % RT_RUN), y += RT_RUN_Y(q % RT_RUN);
     }
     return x < width && y < height && q >= 0 ? y * width + x : -1;
 }
@@ -555,13 +561,12 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
                 rt_fix_means(a, 3 * len, nsamples, rgb + 3 * q);
                 pixels_done += len;
             }
-            long sw = (W + RT_STRIP_W - 1) / RT_STRIP_W, nstrips = sw * ((H + RT_STRIP_H - 1) / RT_STRIP_H);
             while (stride != 0 && q < end) { /* a run (a strip) at a time */
-                long seg = (q / RT_RUN) * stride % nstrips, run_end = (q / RT_RUN + 1) * RT_RUN;
-                long x0 = seg % sw * RT_STRIP_W, y0 = seg / sw * RT_STRIP_H;
+                long x0, y0, run_end = (q / RT_RUN + 1) * RT_RUN;
+                run_corner(q, W, H, stride, &x0, &y0);
                 if (run_end > end) run_end = end;
                 for (long len; q < run_end; q += len) { /* a row of a 4 x 4 tile: 4 consecutive pixels */
-                    long k = q % RT_RUN, x = x0 + k / 16 * 4 + k % 4, y = y0 + k % 16 / 4;
+                    long x = x0 + RT_RUN_X(q % RT_RUN), y = y0 + RT_RUN_Y(q % RT_RUN);
                     len = 4 - q % 4;
                     if (len > run_end - q) len = run_end - q;
                     long m = len < W - x ? len : W - x; /* the strip's overhang lies outside the image */

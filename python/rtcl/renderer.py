@@ -66,7 +66,7 @@ def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sampl
                 tile=65536, local_size=None):
     """Fixed-point sums (npixels, 3) int64 and the counters (rows, 8) uint32 (a row a
     block of RT_PACKET pixels; their sums and maxima are the render's) for pixels
-    [first_pixel, first_pixel + npixels) (row-major: launch order stride 1) and samples
+    [first_pixel, first_pixel + npixels) (row-major: launch order 0) and samples
     [sample_first, sample_first + sample_count). A work-item renders a block (kernels/render.cl);
     local_size is work-items a work-group, by default the binary's (LOCAL_SIZE pixels)."""
     total = session.width * session.height
