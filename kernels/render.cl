@@ -162,6 +162,7 @@ static RT_INLINE void block_camera_rays(__constant const rt_frame *F, const int 
 {
     for (int k = 0; k < RT_PACKET; k++) {
         live[k] = 0;
+        o[k] = (real3)(R(0), R(0), R(0)), d[k] = (real3)(R(0), R(0), R(1)); /* a dead lane's: defined (packets compute every lane) */
         if (pix[k] < 0) continue;
         rng[k] = rng_make((uint)F->seed, (uint)pix[k], (uint)s);
         real2 sub = camera_subpixel(F, j, nj, &rng[k]);

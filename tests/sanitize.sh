@@ -43,6 +43,12 @@ check_reports() { # phase
     exit 1
   fi
 }
+# True when the reports are only LeakSanitizer's own fatal error, no finding.
+lsan_broke() {
+  [ -n "$(ls -A "$REPORTS")" ] || return 1
+  ! grep -q -E "ERROR: |runtime error|detected memory leaks" "$REPORTS"/* &&
+    grep -q "LeakSanitizer has encountered a fatal error" "$REPORTS"/*
+}
 export RT_CACHE_DIR=${RT_CACHE_DIR:-$ROOT/build/kernel-cache}
 export POCL_WORK_GROUP_SPECIALIZATION=0
 
@@ -60,8 +66,23 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 while IFS= read -r -d '' scene; do
   # as tests/test_external_scenes.py renders them: depth 2, bump maps on
-  if ! "$B/rt" -I -Q -s "$scene" -d "$tmp/o.pfm" -z 24 18 -r 2 -b 2>"$tmp/err"; then
+  rc=0
+  "$B/rt" -I -Q -s "$scene" -d "$tmp/o.pfm" -z 24 18 -r 2 -b 2>"$tmp/err" || rc=$?
+  if [ "$rc" != 0 ] && lsan_broke; then
+    # LeakSanitizer's own failure at exit (its tracer could not stop the
+    # process's threads: google/sanitizers#723), a report of no finding:
+    # shown, and the scene run once more, which must pass
+    for f in "$REPORTS"/*; do echo "---- $f"; cat "$f"; done >&2
+    echo "sanitize: LeakSanitizer failed on its own at exit on $scene; once more" >&2
+    rm -f "$REPORTS"/*
+    rc=0
+    "$B/rt" -I -Q -s "$scene" -d "$tmp/o.pfm" -z 24 18 -r 2 -b 2>"$tmp/err" || rc=$?
+  fi
+  if [ "$rc" != 0 ]; then
+    # a sanitizer writes to its log file, not stderr: show both
     cat "$tmp/err" >&2
+    echo "sanitize: rt exited with $rc on $scene" >&2
+    check_reports "$scene"
     echo "sanitize: FAILED: $scene" >&2
     exit 1
   fi
