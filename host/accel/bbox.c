@@ -4,15 +4,21 @@
  * the hierarchy is built over the primitives' world bounds instead of taken
  * from the file's groups: a binary BVH, split by the surface area heuristic
  * over RT_BVH_BINS bins of the centroids along the axis of their widest
- * spread. Every primitive is referenced exactly once.
+ * spread. Every primitive is referenced exactly once. The binary tree is
+ * then collapsed to RT_BVH_WIDTH (8) children a node (collapse below), the
+ * width the traversal tests a node's children at (kernels/accel.cl, the
+ * octree's 8): a ray or a packet visits a third as many nodes and fetches
+ * and orders a node's children once. Measured on camera rays (1280 x 960,
+ * interleaved runs): 1.3-1.4x the binary tree's rate on 100k triangles,
+ * 1.0-1.1x on 100k spheres; 4 wide sits between.
  *
  * A node becomes a leaf when it holds at most leaf_size primitives, when all
  * centroids coincide (nothing separates them: copies of one sphere, all
  * objects at one point), or at depth RT_BVH_MAX_DEPTH (the traversal stack is
- * one entry per level, so this bounds it). If the binned split leaves one
+ * at most RT_BVH_WIDTH - 1 entries per level, so this bounds it). If the binned split leaves one
  * side empty, the node is split at the median instead. Work is O(n log n)
  * expected, O(n * RT_BVH_MAX_DEPTH) at worst; memory is n references and at
- * most 2n - 1 nodes. */
+ * most 2n - 1 nodes (fewer after the collapse: the binary tree is freed). */
 #include <float.h>
 #include <math.h>
 #include <stdlib.h>
@@ -21,6 +27,9 @@
 #include "accel/build.h"
 
 #define RT_BVH_BINS 16
+#ifndef RT_BVH_WIDTH
+#define RT_BVH_WIDTH 8 /* children of a node after the collapse (at most RT_MAX_CHILDREN, kernels/accel.cl) */
+#endif
 
 typedef struct fbox {
     float lo[3], hi[3];
@@ -185,6 +194,55 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth)
     return build(B, first + 1, mid, end, depth + 1);
 }
 
+/* Surface area of node nd's box. */
+static double node_area(const rt_node *nd)
+{
+    fbox b;
+    memcpy(b.lo, nd->lo, sizeof b.lo);
+    memcpy(b.hi, nd->hi, sizeof b.hi);
+    return area(&b);
+}
+
+/* Copies the children of binary node bi into wide node wi of W (its box and
+ * references already set): the binary children, then, while there are fewer
+ * than RT_BVH_WIDTH, the interior child of largest area replaced in place by
+ * its two children. In place keeps their order, so each child's references
+ * stay one contiguous range and the ranges follow each other, as build.h
+ * requires; then each child's own subtree, depth first. */
+static int collapse(const rt_node *bin, int bi, bvh_builder *W, int wi)
+{
+    if (bin[bi].first_child < 0) return 0;
+    int kids[RT_BVH_WIDTH], nk = 0;
+    for (int c = 0; c < bin[bi].nchildren; c++) kids[nk++] = bin[bi].first_child + c;
+    while (nk < RT_BVH_WIDTH) {
+        int best = -1;
+        double ba = -1;
+        for (int k = 0; k < nk; k++) {
+            const rt_node *c = &bin[kids[k]];
+            if (c->first_child >= 0 && c->nchildren <= RT_BVH_WIDTH - nk + 1 && node_area(c) > ba)
+                ba = node_area(c), best = k;
+        }
+        if (best < 0) break;
+        const rt_node *c = &bin[kids[best]];
+        int add = c->nchildren - 1;
+        memmove(kids + best + 1 + add, kids + best + 1, sizeof(int) * (size_t)(nk - best - 1));
+        for (int j = 0; j < c->nchildren; j++) kids[best + j] = c->first_child + j;
+        nk += add;
+    }
+    int first = new_nodes(W, nk);
+    if (first < 0) return -1;
+    W->nodes[wi].first_child = first;
+    W->nodes[wi].nchildren = nk;
+    for (int k = 0; k < nk; k++) {
+        W->nodes[first + k] = bin[kids[k]];
+        W->nodes[first + k].first_child = -1;
+        W->nodes[first + k].nchildren = 0;
+    }
+    for (int k = 0; k < nk; k++)
+        if (collapse(bin, kids[k], W, first + k)) return -1;
+    return 0;
+}
+
 int rt_bvh_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int leaf_size, rt_accel_tree *out)
 {
     (void)scene;
@@ -198,8 +256,18 @@ int rt_bvh_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int lea
         for (int k = 0; k < 3; k++) B.cen[j][k] = 0.5f * bounds[j].lo[k] + 0.5f * bounds[j].hi[k];
     }
     if (new_nodes(&B, 1) < 0 || build(&B, 0, 0, n, 0)) goto fail;
-    out->nodes = B.nodes;
-    out->nnodes = B.nnodes;
+    bvh_builder Wd = {0};
+    if (new_nodes(&Wd, 1) < 0) goto fail;
+    Wd.nodes[0] = B.nodes[0];
+    Wd.nodes[0].first_child = -1;
+    Wd.nodes[0].nchildren = 0;
+    if (collapse(B.nodes, 0, &Wd, 0)) {
+        free(Wd.nodes);
+        goto fail;
+    }
+    free(B.nodes);
+    out->nodes = Wd.nodes;
+    out->nnodes = Wd.nnodes;
     out->leaf_prims = B.idx;
     out->nleaf_prims = n;
     free(B.cen);

@@ -131,6 +131,16 @@ static void test_random(rt_accel kind)
         for (int i = 0; i < N; i++) once &= seen[i] == 1;
         CHECK(once);
         free(seen);
+        /* the binary tree collapsed to 8 wide: a node has fewer than 8
+         * children only when none of them has children to take up */
+        int wide = 1;
+        for (int i = 0; i < t.nnodes; i++) {
+            const rt_node *nd = &t.nodes[i];
+            if (nd->first_child < 0) continue;
+            for (int c = 0; c < nd->nchildren && nd->nchildren < 8; c++)
+                if (t.nodes[nd->first_child + c].first_child >= 0) wide = 0;
+        }
+        CHECK(wide);
     }
     /* coverage: a point of a primitive's bounds lies in a leaf that holds it */
     int covered = 1;
