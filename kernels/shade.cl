@@ -28,6 +28,13 @@ static RT_INLINE real3 ld3c(__constant const float *p) { return (real3)(p[0], p[
 
 static RT_INLINE real max3(real3 v) { return fmax(fmax(v.x, v.y), v.z); }
 
+/* x^e for x > 0 (the specular and spot exponents): exp2(e log2 x), within
+ * a few ulps of pow where the term matters (relative error about
+ * |e log2 x| ulps, tiny once x^e is large enough to see). PoCL's pow keeps
+ * full precision for every x and e by double-length log and exp: a fifth of
+ * the showcase's render time went there; this is 1.17x the whole render. */
+static RT_INLINE real pow_pos(real x, real e) { return exp2(e * log2(x)); }
+
 /* Shadow factor CH for a light seen from p (already offset) toward the
  * light point q (point/spot) or along L to infinity (directional). */
 static real3 shadow_factor(const scene_t *S, real3 p, real3 L, real dist, stats_t *st)
@@ -139,7 +146,7 @@ static real3 shade_local(const scene_t *S, const surface_t *sf, real3 d, __globa
                 real ca = -dot(ld3(lt->dir), L);
                 if (ca < (real)lt->spot[0]) continue;
                 real e = (real)lt->spot[1];
-                I *= e == 0 ? R(1) : pow(fmax(ca, R(0)), e);
+                I *= e == 0 ? R(1) : ca > 0 ? pow_pos(ca, e) : R(0);
             }
 #endif
         }
@@ -152,7 +159,7 @@ static real3 shade_local(const scene_t *S, const surface_t *sf, real3 d, __globa
             front += ci * ndl;
             real3 Rr = R(2) * ndl * sf->N - L;
             real rv = dot(Rr, V);
-            spec += ci * (shine == 0 ? R(1) : (rv > 0 ? pow(rv, shine) : R(0)));
+            spec += ci * (shine == 0 ? R(1) : (rv > 0 ? pow_pos(rv, shine) : R(0)));
         } else {
             back += ch * I * (-ndl);
         }
