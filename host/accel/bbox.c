@@ -26,10 +26,10 @@
 
 #include "accel/build.h"
 
-#define RT_BVH_BINS 16
-#ifndef RT_BVH_WIDTH
+/* SAH bins: 32 gave 1.06x the camera-ray rate of 16 on the 100k-triangle soup
+ * (interleaved runs); 64 no more */
+#define RT_BVH_BINS 32
 #define RT_BVH_WIDTH 8 /* children of a node after the collapse (at most RT_MAX_CHILDREN, kernels/accel.cl) */
-#endif
 
 typedef struct fbox {
     float lo[3], hi[3];
