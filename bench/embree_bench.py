@@ -13,8 +13,9 @@ rtcl.renderer.cast, the kernel rt_cast of kernels/render.cl, which traces camera
 exactly as rt_render does (the same traversal and primitive tests, camera-ray packets
 included). Timed in a child process (the kernel built and the scene uploaded first), the
 whole cast of the image (launches and read-back), median of --repeats; all cores (PoCL's
-default) and one core (taskset -c 0 and POCL_MAX_PTHREAD_COUNT=1; Debian's PoCL 3.1 ignores
-POCL_CPU_MAX_CU_NUM); by default (octree, 16-ray packets) and on all cores also with one ray
+default: the figures of the goal, rt's octree and --accel bbox and Embree taken in 3
+alternating rounds, the median round of each) and one core (taskset -c 0 and
+POCL_MAX_PTHREAD_COUNT=1; Debian's PoCL 3.1 ignores POCL_CPU_MAX_CU_NUM); by default (octree, 16-ray packets) and on all cores also with one ray
 a work-item (RT_PACKET=1) and with --accel bbox. Beside it, the rt binary's full render of
 the same scene at -j 1 -r 0 (camera rays, ambient shading, the image summed and written;
 "render S s" of --stats, warm kernel cache), all cores.
@@ -151,6 +152,17 @@ def run_embree(exe, dumpfile, threads, repeats):
     return out
 
 
+ROUNDS = 3
+
+
+def median_round(results, key):
+    """The round whose key is the median of the rounds' (all rounds kept in "rounds")."""
+    order = sorted(results, key=key)
+    out = dict(order[len(order) // 2])
+    out["rounds"] = [key(r) for r in results]
+    return out
+
+
 def bench(size=(1280, 960), repeats=5, log=print):
     nthreads = os.cpu_count() or 1
     rows = []
@@ -171,17 +183,29 @@ def bench(size=(1280, 960), repeats=5, log=print):
             with Session(str(src), "-z", *map(str, size), "-j", "1", "-r", "0") as s:
                 ns, nt, skipped = dump(s, tmp / "scene.bin")
             row = {"scene": name, "spheres": ns, "triangles": nt, "skipped": skipped, "size": list(size)}
-            row["rt_all"] = run_cast(src, size, {}, repeats)
+            # the all-core figures the goal compares, in ROUNDS alternating rounds (rt octree, rt
+            # bbox, Embree), each round a median of `repeats`: the machine's load drifts over
+            # minutes, so each ratio is of figures taken side by side; the medians over rounds
+            rounds = {"rt_all": [], "rt_all_bbox": [], "embree_all": []}
+            for _ in range(ROUNDS):
+                rounds["rt_all"].append(run_cast(src, size, {}, repeats))
+                rounds["rt_all_bbox"].append(run_cast(src, size, {}, repeats, extra=("--accel", "bbox")))
+                rounds["embree_all"].append(run_embree(exe, tmp / "scene.bin", nthreads, repeats))
+            for k in ("rt_all", "rt_all_bbox"):
+                row[k] = median_round(rounds[k], lambda r: r["mrays"])
+            row["embree_all"] = median_round(rounds["embree_all"],
+                                             lambda e: max(e["single"]["mrays"], e["packet8"]["mrays"]))
             row["rt_1"] = run_cast(src, size, {"POCL_MAX_PTHREAD_COUNT": "1"}, repeats, ("taskset", "-c", "0"))
             row["rt_all_scalar"] = run_cast(src, size, {"RT_PACKET": "1"}, repeats)
-            row["rt_all_bbox"] = run_cast(src, size, {}, repeats, extra=("--accel", "bbox"))
             row["render_all"] = run_rt(src, size, {}, repeats)
             row["rt_hits"] = row["rt_all"]["hits"]
-            row["embree_all"] = run_embree(exe, tmp / "scene.bin", nthreads, repeats)
             row["embree_1"] = run_embree(exe, tmp / "scene.bin", 1, repeats)
             for k in ("all", "1"):
                 e = row[f"embree_{k}"]
                 row[f"ratio_{k}"] = max(e["single"]["mrays"], e["packet8"]["mrays"]) / row[f"rt_{k}"]["mrays"]
+            # rt's best on all cores: the default octree or the bounding-box hierarchy
+            rt_best = max(row["rt_all"]["mrays"], row["rt_all_bbox"]["mrays"])
+            row["ratio_all_best"] = row["ratio_all"] * row["rt_all"]["mrays"] / rt_best
             rows.append(row)
             log(f"embree: {name}: rt {row['rt_all']['mrays']:.2f} Mrays/s ({nthreads} cores), "
                 f"{row['rt_1']['mrays']:.2f} (1); embree {row['embree_all']['packet8']['mrays']:.2f} / "
@@ -193,8 +217,9 @@ def bench(size=(1280, 960), repeats=5, log=print):
 def markdown(rows, nthreads):
     L = [f"| scene | spheres / triangles | rt Mrays/s, 1 core / {nthreads} | rt, {nthreads}: one ray a work-item "
          f"/ --accel bbox | rt render, {nthreads} | Embree single-ray, 1 / {nthreads} | Embree 8-ray packets, "
-         f"1 / {nthreads} | Embree best / rt, 1 core | Embree best / rt, {nthreads} | hits rt / Embree |",
-         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+         f"1 / {nthreads} | Embree best / rt, 1 core | Embree best / rt, {nthreads} | Embree best / rt's best "
+         f"(octree or bbox), {nthreads} | hits rt / Embree |",
+         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
 
     def mr(r, k):
         return f"{r[k]['mrays']:.2f}" if k in r else "-"
@@ -206,7 +231,8 @@ def markdown(rows, nthreads):
                  f"{mr(r, 'render_all')} | "
                  f"{e1['single']['mrays']:.2f} / {ea['single']['mrays']:.2f} | "
                  f"{e1['packet8']['mrays']:.2f} / {ea['packet8']['mrays']:.2f} | {r['ratio_1']:.2f}x | "
-                 f"**{r['ratio_all']:.2f}x** | {r['rt_hits']} / {ea['single']['hits']} |")
+                 f"{r['ratio_all']:.2f}x | **{r.get('ratio_all_best', r['ratio_all']):.2f}x** | "
+                 f"{r['rt_hits']} / {ea['single']['hits']} |")
     return "\n".join(L) + "\n"
 
 

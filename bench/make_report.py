@@ -145,7 +145,8 @@ def pov_section():
           "![rt and POV-Ray](pov_compare.png)", ""]
     unmatched = lambda r: any("not converted" in n for n in r["notes"])  # noqa: E731
     rows = [r for r in d["rows"] if not unmatched(r)]
-    slow = [r for r in rows if r["ratio"] < 1]
+    best = lambda r: r.get("ratio_best", r["ratio"])  # noqa: E731  rt's faster structure
+    slow = [r for r in rows if best(r) < 1]
     skip = [r["scene"] for r in d["rows"] if unmatched(r)]
     if skip:
         L.append(f"Not matched, so left out of the goal: {', '.join(skip)} (features POV-Ray was not given: "
@@ -153,13 +154,23 @@ def pov_section():
         L.append("")
     if slow:
         L.append("**Goal (rt faster than POV-Ray on every scene at matched settings): missed** on "
-                 + ", ".join(f"{r['scene']} (rt takes {1 / r['ratio']:.2f}x POV-Ray's time)" for r in slow)
+                 + ", ".join(f"{r['scene']} (rt takes {1 / best(r):.2f}x POV-Ray's time)" for r in slow)
                  + f"; met on {len(rows) - len(slow)} of {len(rows)}"
-                 + (f" ({', '.join(r['scene'] for r in rows if r['ratio'] >= 1)})" if len(rows) > len(slow) else "")
+                 + (f" ({', '.join(r['scene'] for r in rows if best(r) >= 1)})" if len(rows) > len(slow) else "")
                  + ". Differences within about 10% are inside this shared machine's timing noise.")
     else:
         L.append(f"**Goal (rt faster than POV-Ray on every scene): met** on all {len(rows)} matched scenes "
-                 f"(POV-Ray / rt from {min(r['ratio'] for r in rows):.2f} to {max(r['ratio'] for r in rows):.2f}).")
+                 f"with rt's faster structure (POV-Ray / rt from {min(best(r) for r in rows):.2f} to "
+                 f"{max(best(r) for r in rows):.2f}).")
+    if rows and "ratio_bbox" in rows[0]:
+        fast = [r for r in rows if r["ratio"] >= 1]
+        L[-1] += (f" With the default octree rt is faster on {len(fast)} of {len(rows)}"
+                  + (f" ({', '.join(r['scene'] for r in fast)})" if fast else "") + "; `--accel bbox` renders "
+                  f"these scenes {min(r['rt_render_s'] / r['rt_bbox_render_s'] for r in rows):.2f}x to "
+                  f"{max(r['rt_render_s'] / r['rt_bbox_render_s'] for r in rows):.2f}x as fast as the octree: "
+                  "the octree keeps a scene of a few large primitives in one leaf (glass: every ray tests all "
+                  "seven) or copies them into many cells, where the hierarchy's fitted boxes let a ray skip "
+                  "them; the octree stays the default, as extensions.md has it.")
     L += ["", "FLIP is small where the models agree; the larger values are glass (POV-Ray's filtered "
           "shadows and refraction differ from rt's in the details listed in to_pov.py).", ""]
     return L
@@ -175,12 +186,15 @@ def embree_section():
     doc = (HERE / "embree_bench.py").read_text().split('"""')[1]
     L += [" ".join(par.split()) + "\n" for par in doc.split("\n\n")[2:]]
     L += [markdown(d["rows"], d["threads"])]
-    worst = max(r["ratio_all"] for r in d["rows"])
-    best = min(r["ratio_all"] for r in d["rows"])
+    rb = lambda r: r.get("ratio_all_best", r["ratio_all"])  # noqa: E731  against rt's faster structure
+    worst = max(rb(r) for r in d["rows"])
+    best = min(rb(r) for r in d["rows"])
     ok = worst <= 2
     L += [f"**Goal (primary rays within 2x of Embree on all threads): {'met' if ok else 'missed'}**: "
-          f"Embree's best mode is {best:.1f}x to {worst:.1f}x rt's rate on {d['threads']} threads"
-          + ("" if ok else f", so rt misses by {worst / 2:.1f}x at worst") + ". The hit counts agree "
+          f"Embree's best mode is {best:.2f}x to {worst:.2f}x rt's rate on {d['threads']} threads with rt's "
+          f"faster structure (the default octree: {min(r['ratio_all'] for r in d['rows']):.2f}x to "
+          f"{max(r['ratio_all'] for r in d['rows']):.2f}x)"
+          + ("" if ok else f", so rt misses by {worst / 2:.2f}x at worst") + ". The hit counts agree "
           "(to a pixel).", ""]
     rows = [r for r in d["rows"] if "rt_all_scalar" in r and "rt_all_bbox" in r]
     if rows:
@@ -192,7 +206,7 @@ def embree_section():
             return max(r["embree_all"]["single"]["mrays"], r["embree_all"]["packet8"]["mrays"])
 
         many = [r for r in rows if r["spheres"] + r["triangles"] > 1]
-        missed = [r for r in d["rows"] if r["ratio_all"] > 2]
+        missed = [r for r in d["rows"] if rb(r) > 2]
         soup = [r for r in missed if r["triangles"] > 1]
         L += [f"rt traces camera rays in packets of 16 (a work-item takes a 4 x 4 tile of a run of the "
               f"launch order; kernels/packet.cl: node boxes slab-tested and untransformed spheres and "
@@ -215,16 +229,22 @@ def embree_section():
               "masks tested with an OR tree (PoCL compiles any() to a branch a lane: 1.2x to 1.4x by "
               "itself); packets of 16 rays in 4 x 4 tiles (the launch order's runs are strips of 128 x 4 "
               "pixels in such tiles: 1.2x to 1.3x the rate of 8 in a row); and an octree split rule that "
-              "prices a child's box test at one primitive test (was half: half the nodes, 1.1x to 1.2x). "
+              "prices a child's box test at one primitive test (was half: half the nodes, 1.1x to 1.2x); "
+              "the bounding-box hierarchy collapsed from a binary tree to 8 children a node (1.3x to 1.4x "
+              "on the triangle soup, whose rays mostly miss, one in ten hits: its time is box tests, and the "
+              "octree copies each of its triangles into about two cells). "
               "Tried and measured no better here (interleaved A/B runs in one process): children visited in "
               "octant order instead of sorted, children sorted by index, a packet mailbox for the octree's "
-              "repeated references, a depth-first node numbering, prefetching, a node cost of 2."
-              + (" Missed on " + ", ".join(f"{r['scene']} ({r['ratio_all']:.2f}x)" for r in missed) + "."
+              "repeated references, a depth-first node numbering, prefetching, a node cost of 2, 64 SAH bins "
+              "instead of 32, asking for 512-bit vectors (min_vector_width: PoCL already uses them for the "
+              "packets here), the 16-lane mask OR-ed element by element (0.86x), one reduction a child "
+              "instead of two (the entry key's minimum standing for the any-lane test: 0.95x), and culling "
+              "a node's children for the whole packet by interval arithmetic over its frustum before the "
+              "lane tests (children's boxes gathered in the kernel: within noise)."
+              + (" Missed on " + ", ".join(f"{r['scene']} ({rb(r):.2f}x)" for r in missed) + "."
                  if missed else "")
-              + (" The triangle soup's rays mostly miss (one in ten hits), so its time is the traversal of "
-                 "the octree's boxes (skipping the leaf tests saves only 16%, measured by hand); closing that "
-                 "gap needs wider nodes tested as SoA vectors and smaller nodes (Embree's BVH4/8 with "
-                 "quantised boxes), which rt does not have." if soup else ""), ""]
+              + (" Closing the rest on the soup needs smaller (quantised) nodes whose child boxes are tested "
+                 "as SoA vectors, as Embree's BVH8, which rt does not have." if soup else ""), ""]
     return L
 
 

@@ -14,8 +14,10 @@ shadow rays through filter pigments by default); depth -r N is POV-Ray's
 max_trace_level N + 1.
 
 Times: POV-Ray's "Trace Time" (its parse and bounding time are apart and small) and rt's
-render seconds (librt in this process, kernel launches only, warm kernel cache); --runs
-alternating runs (POV-Ray, rt, POV-Ray, rt, ...), medians. Image difference: mean FLIP of
+render seconds (librt in this process, kernel launches only, warm kernel cache), with the
+default octree and with --accel bbox (rt's faster structure here: the octree puts a scene of a
+few large primitives in one leaf, or copies them into many); --runs alternating runs (POV-Ray,
+rt, rt --accel bbox, POV-Ray, ...), medians. Image difference: mean FLIP of
 the two 8-bit images (both linear, no gamma: POV-Ray writes with File_Gamma=1).
 """
 import argparse
@@ -84,19 +86,24 @@ def bench(runs=5, threads=None, log=print, keep=None):
             pov.write_text(text)
             png = tmp / f"{name}.png"
             s = Session(str(scene), *opts)
+            sb = Session(str(scene), *opts, "--accel", "bbox")
             try:
                 img, st = s.render_native()  # warm-up: builds (or loads) the kernel
-                pt, rt_t = [], []
+                sb.render_native()
+                pt, rt_t, rtb_t = [], [], []
                 spp = None
                 for _ in range(runs):
                     t, spp = run_pov(pov, png, W, H, threads)
                     pt.append(t)
                     img, st = s.render_native()
                     rt_t.append(st.render_seconds)
+                    _, stb = sb.render_native()
+                    rtb_t.append(stb.render_seconds)
                 rays = st.rays
                 camera = st.camera_rays
             finally:
                 s.close()
+                sb.close()
             pov_img = np.asarray(Image.open(png).convert("RGB"), np.float32) / 255
             rt8 = to_8bit(img).astype(np.float32) / 255
             flip = flip_of(pov_img, rt8)  # flip_of quantises again: both are exact 8-bit already
@@ -105,14 +112,19 @@ def bench(runs=5, threads=None, log=print, keep=None):
                    "pov_runs": pt, "rt_runs": rt_t, "pov_samples_per_pixel": spp, "rt_samples_per_pixel": JITTER,
                    "rt_rays": rays, "rt_camera_rays": camera, "flip": flip,
                    "mean_abs_8bit": float(np.mean(np.abs(pov_img - rt8))), "notes": notes}
+            row["rt_bbox_render_s"] = statistics.median(rtb_t)
+            row["rt_bbox_runs"] = rtb_t
             row["ratio"] = row["pov_trace_s"] / row["rt_render_s"]
+            row["ratio_bbox"] = row["pov_trace_s"] / row["rt_bbox_render_s"]
+            row["ratio_best"] = max(row["ratio"], row["ratio_bbox"])
             rows.append(row)
             pairs.append((name, (rt8 * 255).astype(np.uint8), (pov_img * 255).astype(np.uint8)))
             if keep:
                 pathlib.Path(keep).mkdir(parents=True, exist_ok=True)
                 shutil.copy(pov, pathlib.Path(keep) / pov.name)
-            log(f"pov: {name}: POV-Ray {row['pov_trace_s']:.3f} s, rt {row['rt_render_s']:.3f} s, "
-                f"ratio {row['ratio']:.2f}, FLIP {flip:.3f}")
+            log(f"pov: {name}: POV-Ray {row['pov_trace_s']:.3f} s, rt {row['rt_render_s']:.3f} s "
+                f"(--accel bbox {row['rt_bbox_render_s']:.3f} s), ratio {row['ratio']:.2f} / "
+                f"{row['ratio_bbox']:.2f}, FLIP {flip:.3f}")
     return rows, pairs, threads
 
 
@@ -140,14 +152,15 @@ def montage(pairs, path, width=240):
 
 
 def markdown(rows, threads):
-    L = [f"| scene | size, -r | spp rt / POV-Ray | POV-Ray trace (s, {threads} threads) | rt render (s) "
-         "| POV-Ray / rt | FLIP | notes |",
+    L = [f"| scene | size, -r | spp rt / POV-Ray | POV-Ray trace (s, {threads} threads) | rt render (s), "
+         "octree / --accel bbox | POV-Ray / rt, octree / bbox | FLIP | notes |",
          "|---|---|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         notes = "; ".join(n for n in r["notes"] if not n.startswith("rt: ")) or "-"
+        bb = (f" / {r['rt_bbox_render_s']:.3f}", f" / **{r['ratio_bbox']:.2f}**") if "ratio_bbox" in r else ("", "")
         L.append(f"| {r['scene']} | {r['width']}x{r['height']}, {r['depth']} | {r['rt_samples_per_pixel']} / "
-                 f"{r['pov_samples_per_pixel']:.2f} | {r['pov_trace_s']:.3f} | {r['rt_render_s']:.3f} | "
-                 f"**{r['ratio']:.2f}** | {r['flip']:.3f} | {notes} |")
+                 f"{r['pov_samples_per_pixel']:.2f} | {r['pov_trace_s']:.3f} | {r['rt_render_s']:.3f}{bb[0]} | "
+                 f"{r['ratio']:.2f}{bb[1]} | {r['flip']:.3f} | {notes} |")
     return "\n".join(L) + "\n"
 
 
