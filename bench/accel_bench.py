@@ -303,8 +303,8 @@ def main():
         extra = ["--octree-depth", defaults[0], "--octree-leaf", defaults[1]]
     else:
         usage = subprocess.run([str(RT), "--help"], capture_output=True, text=True).stdout
-        defaults = (int(re.search(r"octree maximum depth[^(]*\(default (\d+)\)", usage)[1]),
-                    int(re.search(r"octree leaf size \(default (\d+)\)", usage)[1]))
+        defaults = (int(re.search(r"--octree-depth N[^(]*\(default (\d+)\)", usage)[1]),
+                    int(re.search(r"--octree-leaf N[^(]*\(default (\d+)\)", usage)[1]))
     data["defaults"] = list(defaults)
     results = []
     for gen in a.gens:
