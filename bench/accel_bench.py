@@ -147,11 +147,14 @@ def sweep(work, depths, leaves, n, timeout, repeat):
             rows.append(row)
             print(f"  sweep depth {d:2d} leaf {leaf:2d}: render cpu gm {row['render_gm']:.3f} s, "
                   f"tests gm {row['tests_gm']:.2f}, bytes gm {row['bytes_gm'] / 1e6:.1f} MB", flush=True)
-    # fastest; within 5% of the fastest, the smallest
+    return rows, rule_choice(rows)
+
+
+def rule_choice(rows):
+    """The sweep's rule: the fastest; within 5% of the fastest, the smallest."""
     fastest = min(r["render_gm"] for r in rows)
     near = [r for r in rows if r["render_gm"] <= 1.05 * fastest]
-    choice = min(near, key=lambda r: (r["bytes_gm"], r["render_gm"]))
-    return rows, choice
+    return min(near, key=lambda r: (r["bytes_gm"], r["render_gm"]))
 
 
 def fmt_t(x):
@@ -215,24 +218,26 @@ def report(data, path):
     if data.get("sweep"):
         L.append(f"## Choosing the defaults (octree, N = {data['sweep_n']:,})\n")
         L.append("Render CPU seconds, primitive tests per ray and megabytes (nodes + references) for each "
-                 "generator, and their geometric means. Chosen: the fastest by geometric mean, or within 5% of "
-                 "it the one with the least memory.\n")
+                 "generator, and their geometric means. The rule: the fastest by geometric mean, or within 5% "
+                 "of it the one with the least memory.\n")
         L.append("| depth | leaf | " + " | ".join(f"{g} cpu s / tests / MB" for g in GENS)
                  + " | gm cpu s | gm tests | gm MB |")
         L.append("|---|---|" + "---|" * (len(GENS) + 3))
+        rule = rule_choice(data["sweep"])
         for r in data["sweep"]:
             cells = []
             for g in GENS:
                 x = r["by_gen"][g]
                 cells.append("error" if "error" in x else
                              f"{x['render_cpu_s']:.3f} / {x['tests_mean']:.2f} / {x['bytes'] / 1e6:.1f}")
-            mark = " **(chosen)**" if (r["depth"], r["leaf"]) == tuple(data["defaults"]) else ""
+            mark = (" **(main table)**" if (r["depth"], r["leaf"]) == tuple(data["defaults"]) else "") + \
+                (" (the rule's pick)" if r is rule and (r["depth"], r["leaf"]) != tuple(data["defaults"]) else "")
             L.append(f"| {r['depth']} | {r['leaf']}{mark} | " + " | ".join(cells)
                      + f" | {r['render_gm']:.3f} | {r['tests_gm']:.2f} | {r['bytes_gm'] / 1e6:.1f} |")
         L.append("")
     L.append("## Results\n")
     L.append("parse = load + link + pack; build = acceleration build; bytes = nodes (48 B each) + leaf "
-             "references (4 B each); B/prim = bytes / N; RSS = peak resident set of the whole rt process "
+             "references (48 B each: the primitive id and, for a plain sphere or triangle, a copy of its geometry); B/prim = bytes / N; RSS = peak resident set of the whole rt process "
              "(scene model, packed arrays, OpenCL buffers and PoCL included; the smallest over the repeats, so a "
              "run with a cached kernel: a cold kernel build adds about 150 MB of the compiler's).\n")
     for gen in GENS:
