@@ -64,10 +64,13 @@ t1=$(date +%s)
 n=0
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-while IFS= read -r -d '' scene; do
-  # as tests/test_external_scenes.py renders them: depth 2, bump maps on
+# as tests/test_external_scenes.py renders them: depth 2, bump maps on; sets rc
+render_scene() {
   rc=0
-  "$B/rt" -I -Q -s "$scene" -d "$tmp/o.pfm" -z 24 18 -r 2 -b 2>"$tmp/err" || rc=$?
+  "$B/rt" -I -Q -s "$1" -d "$tmp/o.pfm" -z 24 18 -r 2 -b 2>"$tmp/err" || rc=$?
+}
+while IFS= read -r -d '' scene; do
+  render_scene "$scene"
   if [ "$rc" != 0 ] && lsan_broke; then
     # LeakSanitizer's own failure at exit (its tracer could not stop the
     # process's threads: google/sanitizers#723), a report of no finding:
@@ -75,8 +78,7 @@ while IFS= read -r -d '' scene; do
     for f in "$REPORTS"/*; do echo "---- $f"; cat "$f"; done >&2
     echo "sanitize: LeakSanitizer failed on its own at exit on $scene; once more" >&2
     rm -f "$REPORTS"/*
-    rc=0
-    "$B/rt" -I -Q -s "$scene" -d "$tmp/o.pfm" -z 24 18 -r 2 -b 2>"$tmp/err" || rc=$?
+    render_scene "$scene"
   fi
   if [ "$rc" != 0 ]; then
     # a sanitizer writes to its log file, not stderr: show both
