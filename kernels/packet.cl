@@ -42,6 +42,14 @@
 #error "RT_PACKET is for float kernels"
 #endif
 
+/* Lane vectors wider than the CPU's registers (float16 without AVX-512) are
+ * split by the compiler; clang warns that their calling convention differs
+ * (-Wpsabi) once per use, which PoCL prints on stderr on a cold build. They
+ * never cross a binary boundary, so the warning does not apply. */
+#ifdef __clang__
+#pragma clang diagnostic ignored "-Wpsabi"
+#endif
+
 #if RT_PACKET == 4
 typedef float4 lanef;
 typedef int4 lanei;
