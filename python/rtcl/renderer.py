@@ -14,7 +14,7 @@ import pyopencl as cl
 from ._lib import lib
 from .session import Session
 
-LOCAL_SIZE = 16  # pixels a work-group in the rt binary (host/api/session.c RT_LOCAL_SIZE)
+LOCAL_SIZE = 16  # pixels a work-group in the rt binary (host/cl/launch.c RT_LOCAL_SIZE)
 STATS_PER_ROW = 8  # counters a row (kernels/layout.h RT_STAT_*)
 
 _programs = {}

@@ -1,0 +1,425 @@
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "cl/launch.h"
+#include "layout.h"
+
+/* Launch sizing (rt_launch_render): a launch traces a tile of pixels for a
+ * range of their samples. It aims at RT_TARGET_LAUNCH_S seconds, so
+ * progress stays live, Ctrl-C answers fast and no kernel runs long enough to
+ * trip a GPU watchdog. The first launch traces RT_FIRST_LAUNCH pixel-samples;
+ * each next one is sized from the seconds per pixel-sample just measured,
+ * growing at most 2x. That estimate holds because a launch's pixels are runs
+ * spread evenly over the image (the launch order, kernels/render.cl), so
+ * every launch sees the image's mix of sky and costly geometry; and because
+ * a tile too costly for one launch is split into sample passes, one tile
+ * of RT_GRAIN pixels at one sample a pixel is the smallest launch. */
+#define RT_MAX_TILE (1 << 16)
+#define RT_FIRST_LAUNCH 4096
+/* A tile has at least this many pixels while the budget allows one sample
+ * of each: costly pixels get sample passes over a wider tile rather than a
+ * narrow tile of every sample, so a launch has enough work-groups to keep
+ * every core of the device busy to its end. */
+#define RT_MIN_TILE 1024
+#define RT_TARGET_LAUNCH_S 0.25
+/* Tiles are multiples of RT_GRAIN launch indices: one camera-ray packet
+ * (kernels/render.cl), however long the runs of the launch order are. */
+#define RT_GRAIN 16
+/* Pixels a work-group: one packet on a CPU device (a work-item a packet,
+ * kernels/render.cl), 16 work-items of a pixel each on a GPU. A CPU device
+ * runs a work-group on one core, so small groups keep the cores busy to the
+ * end of a launch; with 64 pixels (8 packets of costly pixels) a core often
+ * sat idle while the other finished the launch's last group. */
+#define RT_LOCAL_SIZE 16
+
+#define RT_LAUNCH_MAX_BUFS 32
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* CPU seconds of the whole process (every thread: PoCL's workers too) */
+static double cpu_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static long gcd_long(long a, long b)
+{
+    while (b) {
+        long t = a % b;
+        a = b;
+        b = t;
+    }
+    return a;
+}
+
+/* Strips of the launch order (kernels/render.cl) in a width x height image. */
+static long launch_strips(long width, long height)
+{
+    return ((width + RT_STRIP_W - 1) / RT_STRIP_W) * ((height + RT_STRIP_H - 1) / RT_STRIP_H);
+}
+
+/* The launch order's run stride (kernels/render.cl): the integer nearest
+ * nstrips / golden ratio that is coprime to nstrips, so q -> q * stride mod
+ * nstrips is a permutation and consecutive runs land far apart, evenly (the
+ * golden ratio's multiples mod 1 are the most even sequence there is). */
+long rt_launch_stride(long width, long height)
+{
+    long nruns = launch_strips(width, height);
+    if (nruns <= 2) return 1;
+    long st = (long)floor(0.6180339887498949 * (double)nruns + 0.5);
+    while (gcd_long(st, nruns) != 1) st++;
+    return st;
+}
+
+long rt_launch_count(long width, long height, long stride)
+{
+    return stride == 0 ? width * height : launch_strips(width, height) * RT_RUN;
+}
+
+/* The corner of the strip that launch index q's run covers (stride >= 1). */
+static void run_corner(long q, long width, long height, long stride, long *x0, long *y0)
+{
+    long sw = (width + RT_STRIP_W - 1) / RT_STRIP_W;
+    long seg = (q / RT_RUN) * stride % launch_strips(width, height);
+    *x0 = seg % sw * RT_STRIP_W, *y0 = seg / sw * RT_STRIP_H;
+}
+
+long rt_launch_pixel(long q, long width, long height, long stride)
+{
+    long x, y;
+    if (stride == 0) {
+        x = q % width, y = q / width;
+    } else {
+        run_corner(q, width, height, stride, &x, &y);
+        x += RT_RUN_X(q % RT_RUN), y += RT_RUN_Y(q % RT_RUN);
+    }
+    return x < width && y < height && q >= 0 ? y * width + x : -1;
+}
+
+long rt_stats_rows(long first, long n, int packet)
+{
+    if (packet < 1) packet = 1;
+    return n > 0 ? (first + n - 1) / packet - first / packet + 1 : 0;
+}
+
+/* The fixed-point unit of a render of nsamples samples a pixel is
+ * 2^-rt_fix_bits(nsamples) (kernels/render.cl fix_bits). */
+int rt_fix_bits(int nsamples)
+{
+    int lg = 0;
+    while (lg < 31 && (1 << lg) < nsamples) lg++;
+    return lg > 10 ? 42 - lg : 32;
+}
+
+/* The pixel value from a fixed-point sample sum (kernels/render.cl). Python
+ * (rtcl) does the very same two double operations. */
+float rt_fix_mean(int64_t sum, int nsamples)
+{
+    return (float)(ldexp((double)sum, -rt_fix_bits(nsamples)) / (double)nsamples);
+}
+
+/* rt_fix_mean of n sums: the same two operations (the scale is a power of two). */
+void rt_fix_means(const int64_t *sum, long n, int nsamples, float *out)
+{
+    double unit = ldexp(1.0, -rt_fix_bits(nsamples)), ns = (double)nsamples;
+    for (long i = 0; i < n; i++) out[i] = (float)((double)sum[i] * unit / ns);
+}
+
+/* Two launches are in flight at once (double buffering): while the device
+ * traces one, the host adds up the one before, so the device never waits
+ * for the host. Each slot has its own output buffers, allocated in host
+ * memory and mapped to read them (no copy on a CPU device); a slot is
+ * unmapped before its next launch is enqueued. */
+typedef struct launch_state {
+    cl_mem bufs[RT_LAUNCH_MAX_BUFS];
+    cl_mem out[2], stats[2];
+    cl_event done[2]; /* the slot's map of its stats, the last of its launch */
+    const cl_long *host_out[2]; /* the slot's maps while it is being added up */
+    const cl_uint *host_stats[2];
+    cl_long *acc; /* a tile's sums over its sample passes */
+} launch_state;
+
+/* One launch: launch indices [first, first + n) (a tile), samples [sf, sf + k). */
+typedef struct launch_job {
+    long first, n;
+    int sf, k;
+    double enqueued;
+} launch_job;
+
+static void release(launch_state *L, cl_command_queue q)
+{
+    if (q) clFinish(q); /* nothing in flight uses what is freed */
+    for (int i = 0; i < 2; i++) {
+        if (q && L->host_out[i]) clEnqueueUnmapMemObject(q, L->out[i], (void *)L->host_out[i], 0, NULL, NULL);
+        if (q && L->host_stats[i]) clEnqueueUnmapMemObject(q, L->stats[i], (void *)L->host_stats[i], 0, NULL, NULL);
+    }
+    if (q) clFinish(q);
+    for (int i = 0; i < RT_LAUNCH_MAX_BUFS; i++)
+        if (L->bufs[i]) clReleaseMemObject(L->bufs[i]);
+    for (int i = 0; i < 2; i++) {
+        if (L->out[i]) clReleaseMemObject(L->out[i]);
+        if (L->stats[i]) clReleaseMemObject(L->stats[i]);
+        if (L->done[i]) clReleaseEvent(L->done[i]);
+    }
+    free(L->acc);
+}
+
+/* Maps the results of the launch in slot b (n launch indices from first),
+ * after it in the queue; L->done[b] completes when both are readable. */
+static cl_int map_results(launch_state *L, cl_command_queue q, int b, long first, long n, int packet)
+{
+    cl_int e;
+    void *o = clEnqueueMapBuffer(q, L->out[b], CL_FALSE, CL_MAP_READ, 0, sizeof(cl_long) * 3 * (size_t)n, 0, NULL,
+                                 NULL, &e);
+    if (e != CL_SUCCESS) return e;
+    L->host_out[b] = o;
+    size_t rows = (size_t)rt_stats_rows(first, n, packet);
+    void *st = clEnqueueMapBuffer(q, L->stats[b], CL_FALSE, CL_MAP_READ, 0, sizeof(cl_uint) * RT_STATS_PER_ROW * rows,
+                                  0, NULL, &L->done[b], &e);
+    if (e != CL_SUCCESS) return e;
+    L->host_stats[b] = st;
+    return CL_SUCCESS;
+}
+
+static cl_int unmap_results(launch_state *L, cl_command_queue q, int b)
+{
+    cl_int e = clEnqueueUnmapMemObject(q, L->out[b], (void *)L->host_out[b], 0, NULL, NULL);
+    L->host_out[b] = NULL;
+    cl_int e2 = clEnqueueUnmapMemObject(q, L->stats[b], (void *)L->host_stats[b], 0, NULL, NULL);
+    L->host_stats[b] = NULL;
+    return e != CL_SUCCESS ? e : e2;
+}
+
+/* Test hook (tests/test_hardening.py): RT_TEST_FAULT=launch makes every
+ * launch fail as a device out of resources does. */
+static cl_int launch_fault(void)
+{
+    const char *f = getenv("RT_TEST_FAULT");
+    return f && strcmp(f, "launch") == 0 ? CL_OUT_OF_RESOURCES : CL_SUCCESS;
+}
+
+#define CL_CHECK(call, what)                                                                                     \
+    do {                                                                                                         \
+        cl_int e_ = (call);                                                                                      \
+        if (e_ != CL_SUCCESS) {                                                                                  \
+            snprintf(err, errlen, "%s failed: %s", what, rt_cl_error_name(e_));                                 \
+            goto fail;                                                                                           \
+        }                                                                                                        \
+    } while (0)
+
+int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *cfg, float *rgb, rt_launch_stats *stats,
+                     char *err, size_t errlen)
+{
+    memset(stats, 0, sizeof *stats);
+    rt_cl cl = *clp;
+    rt_cl_program prog = *progp;
+    int packet = cfg->packet;
+    const int NBUF = cfg->nbufs;
+    if (NBUF > RT_LAUNCH_MAX_BUFS) {
+        snprintf(err, errlen, "too many kernel buffers");
+        return 1;
+    }
+    launch_state L;
+    memset(&L, 0, sizeof L);
+    long W = cfg->width, H = cfg->height, total = W * H;
+    long stride = cfg->row_order ? 0 : rt_launch_stride(W, H);
+    long nq = rt_launch_count(W, H, stride);        /* launch indices */
+    long cap = nq < RT_MAX_TILE ? nq : RT_MAX_TILE; /* RT_MAX_TILE is a multiple of RT_GRAIN and RT_LOCAL_SIZE */
+    cl_int e;
+    size_t total_bytes = 0;
+    for (int i = 0; i < NBUF; i++) {
+        const void *data = cfg->bufs[i].data;
+        size_t bytes = cfg->bufs[i].bytes;
+        total_bytes += bytes;
+        if (bytes > cl.max_alloc) {
+            snprintf(err, errlen, "scene buffer '%s' needs %zu bytes, more than the device's largest allocation (%llu)",
+                     cfg->bufs[i].name, bytes, (unsigned long long)cl.max_alloc);
+            goto fail;
+        }
+        L.bufs[i] = clCreateBuffer(cl.ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, bytes, (void *)data, &e);
+        CL_CHECK(e, "clCreateBuffer (scene)");
+    }
+    if (total_bytes > cl.global_mem) {
+        snprintf(err, errlen, "the scene needs %zu bytes, more than the device's memory (%llu)", total_bytes,
+                 (unsigned long long)cl.global_mem);
+        goto fail;
+    }
+    for (int i = 0; i < 2; i++) {
+        cl_mem_flags f = CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR;
+        L.out[i] = clCreateBuffer(cl.ctx, f, sizeof(cl_long) * 3 * (size_t)cap, NULL, &e);
+        CL_CHECK(e, "clCreateBuffer (image)");
+        /* a tile of cap indices from any first spans at most cap / packet + 2 blocks */
+        size_t rows = (size_t)cap / (size_t)packet + 2;
+        L.stats[i] = clCreateBuffer(cl.ctx, f, sizeof(cl_uint) * RT_STATS_PER_ROW * rows, NULL, &e);
+        CL_CHECK(e, "clCreateBuffer (stats)");
+    }
+    L.acc = malloc(sizeof(cl_long) * 3 * (size_t)cap);
+    if (!L.acc) {
+        snprintf(err, errlen, "out of memory");
+        goto fail;
+    }
+    for (int i = 0; i < NBUF; i++) CL_CHECK(clSetKernelArg(prog.kernel, (cl_uint)i, sizeof(cl_mem), &L.bufs[i]), "clSetKernelArg");
+    int nsamples = cfg->nsamples;
+
+    double t0 = now(), c0 = cpu_now();
+    memset(rgb, 0, sizeof(float) * 3 * (size_t)total); /* a pixel stays black until its tile is done */
+    cl_int cl_stride = (cl_int)stride;
+    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 4, sizeof cl_stride, &cl_stride), "clSetKernelArg");
+    int fixed = cfg->tile > 0; /* a set tile: one launch a tile, every sample (tests) */
+    /* RT_TEST_LAUNCH_SAMPLES (a test hook) caps the pixel-samples of a launch */
+    const char *hook = getenv("RT_TEST_LAUNCH_SAMPLES");
+    double budget_cap = hook && atof(hook) >= 1 ? atof(hook) : HUGE_VAL;
+    double budget = RT_FIRST_LAUNCH < budget_cap ? RT_FIRST_LAUNCH : budget_cap; /* pixel-samples a launch */
+    long issue_first = 0, issue_n = 0; /* the tile being issued */
+    int issue_sf = 0;                  /* its next sample pass */
+    long done = 0;                     /* launch indices of finished tiles */
+    long pixels_done = 0;              /* their pixels */
+    launch_job job[2];
+    int slot = 0, pending = 0; /* job[slot] is the oldest in flight; pending: how many are */
+    double last_done = t0;
+    for (;;) {
+        /* keep two launches in flight: plan and enqueue the next one */
+        while (pending < 2 && issue_first < nq) {
+            if (cfg->stop && *cfg->stop) {
+                stats->interrupted = 1; /* what is in flight finishes; an unfinished tile is dropped */
+                break;
+            }
+            launch_job *jb = &job[(slot + pending) % 2];
+            if (issue_sf == 0) {
+                /* a new tile: as many pixels as the budget allows at every
+                 * sample, at least RT_MIN_TILE (or what the budget allows at
+                 * one sample, at least one run); too costly a tile gets sample
+                 * passes */
+                double want = budget / nsamples;
+                if (want < RT_MIN_TILE) want = budget < RT_MIN_TILE ? budget : RT_MIN_TILE;
+                issue_n = fixed ? cfg->tile : want < RT_GRAIN ? RT_GRAIN : (long)want / RT_GRAIN * RT_GRAIN;
+                if (issue_n > cap) issue_n = cap;
+                if (issue_n > nq - issue_first) issue_n = nq - issue_first;
+            }
+            int k = nsamples - issue_sf;
+            if (!fixed && budget / (double)issue_n < k) {
+                /* sample passes of at most the budget, the rest split evenly */
+                int kmax = budget / (double)issue_n < 1 ? 1 : (int)(budget / (double)issue_n);
+                int passes = (k + kmax - 1) / kmax;
+                k = (k + passes - 1) / passes;
+            }
+            jb->first = issue_first, jb->n = issue_n, jb->sf = issue_sf, jb->k = k;
+            issue_sf += k;
+            if (issue_sf >= nsamples) issue_first += issue_n, issue_sf = 0;
+            int b = (slot + pending) % 2;
+            cl_int first = (cl_int)jb->first, count = (cl_int)jb->n, csf = jb->sf, ck = jb->k;
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF, sizeof first, &first), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 1, sizeof count, &count), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 2, sizeof csf, &csf), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 3, sizeof ck, &ck), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 5, sizeof(cl_mem), &L.out[b]), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 6, sizeof(cl_mem), &L.stats[b]), "clSetKernelArg");
+            size_t local = RT_LOCAL_SIZE / packet; /* work-items: a block of packet pixels each */
+            size_t items = (size_t)rt_stats_rows(jb->first, jb->n, packet);
+            size_t global = (items + local - 1) / local * local;
+            cl_int fault = launch_fault();
+            CL_CHECK(fault ? fault
+                           : clEnqueueNDRangeKernel(cl.queue, prog.kernel, 1, NULL, &global, &local, 0, NULL, NULL),
+                     "clEnqueueNDRangeKernel (rt_render)");
+            CL_CHECK(map_results(&L, cl.queue, b, jb->first, jb->n, packet), "clEnqueueMapBuffer (results)");
+            CL_CHECK(clFlush(cl.queue), "clFlush");
+            jb->enqueued = now();
+            pending++;
+        }
+        if (pending == 0) break;
+        /* the oldest launch: wait for it, then add it up while the next one runs */
+        launch_job *jb = &job[slot];
+        CL_CHECK(clWaitForEvents(1, &L.done[slot]), "clWaitForEvents (rt_render)");
+        clReleaseEvent(L.done[slot]);
+        L.done[slot] = NULL;
+        double t = now();
+        double dt = t - (jb->enqueued > last_done ? jb->enqueued : last_done); /* the device's time on it */
+        last_done = t;
+        long n = jb->n;
+        const cl_long *o = L.host_out[slot];
+        int whole = jb->sf == 0 && jb->k >= nsamples; /* every sample of the tile in this one launch */
+        if (!whole) {
+            if (jb->sf == 0) memset(L.acc, 0, sizeof(cl_long) * 3 * (size_t)n);
+            for (long i = 0; i < 3 * n; i++) L.acc[i] += o[i];
+        }
+        /* the counters: integer sums and maxima of each, a row at a time (a
+         * loop the compiler vectorises; it runs while the device traces) */
+        uint64_t sum[RT_STATS_PER_ROW] = {0};
+        cl_uint most[RT_STATS_PER_ROW] = {0};
+        const cl_uint *r = L.host_stats[slot];
+        long rows = rt_stats_rows(jb->first, n, packet);
+        for (long i = 0; i < rows; i++, r += RT_STATS_PER_ROW)
+            for (int c = 0; c < RT_STATS_PER_ROW; c++) {
+                sum[c] += r[c];
+                most[c] = r[c] > most[c] ? r[c] : most[c];
+            }
+        stats->rays += (double)sum[RT_STAT_RAYS];
+        stats->shadow_rays += (double)sum[RT_STAT_SHADOW_RAYS];
+        stats->node_visits += (double)sum[RT_STAT_NODE_VISITS];
+        stats->prim_tests += (double)sum[RT_STAT_PRIM_TESTS];
+        if (most[RT_STAT_MAX_NODE_VISITS] > stats->max_node_visits) stats->max_node_visits = most[RT_STAT_MAX_NODE_VISITS];
+        if (most[RT_STAT_MAX_PRIM_TESTS] > stats->max_prim_tests) stats->max_prim_tests = most[RT_STAT_MAX_PRIM_TESTS];
+        stats->stack_overflows += (double)sum[RT_STAT_STACK_OVERFLOW];
+        stats->loop_limits += (double)sum[RT_STAT_LOOP_LIMIT];
+        stats->launches++;
+        if (dt > stats->max_launch_seconds) stats->max_launch_seconds = dt;
+        double traced = (double)n * jb->k;
+        if (traced > stats->max_launch_samples) stats->max_launch_samples = traced;
+        if (!fixed && dt > 0) { /* later launches: at the target, the budget growing at most 2x */
+            double want = traced * RT_TARGET_LAUNCH_S / dt;
+            budget = want > 2 * budget ? 2 * budget : want;
+            if (budget > budget_cap) budget = budget_cap;
+            if (budget > (double)cap * nsamples) budget = (double)cap * nsamples; /* the most a launch can take */
+        }
+        if (jb->sf + jb->k >= nsamples) { /* the tile is done */
+            const cl_long *a = whole ? o : L.acc;
+            long q = jb->first, end = jb->first + n;
+            if (stride == 0 && q < total) { /* row-major: consecutive pixels */
+                long len = (end < total ? end : total) - q;
+                rt_fix_means(a, 3 * len, nsamples, rgb + 3 * q);
+                pixels_done += len;
+            }
+            while (stride != 0 && q < end) { /* a run (a strip) at a time */
+                long x0, y0, run_end = (q / RT_RUN + 1) * RT_RUN;
+                run_corner(q, W, H, stride, &x0, &y0);
+                if (run_end > end) run_end = end;
+                for (long len; q < run_end; q += len) { /* a row of a 4 x 4 tile: 4 consecutive pixels */
+                    long x = x0 + RT_RUN_X(q % RT_RUN), y = y0 + RT_RUN_Y(q % RT_RUN);
+                    len = 4 - q % 4;
+                    if (len > run_end - q) len = run_end - q;
+                    long m = len < W - x ? len : W - x; /* the strip's overhang lies outside the image */
+                    if (y >= H || m <= 0) continue;
+                    rt_fix_means(a + 3 * (q - jb->first), 3 * m, nsamples, rgb + 3 * (y * W + x));
+                    pixels_done += m;
+                }
+            }
+            done = jb->first + n;
+            stats->tiles++;
+        }
+        CL_CHECK(unmap_results(&L, cl.queue, slot), "clEnqueueUnmapMemObject (results)");
+        slot ^= 1;
+        pending--;
+        if (cfg->progress) cfg->progress(cfg->user, pixels_done, total, now() - t0, stats->rays);
+    }
+    if (done < nq && cfg->stop && *cfg->stop) stats->interrupted = 1;
+    stats->render_seconds = now() - t0;
+    stats->render_cpu_seconds = cpu_now() - c0;
+    stats->camera_rays = (double)pixels_done * nsamples;
+    release(&L, cl.queue);
+    return 0;
+fail:
+    release(&L, cl.queue);
+    return 1;
+}
+

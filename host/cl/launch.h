@@ -1,0 +1,60 @@
+/* The launch scheduler: traces a render's pixels in launches of tiles and
+ * sample passes on a built program, adding up the kernel's fixed-point
+ * sums. Also the launch order and the fixed point they share with the
+ * kernels (kernels/render.cl). */
+#ifndef RT_CL_LAUNCH_H
+#define RT_CL_LAUNCH_H
+
+#include <signal.h>
+#include <stdint.h>
+
+#include "cl/cl.h"
+
+/* A kernel buffer argument: its bytes (copied to the device). */
+typedef struct rt_launch_buffer {
+    const char *name;
+    const void *data;
+    size_t bytes;
+} rt_launch_buffer;
+
+typedef void (*rt_launch_progress_fn)(void *user, long done, long total, double elapsed, double rays);
+
+typedef struct rt_launch_config {
+    const rt_launch_buffer *bufs; /* the kernel's buffer arguments, in order */
+    int nbufs;
+    long width, height;
+    int nsamples;  /* camera samples a pixel */
+    int packet;    /* launch indices a work-item (the kernel's RT_PACKET) */
+    int tile;      /* > 0: one launch a tile of this many indices, every sample */
+    int row_order; /* launch in row-major order */
+    rt_launch_progress_fn progress;
+    void *user;
+    volatile sig_atomic_t *stop; /* polled between launches */
+} rt_launch_config;
+
+typedef struct rt_launch_stats {
+    double rays, shadow_rays, camera_rays, node_visits, prim_tests;
+    unsigned max_node_visits, max_prim_tests;
+    double stack_overflows, loop_limits;
+    double render_seconds, render_cpu_seconds;
+    int launches, tiles, interrupted;
+    double max_launch_seconds, max_launch_samples;
+} rt_launch_stats;
+
+/* Renders into rgb (width * height * 3 floats; a pixel stays black until
+ * its tile is done). Returns 0, or 1 with a message. */
+int rt_launch_render(rt_cl *cl, rt_cl_program *prog, const rt_launch_config *cfg, float *rgb, rt_launch_stats *st,
+                     char *err, size_t errlen);
+
+/* The launch order (kernels/render.cl; declared for users in api/rt.h). */
+long rt_launch_stride(long width, long height);
+long rt_launch_count(long width, long height, long stride);
+long rt_launch_pixel(long q, long width, long height, long stride);
+long rt_stats_rows(long first, long n, int packet);
+
+/* The kernels' fixed point (api/rt.h). */
+int rt_fix_bits(int nsamples);
+float rt_fix_mean(int64_t sum, int nsamples);
+void rt_fix_means(const int64_t *sum, long n, int nsamples, float *out);
+
+#endif
