@@ -3,8 +3,10 @@
 # and the Python suite (pytest: kernels on the OpenCL device, CLI end to end).
 # Extra arguments go to pytest (e.g. ./run-tests.sh -k shading).
 # In CI (CI=true) or with RT_FULL_TESTS=1 it then also runs the sanitizer suite
-# (tests/sanitize.sh: ASan+UBSan build, ctest, every scene, pytest) and the
-# fuzzers (tests/fuzz/run.sh 60: saved inputs replayed, 60 s per target).
+# (tests/sanitize.sh: ASan+UBSan build, ctest, every scene, pytest), the
+# kernels under Oclgrind (tests/oclgrind.sh: memory errors, races, API misuse
+# on both the packet and scalar paths) and the fuzzers (tests/fuzz/run.sh 60:
+# saved inputs replayed, 60 s per target).
 set -euo pipefail
 cd "$(dirname "$0")"
 [ -x .venv/bin/python ] || ./setup.sh --no-render
@@ -19,6 +21,8 @@ echo "== Python tests"
 if [ "${CI:-}" = true ] || [ "${RT_FULL_TESTS:-0}" = 1 ]; then
   echo "== Sanitizers (tests/sanitize.sh)"
   tests/sanitize.sh "$@"
+  echo "== Kernels under Oclgrind (tests/oclgrind.sh)"
+  tests/oclgrind.sh
   echo "== Fuzzing (tests/fuzz/run.sh 60)"
   tests/fuzz/run.sh 60
 fi

@@ -29,7 +29,7 @@ render=1
 
 APT_PACKAGES=(
   build-essential cmake pkg-config
-  ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo clang-14
+  ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo clang-14 oclgrind
   libpng-dev
   libglfw3-dev libgl-dev xvfb xauth xdotool x11-apps imagemagick
   python3 python3-venv python3-dev

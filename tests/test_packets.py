@@ -19,7 +19,7 @@ import pytest
 from rtcl import Session
 from rtcl._lib import lib
 from rtcl.renderer import cast, packet_of, render
-from rtutil import ROOT
+from rtutil import ROOT, read_pfm, run_rt
 
 SIZE = ("-z", "48", "36")
 
@@ -124,6 +124,31 @@ def test_packet_images_are_bit_identical(tmp_path, cl_context, cl_queue, monkeyp
         assert st.shape == (expect_rows, 8), "one row of counters a block (kernels/layout.h)"
     assert np.array_equal(imgs[1], imgs[16]), f"{np.count_nonzero(np.any(imgs[1] != imgs[16], -1))} pixels differ"
     assert rays[1] == rays[16]
+
+
+def test_a_gpu_gets_the_scalar_path_with_the_same_image(tmp_path):
+    """The rule of host/cl/device.c through the rt binary: a device taken for a
+    GPU (RT_TEST_DEVICE_TYPE=gpu, as a device whose type includes GPU is)
+    renders one pixel a work-item, one taken for a CPU renders packets. The
+    primitive-test counts of --stats tell the paths apart (a packet tests a
+    leaf's primitives for all its lanes), and the GPU's are exactly those of
+    RT_PACKET=1; every image, the device's own choice's included, is the same
+    to the bit."""
+    path = soup_scene(tmp_path / "soup.ray")
+    runs = {"default": {}, "cpu": {"RT_TEST_DEVICE_TYPE": "cpu"}, "gpu": {"RT_TEST_DEVICE_TYPE": "gpu"},
+            "scalar": {"RT_PACKET": "1"}}
+    imgs, tests = {}, {}
+    for name, env in runs.items():
+        out = tmp_path / f"{name}.pfm"
+        r = run_rt("-I", "-Q", "-s", path, "-d", out, *SIZE, "-j", "2", "-r", "2", "--stats",
+                   unset=("RT_TEST_DEVICE_TYPE", "RT_PACKET"), extra_env=env)
+        assert r.returncode == 0, r.stderr
+        imgs[name] = read_pfm(out)
+        tests[name] = next(line for line in r.stderr.splitlines() if "primitive tests per ray" in line)
+    assert tests["gpu"] == tests["scalar"], (tests["gpu"], tests["scalar"])
+    assert tests["cpu"] != tests["scalar"], "the packet path ran on the device taken for a CPU"
+    for name, img in imgs.items():
+        assert np.array_equal(img, imgs["scalar"]), f"{name}: {np.count_nonzero(np.any(img != imgs['scalar'], -1))} pixels differ"
 
 
 def test_cast_finds_what_the_render_shows(tmp_path, cl_context, cl_queue):

@@ -19,7 +19,7 @@ typedef struct rt_cl {
     cl_command_queue queue;
     char platform_name[256], device_name[256], device_version[256], driver_version[256];
     cl_ulong global_mem, max_alloc;
-    int is_cpu; /* CL_DEVICE_TYPE_CPU: camera-ray packets pay off (kernels/packet.cl) */
+    int is_cpu; /* CPU and not GPU in CL_DEVICE_TYPE: camera-ray packets pay off (kernels/packet.cl) */
 } rt_cl;
 
 typedef struct rt_cl_program {

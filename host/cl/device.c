@@ -124,11 +124,15 @@ int rt_cl_open(rt_cl *cl, const char *spec, char *err, size_t errlen)
     clGetDeviceInfo(cl->device, CL_DEVICE_MAX_MEM_ALLOC_SIZE, sizeof cl->max_alloc, &cl->max_alloc, NULL);
     cl_device_type type = 0;
     clGetDeviceInfo(cl->device, CL_DEVICE_TYPE, sizeof type, &type, NULL);
-    cl->is_cpu = (type & CL_DEVICE_TYPE_CPU) != 0;
+    /* the packet rule: a device whose type includes GPU gets the scalar path,
+     * even one that also says CPU (Oclgrind reports every type at once) */
+    cl->is_cpu = (type & CL_DEVICE_TYPE_CPU) && !(type & CL_DEVICE_TYPE_GPU);
     /* test hooks (tests/test_hardening.py): a device with less memory */
     const char *t = getenv("RT_TEST_MAX_ALLOC");
     if (t && *t) cl->max_alloc = strtoull(t, NULL, 10);
     if ((t = getenv("RT_TEST_GLOBAL_MEM")) && *t) cl->global_mem = strtoull(t, NULL, 10);
+    /* and a device taken for a CPU or a GPU (cpu|gpu): both paths on any device */
+    if ((t = getenv("RT_TEST_DEVICE_TYPE")) && *t) cl->is_cpu = strcmp(t, "cpu") == 0;
     cl_int e;
     cl->ctx = clCreateContext(NULL, 1, &cl->device, NULL, NULL, &e);
     if (e != CL_SUCCESS) {
