@@ -35,8 +35,8 @@ const char *rt_usage(void)
            "  -r, --depth N            recursion depth for reflection and refraction (default 0, <= 64)\n"
            "  -c, --contribution X     contribution limit (default 0 = none)\n"
            "  -j, --jitter N           jittered camera rays per pixel (<= 1: one, centred; <= 4096)\n"
-           "  -h, --shadow-rays N      shadow rays per point/spot light (soft shadows; <= 4096)\n"
-           "  -f, --blur-rays N        focal-blur rays per pixel (scenes with #focal_blur; <= 4096)\n"
+           "  -h, --shadow-rays N      shadow rays per point/spot light (<= 1: one, centred; <= 4096)\n"
+           "  -f, --blur-rays N        focal-blur rays per pixel (scenes with #focal_blur; <= 1: one; <= 4096)\n"
            "  -e, --fisheye DEG        fisheye lens angle, 0..180 (default 0 = off)\n"
            "  -b, --bump               turn bump maps on\n"
            "  -k, --color-shadows      colour shadows through transparent objects\n"
@@ -96,6 +96,27 @@ static int get_int(argp *a, const char *opt, long lo, long hi, int *out)
         return 2;
     }
     *out = (int)x;
+    return 0;
+}
+
+/* -j, -h, -f (extensions.md 8.4): N <= 1 means one sample, so any integer
+ * below 1, however negative, is taken as the lowest value the option stores. */
+static int get_samples(argp *a, const char *opt, int lowest, int *out)
+{
+    const char *v;
+    if (next(a, opt, &v)) return 2;
+    char *end;
+    errno = 0;
+    long x = strtol(v, &end, 10);
+    if (end == v || *end || (errno && x > 0)) {
+        snprintf(a->err, a->errlen, "option %s: '%s' is not an integer", opt, v);
+        return 2;
+    }
+    if (x > RT_MAX_SAMPLES) {
+        snprintf(a->err, a->errlen, "option %s: %ld is out of range (at most %d)", opt, x, RT_MAX_SAMPLES);
+        return 2;
+    }
+    *out = x < lowest ? lowest : (int)x;
     return 0;
 }
 
@@ -167,11 +188,11 @@ int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err
         else if (is(x, "-c", "--contribution"))
             r = get_double(&a, x, 0, 1e30, &o->contribution);
         else if (is(x, "-j", "--jitter"))
-            r = get_int(&a, x, 0, RT_MAX_SAMPLES, &o->jitter);
+            r = get_samples(&a, x, 0, &o->jitter);
         else if (is(x, "-h", "--shadow-rays"))
-            r = get_int(&a, x, 0, RT_MAX_SAMPLES, &o->shadow_rays);
+            r = get_samples(&a, x, 0, &o->shadow_rays);
         else if (is(x, "-f", "--blur-rays"))
-            r = get_int(&a, x, 1, RT_MAX_SAMPLES, &o->blur_rays);
+            r = get_samples(&a, x, 1, &o->blur_rays);
         else if (is(x, "-e", "--fisheye"))
             r = get_double(&a, x, 0, 180, &o->fisheye);
         else if (is(x, "-b", "--bump"))

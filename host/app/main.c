@@ -25,6 +25,18 @@ static void on_sigint(int sig)
     g_stop = 1;
 }
 
+/* A signal ignored at start (nohup, a shell's background job) stays ignored:
+ * whoever started rt asked that it not stop on it. */
+static void catch_unless_ignored(int sig)
+{
+    struct sigaction old;
+    if (sigaction(sig, NULL, &old) == 0 && old.sa_handler == SIG_IGN) return;
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_sigint;
+    sigaction(sig, &sa, NULL);
+}
+
 typedef struct progress_state {
     int tty;
     int last_pct;
@@ -141,11 +153,8 @@ int main(int argc, char **argv)
         rt_session_close(s);
         return 1;
     }
-    struct sigaction sa;
-    memset(&sa, 0, sizeof sa);
-    sa.sa_handler = on_sigint;
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
+    catch_unless_ignored(SIGINT);
+    catch_unless_ignored(SIGTERM);
 
     progress_state ps = {.tty = isatty(2), .last_pct = -100};
     rt_render_stats st;

@@ -7,6 +7,7 @@
  *   primary := NUMBER | 'x' | NAME '(' expr (',' expr)* ')' | '(' expr ')'
  */
 #include "scene/expr.h"
+#include "scene/lexer.h"
 
 #include <ctype.h>
 #include <math.h>
@@ -97,22 +98,9 @@ static int describe_here(expr_parser *p, const char *expected)
 
 static int parse_number(expr_parser *p)
 {
-    size_t start = p->pos, i = p->pos;
-    int digits = 0;
-    while (isdigit((unsigned char)p->s[i])) i++, digits++;
-    if (p->s[i] == '.') {
-        i++;
-        while (isdigit((unsigned char)p->s[i])) i++, digits++;
-    }
-    if (!digits) return describe_here(p, "a number");
-    if (p->s[i] == 'e' || p->s[i] == 'E') {
-        size_t j = i + 1;
-        if (p->s[j] == '+' || p->s[j] == '-') j++;
-        if (isdigit((unsigned char)p->s[j])) {
-            while (isdigit((unsigned char)p->s[j])) j++;
-            i = j;
-        }
-    }
+    size_t start = p->pos; /* at a digit or '.': no sign (unary minus is an operator here) */
+    size_t i = start + rt_ray_number_prefix(p->s + start);
+    if (i == start) return describe_here(p, "a number");
     char buf[64];
     size_t len = i - start;
     if (len >= sizeof buf) return fail(p, start, "number too long");

@@ -109,6 +109,15 @@ static rt_lex_status scan(rt_lexer *lx, rt_token *tok)
         lx->failed = 1;
         return RT_LEX_ERROR;
     }
+    for (size_t i = 0; i < t.len; i++) {
+        unsigned char c = (unsigned char)t.s[i];
+        if (c < 0x20 || c == 0x7f) { /* spaces ended the token; other control bytes are no RAY text */
+            rt_diag_error(lx->diag, lx->file, t.line, t.col + (int)i,
+                          "unexpected byte 0x%02x (a control character; a scene is text)", c);
+            lx->failed = 1;
+            return RT_LEX_ERROR;
+        }
+    }
     memcpy(tok->text, t.s, t.len);
     tok->text[t.len] = '\0';
     tok->line = t.line;
@@ -146,24 +155,44 @@ void rt_lexer_eof_pos(const rt_lexer *lx, int *line, int *col)
     *col = lx->end_col;
 }
 
-/* After an optional sign, strtod also takes "inf", "infinity" and "nan";
- * the format wants digits or a point there. */
-static int numeric_start(const char *s)
+/* What a RAY number is: [+-] digits [. digits] [(e|E) [+-] digits], with at
+ * least one digit before the exponent. strtod takes more (hexadecimal, hex
+ * floats, inf, nan): those are not RAY numbers, so only the longest prefix of
+ * this form is converted. Returns the prefix's length (0: no number). */
+size_t rt_ray_number_prefix(const char *s)
 {
-    if (*s == '+' || *s == '-') s++;
-    return isdigit((unsigned char)*s) || *s == '.';
+    size_t i = 0, digits = 0;
+    if (s[i] == '+' || s[i] == '-') i++;
+    while (isdigit((unsigned char)s[i])) i++, digits++;
+    if (s[i] == '.') {
+        i++;
+        while (isdigit((unsigned char)s[i])) i++, digits++;
+    }
+    if (!digits) return 0;
+    if (s[i] == 'e' || s[i] == 'E') {
+        size_t j = i + 1;
+        if (s[j] == '+' || s[j] == '-') j++;
+        if (isdigit((unsigned char)s[j])) {
+            while (isdigit((unsigned char)s[j])) j++;
+            i = j;
+        }
+    }
+    return i;
 }
 
 rt_num_status rt_number_double(const char *text, double *out)
 {
-    if (!numeric_start(text)) return RT_NUM_INVALID;
-    char *end;
+    size_t n = rt_ray_number_prefix(text);
+    if (n == 0) return RT_NUM_INVALID;
+    char num[RT_TOKEN_MAX + 1];
+    if (n > RT_TOKEN_MAX) return RT_NUM_RANGE;
+    memcpy(num, text, n);
+    num[n] = '\0';
     errno = 0;
-    double v = strtod(text, &end);
-    if (end == text) return RT_NUM_INVALID;
+    double v = strtod(num, NULL);
     if (!isfinite(v)) return RT_NUM_RANGE;
     *out = v;
-    return *end ? RT_NUM_PREFIX : RT_NUM_OK;
+    return text[n] ? RT_NUM_PREFIX : RT_NUM_OK;
 }
 
 rt_num_status rt_number_int(const char *text, int *out)
@@ -214,6 +243,15 @@ static int number_status(rt_lexer *lx, rt_num_status st, const rt_token *tok, co
     return 0;
 }
 
+/* What strtod would have read differently, said in the prefix warning. */
+static const char *not_ray_number_note(const char *text)
+{
+    size_t n = rt_ray_number_prefix(text);
+    if ((text[n] == 'x' || text[n] == 'X') && n > 0 && text[n - 1] == '0')
+        return " (hexadecimal is not a RAY number)";
+    return "";
+}
+
 int rt_lexer_double(rt_lexer *lx, double *out, const char *what, rt_token *tok)
 {
     rt_token local;
@@ -222,8 +260,8 @@ int rt_lexer_double(rt_lexer *lx, double *out, const char *what, rt_token *tok)
     rt_num_status st = rt_number_double(tok->text, out);
     if (number_status(lx, st, tok, what) != 0) return -1;
     if (st == RT_NUM_PREFIX)
-        rt_diag_warn(lx->diag, lx->file, tok->line, tok->col, "number '%s' read as %g", tok->text,
-                     *out);
+        rt_diag_warn(lx->diag, lx->file, tok->line, tok->col, "number '%s' read as %g%s", tok->text,
+                     *out, not_ray_number_note(tok->text));
     return 0;
 }
 
@@ -235,7 +273,7 @@ int rt_lexer_int(rt_lexer *lx, int *out, const char *what, rt_token *tok)
     rt_num_status st = rt_number_int(tok->text, out);
     if (number_status(lx, st, tok, what) != 0) return -1;
     if (st == RT_NUM_PREFIX)
-        rt_diag_warn(lx->diag, lx->file, tok->line, tok->col, "number '%s' read as %d", tok->text,
-                     *out);
+        rt_diag_warn(lx->diag, lx->file, tok->line, tok->col, "number '%s' read as %d%s", tok->text,
+                     *out, not_ray_number_note(tok->text));
     return 0;
 }

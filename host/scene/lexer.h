@@ -61,7 +61,12 @@ typedef enum rt_num_status {
     RT_NUM_RANGE      /* not representable (overflow to infinity, or outside int) */
 } rt_num_status;
 
-/* As strtod on the token (C locale), refusing nan, inf and non-finite results. */
+/* Length of the longest prefix of `text` that is a RAY number (decimal:
+ * sign, digits, point, exponent); 0 when there is none. The one place that
+ * says what a number is: hexadecimal, inf and nan are not. */
+size_t rt_ray_number_prefix(const char *text);
+
+/* That prefix converted as strtod would (C locale); non-finite results refused. */
 rt_num_status rt_number_double(const char *text, double *out);
 /* As atoi: base 10 integer prefix. A token that is a whole integral double
  * ("3.0") is OK; "3.5" is RT_NUM_PREFIX with 3. */
