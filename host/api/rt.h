@@ -66,7 +66,8 @@ int rt_session_buffer(const rt_session *s, const char *name, const void **data, 
 int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *user,
                       volatile sig_atomic_t *stop, rt_render_stats *stats, char *err, size_t errlen);
 
-/* Renders and writes the destination (-d); convenience for Python. */
+/* Renders and writes the destination (-d); convenience for Python. Returns 2,
+ * writing nothing, when `path` names a file the scene read. */
 int rt_session_render_to_file(rt_session *s, const char *path, char *err, size_t errlen);
 
 void rt_session_image_size(const rt_session *s, int *w, int *h);

@@ -38,6 +38,17 @@ static double now(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* An image written over a file the scene read would destroy an input: the
+ * destination (if it exists) is compared by device and inode with each. */
+static int dest_is_input(const rt_session *s, const char *dest, char *err, size_t errlen)
+{
+    const rt_input_file *in = dest && s->scene ? rt_scene_input_same_as(s->scene, dest) : NULL;
+    if (!in) return 0;
+    snprintf(err, errlen, "destination '%s' is '%s', a file the scene reads: refusing to overwrite it", dest,
+             in->path);
+    return 2;
+}
+
 int rt_session_open(rt_session **out, int argc, const char *const *argv, char *err, size_t errlen)
 {
     *out = NULL;
@@ -65,6 +76,11 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
     double t_load = now();
     rt_load_opts lo = {.max_include_depth = 32};
     if (rt_scene_load(s->opts.source, &lo, &s->diag, &s->scene)) return 2;
+    char why[2400];
+    if (dest_is_input(s, s->opts.dest, why, sizeof why)) {
+        rt_diag_error(&s->diag, NULL, 0, 0, "%s", why);
+        return 2;
+    }
     rt_pack_opts po = {.light_radius = s->opts.light_radius};
     if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
     s->parse_seconds = now() - t_load;
@@ -241,6 +257,7 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
 
 int rt_session_render_to_file(rt_session *s, const char *path, char *err, size_t errlen)
 {
+    if (dest_is_input(s, path, err, errlen)) return 2;
     size_t n = (size_t)s->opts.width * (size_t)s->opts.height * 3;
     float *rgb = malloc(sizeof(float) * n);
     if (!rgb) {

@@ -29,7 +29,8 @@ uint8_t rt_to_8bit(float v);
 /* Write w x h float RGB (row 0 on top) to `path` in the format of its
  * extension. The data go to a temporary file in the same directory, which is
  * renamed over `path` only when complete, so a failure never leaves a partial
- * or clobbered destination. Returns 0, or -1 with a message in err. */
+ * or clobbered destination. A symbolic link is followed: its target is
+ * replaced (the temporary file beside the target) and the link stays. Returns 0, or -1 with a message in err. */
 int rt_image_write(const char *path, int w, int h, const float *rgb, char *err, size_t errlen);
 
 /* Encode to memory (for tests and Python): *out is malloc'ed. */

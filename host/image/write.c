@@ -455,6 +455,40 @@ static int write_file_atomically(const char *path, const unsigned char *data, si
     return 0;
 }
 
+/* The file a destination names: a symbolic link (or a chain of them, even
+ * one that dangles) is followed to its target, so the image replaces the
+ * target beside it and the link stays a link. malloc'ed; NULL with errno set. */
+static char *follow_links(const char *path)
+{
+    char *p = strdup(path);
+    for (int hops = 0; p; hops++) {
+        struct stat st;
+        if (lstat(p, &st) != 0 || !S_ISLNK(st.st_mode)) return p;
+        if (hops == 40) {
+            free(p);
+            errno = ELOOP;
+            return NULL;
+        }
+        char target[4096];
+        ssize_t n = readlink(p, target, sizeof target - 1);
+        if (n < 0) {
+            free(p);
+            return NULL;
+        }
+        target[n] = '\0';
+        const char *slash = strrchr(p, '/');
+        size_t dir = target[0] == '/' || !slash ? 0 : (size_t)(slash - p) + 1;
+        char *next = malloc(dir + (size_t)n + 1);
+        if (next) {
+            memcpy(next, p, dir);
+            memcpy(next + dir, target, (size_t)n + 1);
+        }
+        free(p);
+        p = next;
+    }
+    return NULL;
+}
+
 int rt_image_write(const char *path, int w, int h, const float *rgb, char *err, size_t errlen)
 {
     if (rt_image_format_from_path(path) == RT_FMT_UNKNOWN) {
@@ -470,7 +504,14 @@ int rt_image_write(const char *path, int w, int h, const float *rgb, char *err, 
         set_msg(err, errlen, "cannot write '%s': %s", path, why);
         return -1;
     }
-    int rc = write_file_atomically(path, data, len, err, errlen);
+    char *target = follow_links(path);
+    if (!target) {
+        set_msg(err, errlen, "cannot write '%s': %s", path, strerror(errno));
+        free(data);
+        return -1;
+    }
+    int rc = write_file_atomically(target, data, len, err, errlen);
+    free(target);
     free(data);
     return rc;
 }

@@ -947,9 +947,14 @@ static int parse_include(parser *p, const rt_token *dir)
 
     char *text;
     size_t len;
-    int err = rt_read_file(path, &text, &len);
-    if (err)
-        return error_at(p, fp->line, fp->col, "cannot open included rayfile '%s': %s", fp->text, strerror(err));
+    char why[256];
+    rt_file_id read_id;
+    if (rt_read_file(path, &text, &len, &read_id, why, sizeof why) != 0)
+        return error_at(p, fp->line, fp->col, "cannot open included rayfile '%s': %s", fp->text, why);
+    if (rt_scene_add_input(p->ld->root, path, read_id.dev, read_id.ino) != 0) {
+        free(text);
+        return out_of_memory(p, dir);
+    }
 
     rt_scene *s = p->scene;
     rt_scene *sub = calloc(1, sizeof *sub);

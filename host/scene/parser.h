@@ -47,7 +47,13 @@ int rt_scene_link(rt_scene *scene, rt_diag *diag);
 
 /* scene.c */
 const char *rt_scene_intern_file(rt_scene *root, const char *path); /* NULL: out of memory */
-int rt_read_file(const char *path, char **text, size_t *len);      /* 0, or an errno value */
+/* A scene or include file, whole: a regular file of at most RT_MAX_SCENE_BYTES
+ * (never blocks: FIFOs, devices, directories are refused). 0 with its
+ * identity in *id (may be NULL), or -1 with the reason in why. */
+int rt_read_file(const char *path, char **text, size_t *len, rt_file_id *id, char *why, size_t whylen);
+const char *rt_file_kind(unsigned mode); /* "a FIFO", "a directory", ... for st_mode */
+/* Records a file read for the scene in root->inputs (once per device and inode); -1: out of memory. */
+int rt_scene_add_input(rt_scene *root, const char *path, unsigned long long dev, unsigned long long ino);
 rt_file_id rt_file_identity(const char *path);
 void rt_shape_free(rt_shape *s);
 void rt_material_clear(rt_material *m); /* frees its images */

@@ -2,10 +2,12 @@
 #define _POSIX_C_SOURCE 200809L
 
 #include <errno.h>
+#include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "image/image.h"
 #include "scene/parser.h"
@@ -30,46 +32,98 @@ const char *rt_scene_intern_file(rt_scene *root, const char *path)
     return copy;
 }
 
-int rt_read_file(const char *path, char **text, size_t *len)
+const char *rt_file_kind(unsigned mode)
+{
+    if (S_ISDIR(mode)) return "a directory";
+    if (S_ISFIFO(mode)) return "a FIFO";
+    if (S_ISCHR(mode)) return "a character device";
+    if (S_ISBLK(mode)) return "a block device";
+    if (S_ISSOCK(mode)) return "a socket";
+    return "not a regular file";
+}
+
+/* O_NONBLOCK: opening a FIFO with no writer would wait forever; any file
+ * that is not regular is refused after the open, so nothing ever blocks,
+ * and the size is known before a byte is read. */
+int rt_read_file(const char *path, char **text, size_t *len, rt_file_id *id, char *why, size_t whylen)
 {
     *text = NULL;
     *len = 0;
-    errno = 0;
-    FILE *f = fopen(path, "rb");
-    if (!f) return errno ? errno : ENOENT;
+    if (id) *id = (rt_file_id){0, 0, 0};
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) {
+        snprintf(why, whylen, "%s", strerror(errno));
+        return -1;
+    }
     struct stat st;
-    if (fstat(fileno(f), &st) == 0 && S_ISDIR(st.st_mode)) {
-        fclose(f);
-        return EISDIR;
+    if (fstat(fd, &st) != 0) {
+        snprintf(why, whylen, "%s", strerror(errno));
+        close(fd);
+        return -1;
     }
-    size_t cap = 1 << 16, n = 0;
-    char *buf = malloc(cap);
-    int too_big = 0;
-    while (buf) {
-        n += fread(buf + n, 1, cap - n, f);
-        if (n < cap) break;
-        if (cap >= (size_t)1 << 30) { /* 1 GiB: /dev/zero and the like end here */
-            too_big = 1;
-            break;
-        }
-        char *g = realloc(buf, cap * 2);
-        if (!g) {
+    if (!S_ISREG(st.st_mode)) {
+        snprintf(why, whylen, "%s: %s", rt_file_kind(st.st_mode),
+                 S_ISDIR(st.st_mode) ? "not a scene file" : "only regular files are read");
+        close(fd);
+        return -1;
+    }
+    if ((unsigned long long)st.st_size > RT_MAX_SCENE_BYTES) {
+        snprintf(why, whylen, "%lld bytes, over the limit of %llu bytes (1 GiB) for a scene file",
+                 (long long)st.st_size, (unsigned long long)RT_MAX_SCENE_BYTES);
+        close(fd);
+        return -1;
+    }
+    size_t size = (size_t)st.st_size, got = 0;
+    char *buf = malloc(size ? size : 1);
+    if (!buf) {
+        snprintf(why, whylen, "out of memory for %zu bytes", size);
+        close(fd);
+        return -1;
+    }
+    while (got < size) { /* a file that shrinks meanwhile ends early; one that grows is cut at its size */
+        ssize_t n = read(fd, buf + got, size - got);
+        if (n < 0 && errno == EINTR) continue;
+        if (n < 0) {
+            snprintf(why, whylen, "%s", strerror(errno));
             free(buf);
-            buf = NULL;
-            break;
+            close(fd);
+            return -1;
         }
-        buf = g;
-        cap *= 2;
+        if (n == 0) break;
+        got += (size_t)n;
     }
-    int err = buf ? (ferror(f) ? EIO : too_big ? EFBIG : 0) : ENOMEM;
-    fclose(f);
-    if (err) {
-        free(buf);
-        return err;
-    }
+    close(fd);
+    if (id) *id = (rt_file_id){1, (unsigned long long)st.st_dev, (unsigned long long)st.st_ino};
     *text = buf;
-    *len = n;
+    *len = got;
     return 0;
+}
+
+int rt_scene_add_input(rt_scene *root, const char *path, unsigned long long dev, unsigned long long ino)
+{
+    for (int i = 0; i < root->ninputs; i++)
+        if (root->inputs[i].dev == dev && root->inputs[i].ino == ino) return 0;
+    rt_input_file *grown = realloc(root->inputs, sizeof *grown * (size_t)(root->ninputs + 1));
+    char *copy = strdup(path);
+    if (!grown || !copy) {
+        free(copy);
+        if (grown) root->inputs = grown;
+        return -1;
+    }
+    root->inputs = grown;
+    root->inputs[root->ninputs++] = (rt_input_file){copy, dev, ino};
+    return 0;
+}
+
+const rt_input_file *rt_scene_input_same_as(const rt_scene *scene, const char *path)
+{
+    struct stat st;
+    if (stat(path, &st) != 0) return NULL;
+    for (int i = 0; i < scene->ninputs; i++)
+        if (scene->inputs[i].dev == (unsigned long long)st.st_dev &&
+            scene->inputs[i].ino == (unsigned long long)st.st_ino)
+            return &scene->inputs[i];
+    return NULL;
 }
 
 rt_file_id rt_file_identity(const char *path)
@@ -146,6 +200,8 @@ void rt_scene_free(rt_scene *s)
     free(s->includes);
     for (int i = 0; i < s->nfiles; i++) free(s->files[i]);
     free(s->files);
+    for (int i = 0; i < s->ninputs; i++) free(s->inputs[i].path);
+    free(s->inputs);
     free(s);
 }
 
@@ -155,6 +211,11 @@ static int load(const char *text, size_t len, const char *name, rt_file_id id,
     rt_scene *s = calloc(1, sizeof *s);
     const char *file = s ? rt_scene_intern_file(s, name) : NULL;
     if (!file) {
+        rt_diag_error(diag, name, 0, 0, "out of memory");
+        rt_scene_free(s);
+        return 2;
+    }
+    if (id.valid && rt_scene_add_input(s, name, id.dev, id.ino) != 0) {
         rt_diag_error(diag, name, 0, 0, "out of memory");
         rt_scene_free(s);
         return 2;
@@ -185,11 +246,12 @@ int rt_scene_load(const char *path, const rt_load_opts *opts, rt_diag *diag, rt_
     char *text;
     size_t len;
     int rc = 2;
-    int err = rt_read_file(path, &text, &len);
-    if (err)
-        rt_diag_error(d, path, 0, 0, "cannot open scene file '%s': %s", path, strerror(err));
+    char why[256];
+    rt_file_id id;
+    if (rt_read_file(path, &text, &len, &id, why, sizeof why) != 0)
+        rt_diag_error(d, path, 0, 0, "cannot open scene file '%s': %s", path, why);
     else
-        rc = load(text, len, path, rt_file_identity(path), opts, d, out);
+        rc = load(text, len, path, id, opts, d, out);
     free(text);
     if (d == &local) rt_diag_free(&local);
     return rc;

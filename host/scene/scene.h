@@ -146,6 +146,14 @@ typedef struct rt_macro {
 
 typedef struct rt_scene rt_scene;
 
+/* A file read to build a scene (the scene, an include, a map image), by the
+ * identity of the file opened: so an output can be checked against them
+ * whatever path (./, ../, a link) names it, and a farm can ship them. */
+typedef struct rt_input_file {
+    char *path; /* as opened (relative to the working directory, or absolute) */
+    unsigned long long dev, ino;
+} rt_input_file;
+
 typedef struct rt_include {
     rt_loc loc;
     char name[RT_NAME_MAX];
@@ -178,7 +186,12 @@ struct rt_scene {
 
     /* interned file names, for rt_loc.file; shared with included scenes through the root */
     char **files; int nfiles;
+    /* every file read for the scene (root only, in the order read; see rt_scene_input_same_as) */
+    rt_input_file *inputs; int ninputs;
 };
+
+/* Largest scene or include file read (a clear error past it) */
+#define RT_MAX_SCENE_BYTES ((unsigned long long)1 << 30)
 
 /* Load options that affect parsing. */
 typedef struct rt_load_opts {
@@ -196,6 +209,10 @@ int rt_scene_load_string(const char *text, size_t len, const char *name, const r
                          rt_diag *diag, rt_scene **out);
 
 void rt_scene_free(rt_scene *scene);
+
+/* The input of `scene` that `path` names, if it exists and is one (same
+ * device and inode, so ./x, ../d/x and links all match); else NULL. */
+const rt_input_file *rt_scene_input_same_as(const rt_scene *scene, const char *path);
 
 /* Matrix helpers (scene/xform.c) */
 void rt_mat4_identity(rt_mat4 *m);
