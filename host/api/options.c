@@ -17,6 +17,8 @@ void rt_options_default(rt_options *o)
     o->accel = RT_ACCEL_OCTREE;
     o->octree_depth = 20; /* bench/accel_report.md: the sweep that chose both */
     o->octree_leaf = 4;
+    o->max_texels = 1 << 24;       /* RT_DEFAULT_MAX_TEXELS (image/image.h): 4096 x 4096 */
+    o->max_scene_texels = 1 << 26; /* RT_DEFAULT_MAX_SCENE_TEXELS (scene/scene.h) */
 }
 
 const char *rt_usage(void)
@@ -55,6 +57,9 @@ const char *rt_usage(void)
            "      --list-devices       list OpenCL platforms and devices and exit\n"
            "      --stats              print ray counts, rates, traversal and build statistics\n"
            "      --partial            on Ctrl-C, write the finished tiles (rest black)\n"
+           "      --max-texels N       texels a map image may decode (default 16777216 = 4096^2);\n"
+           "                           a larger map is refused from its header, with a warning\n"
+           "      --max-scene-texels N texels all map images together may decode (default 67108864)\n"
            "  -H, --help               this text\n"
            "\n"
            "exit status: 0 done; 1 device, render or write error; 2 usage, scene or input error\n";
@@ -101,6 +106,21 @@ static int get_int(argp *a, const char *opt, long lo, long hi, int *out)
 
 /* -j, -h, -f (extensions.md 8.4): N <= 1 means one sample, so any integer
  * below 1, however negative, is taken as the lowest value the option stores. */
+static int get_count(argp *a, const char *opt, long long lo, long long hi, long long *out)
+{
+    const char *v;
+    if (next(a, opt, &v)) return 2;
+    char *end;
+    errno = 0;
+    long long x = strtoll(v, &end, 10);
+    if (end == v || *end || errno || x < lo || x > hi) {
+        snprintf(a->err, a->errlen, "option %s: '%s' is not an integer in [%lld, %lld]", opt, v, lo, hi);
+        return 2;
+    }
+    *out = x;
+    return 0;
+}
+
 static int get_samples(argp *a, const char *opt, int lowest, int *out)
 {
     const char *v;
@@ -237,6 +257,10 @@ int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err
             r = get_choice(&a, x, n, 2, &o->double_precision);
         } else if (is(x, "--partial", NULL))
             o->partial = 1;
+        else if (is(x, "--max-texels", NULL))
+            r = get_count(&a, x, 1, 1LL << 28, &o->max_texels); /* the readers' own limit is 2^28 */
+        else if (is(x, "--max-scene-texels", NULL))
+            r = get_count(&a, x, 1, 1LL << 40, &o->max_scene_texels);
         else
             return fail(&a, "unrecognized option '%s' (rt --help lists them)", x);
         if (r) return r;

@@ -37,6 +37,8 @@ typedef struct rt_options {
     int generic_kernel;       /* --kernel generic */
     int double_precision;     /* --precision double */
     int partial;              /* --partial */
+    long long max_texels;       /* --max-texels: a map's decoded texels (default RT_DEFAULT_MAX_TEXELS) */
+    long long max_scene_texels; /* --max-scene-texels: all maps together (RT_DEFAULT_MAX_SCENE_TEXELS) */
 } rt_options;
 
 /* Limits of extensions.md 8.6 */

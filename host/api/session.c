@@ -74,7 +74,9 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
     }
     *out = s;
     double t_load = now();
-    rt_load_opts lo = {.max_include_depth = 32};
+    rt_load_opts lo = {.max_include_depth = 32,
+                       .max_texels = (unsigned long long)s->opts.max_texels,
+                       .max_scene_texels = (unsigned long long)s->opts.max_scene_texels};
     if (rt_scene_load(s->opts.source, &lo, &s->diag, &s->scene)) return 2;
     char why[2400];
     if (dest_is_input(s, s->opts.dest, why, sizeof why)) {

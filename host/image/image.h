@@ -37,6 +37,10 @@ int rt_image_write(const char *path, int w, int h, const float *rgb, char *err, 
 int rt_image_encode(rt_image_format fmt, int w, int h, const float *rgb, unsigned char **out,
                     size_t *outlen, char *err, size_t errlen);
 
+/* The texels (pixels) a map may decode unless told otherwise: 4096 x 4096,
+ * 192 MiB as float RGB. An image declaring more is refused from its header. */
+#define RT_DEFAULT_MAX_TEXELS ((uint64_t)1 << 24)
+
 /* Read BMP (24-bit; 8-bit paletted: grey, or the red channel of a colour
  * palette with a warning in `warn` if non-NULL), PPM (P3, P6) or PNG, by content
  * (magic bytes). Values are scaled to 0..1, row 0 the top of the picture.
@@ -45,6 +49,16 @@ int rt_image_read(const char *path, rt_image *out, char *err, size_t errlen, cha
                   size_t warnlen);
 int rt_image_decode(const unsigned char *data, size_t len, rt_image *out, char *err, size_t errlen,
                     char *warn, size_t warnlen);
+/* The two above read at most RT_DEFAULT_MAX_TEXELS texels; these take the
+ * budget (0: the default) and return -2 (a message in err, nothing decoded)
+ * for an image whose header declares more. rt_image_read_file opens without
+ * blocking, refuses what is not a regular file, reads the header first and
+ * then only the bytes the format needs; id (may be NULL) gets the file's
+ * device and inode once it is open, even when decoding then fails. */
+int rt_image_decode_budget(const unsigned char *data, size_t len, uint64_t max_texels, rt_image *out, char *err,
+                           size_t errlen, char *warn, size_t warnlen);
+int rt_image_read_file(const char *path, uint64_t max_texels, rt_image *out, unsigned long long id[2], char *err,
+                       size_t errlen, char *warn, size_t warnlen);
 void rt_image_free(rt_image *img);
 
 #endif

@@ -41,6 +41,17 @@ static int check_size(const char *format, int64_t w, int64_t h, char *err, size_
     return 0;
 }
 
+/* The texel budget (rt_image_decode_budget): checked from the header, before
+ * anything is decoded or allocated. Returns 0, or -2 with a message. */
+static int check_budget(const char *format, int64_t w, int64_t h, uint64_t max_texels, char *err, size_t errlen)
+{
+    uint64_t texels = (uint64_t)w * (uint64_t)h;
+    if (texels <= max_texels) return 0;
+    set_msg(err, errlen, "%s image %lldx%lld has %llu texels, over the limit of %llu texels", format, (long long)w,
+            (long long)h, (ull)texels, (ull)max_texels);
+    return -2;
+}
+
 /* Sizes must have passed check_size. */
 static int alloc_image(rt_image *out, int w, int h, char *err, size_t errlen)
 {
@@ -281,12 +292,13 @@ static void bmp_convert_row(const bmp_layout *bmp, const unsigned char *row, con
     }
 }
 
-static int decode_bmp(const unsigned char *d, size_t len, rt_image *out, char *err, size_t errlen,
-                      char *warn, size_t warnlen)
+static int decode_bmp(const unsigned char *d, size_t len, uint64_t budget, rt_image *out, char *err,
+                      size_t errlen, char *warn, size_t warnlen)
 {
     bmp_layout layout = {0}, *bmp = &layout;
     int ok = bmp_read_header(d, len, bmp, err, errlen) == 0 &&
              bmp_check_encoding(bmp, err, errlen) == 0;
+    if (ok && check_budget("BMP", bmp->width, bmp->height, budget, err, errlen)) return -2;
     if (ok && (bmp->bits == 16 || bmp->bits == 32))
         ok = bmp_read_masks(d, len, bmp, err, errlen) == 0;
     if (ok && bmp->bits <= 8) ok = bmp_read_palette(d, len, bmp, err, errlen, warn, warnlen) == 0;
@@ -413,7 +425,7 @@ static int ppm_read_p3_pixels(text_cursor *t, uint32_t maxval, rt_image *out, ch
     return 0;
 }
 
-static int decode_ppm(const unsigned char *d, size_t len, rt_image *out, char *err, size_t errlen)
+static int decode_ppm(const unsigned char *d, size_t len, uint64_t budget, rt_image *out, char *err, size_t errlen)
 {
     int binary = d[1] == '6';
     text_cursor t = {d, len, 2};
@@ -431,6 +443,7 @@ static int decode_ppm(const unsigned char *d, size_t len, rt_image *out, char *e
         return -1;
     }
     if (check_size("PPM", w, h, err, errlen) != 0) return -1;
+    if (check_budget("PPM", w, h, budget, err, errlen)) return -2;
     if (binary) {
         if (t.pos >= len) {
             set_msg(err, errlen, "truncated PPM: no pixel data");
@@ -459,6 +472,8 @@ typedef struct png_reader {
     char *err;
     size_t errlen;
     int have_error; /* err already says what went wrong */
+    uint64_t budget; /* texels */
+    int over_budget;
     unsigned char *pixels; /* 8-bit RGB, rows top first */
     png_bytep *rows;
 } png_reader;
@@ -542,6 +557,10 @@ static int png_read_pixels(png_reader *r, uint32_t *width, uint32_t *height)
                 r->len);
         png_fail(png, r);
     }
+    if (check_budget("PNG", w, h, r->budget, r->err, r->errlen)) {
+        r->over_budget = 1;
+        png_fail(png, r);
+    }
     png_request_8bit_rgb(png, info);
     if (png_get_channels(png, info) != 3 || png_get_bit_depth(png, info) != 8 ||
         png_get_rowbytes(png, info) != (size_t)w * 3)
@@ -558,11 +577,12 @@ static int png_read_pixels(png_reader *r, uint32_t *width, uint32_t *height)
     return 0;
 }
 
-static int decode_png(const unsigned char *d, size_t len, rt_image *out, char *err, size_t errlen)
+static int decode_png(const unsigned char *d, size_t len, uint64_t budget, rt_image *out, char *err, size_t errlen)
 {
-    png_reader r = {.data = d, .len = len, .err = err, .errlen = errlen};
+    png_reader r = {.data = d, .len = len, .err = err, .errlen = errlen, .budget = budget};
     uint32_t w = 0, h = 0;
     int rc = png_read_pixels(&r, &w, &h);
+    if (rc != 0 && r.over_budget) rc = -2;
     if (rc == 0) rc = alloc_image(out, (int)w, (int)h, err, errlen);
     if (rc == 0)
         for (size_t i = 0; i < (size_t)w * h * 3; i++) out->rgb[i] = r.pixels[i] / 255.0f;
@@ -578,6 +598,13 @@ static const unsigned char png_signature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 
 int rt_image_decode(const unsigned char *data, size_t len, rt_image *out, char *err, size_t errlen,
                     char *warn, size_t warnlen)
 {
+    return rt_image_decode_budget(data, len, 0, out, err, errlen, warn, warnlen);
+}
+
+int rt_image_decode_budget(const unsigned char *data, size_t len, uint64_t max_texels, rt_image *out, char *err,
+                           size_t errlen, char *warn, size_t warnlen)
+{
+    uint64_t budget = max_texels ? max_texels : RT_DEFAULT_MAX_TEXELS;
     out->width = out->height = 0;
     out->rgb = NULL;
     set_msg(warn, warnlen, "%s", "");
@@ -588,11 +615,11 @@ int rt_image_decode(const unsigned char *data, size_t len, rt_image *out, char *
         return -1;
     }
     if (data[0] == 'B' && data[1] == 'M')
-        rc = decode_bmp(data, len, out, err, errlen, warn, warnlen);
+        rc = decode_bmp(data, len, budget, out, err, errlen, warn, warnlen);
     else if (data[0] == 'P' && (data[1] == '3' || data[1] == '6'))
-        rc = decode_ppm(data, len, out, err, errlen);
+        rc = decode_ppm(data, len, budget, out, err, errlen);
     else if (len >= sizeof png_signature && memcmp(data, png_signature, sizeof png_signature) == 0)
-        rc = decode_png(data, len, out, err, errlen);
+        rc = decode_png(data, len, budget, out, err, errlen);
     else {
         set_msg(err, errlen, "unknown image format (not BMP, PPM P3/P6 or PNG)");
         rc = -1;
@@ -601,12 +628,140 @@ int rt_image_decode(const unsigned char *data, size_t len, rt_image *out, char *
     return rc;
 }
 
-static int read_whole_file(const char *path, unsigned char **data, size_t *len, char *err,
-                           size_t errlen)
+/* ---- reading a file: the header first, then only what the format needs ---- */
+
+#define HEAD_BYTES 65536 /* the first read: every header rt reads fits (a PPM's comments included) */
+#define P3_BYTES_PER_VALUE 64 /* a P3 value with its separator and comments, at most */
+#define PNG_MAX_OTHER_BYTES ((uint64_t)64 << 20) /* chunks that are not image data, with chunk headers */
+
+static uint64_t min_u64(uint64_t a, uint64_t b) { return a < b ? a : b; }
+
+static int read_at(int fd, unsigned char *buf, size_t n, uint64_t at, size_t *got)
+{
+    *got = 0;
+    while (*got < n) {
+        ssize_t k = pread(fd, buf + *got, n - *got, (off_t)(at + *got));
+        if (k < 0 && errno == EINTR) continue;
+        if (k < 0) return -1;
+        if (k == 0) break; /* the end of the file */
+        *got += (size_t)k;
+    }
+    return 0;
+}
+
+static uint32_t get_u32be(const unsigned char *p)
+{
+    return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | (uint32_t)p[3];
+}
+
+/* A PNG ends with its IEND chunk: the chunk headers are walked (8 bytes read
+ * per chunk) to find it, with the image data bounded by what the declared
+ * size can need, so a huge or sparse file is never read whole. */
+static int png_needed(int fd, uint64_t fsize, const unsigned char *head, size_t hlen, uint64_t *needed, char *err,
+                      size_t errlen)
+{
+    uint32_t w = get_u32be(head + 16), h = get_u32be(head + 20);
+    unsigned depth = head[24], colour = head[25];
+    unsigned channels = colour == 2 ? 3 : colour == 4 ? 2 : colour == 6 ? 4 : 1;
+    uint64_t raw = (uint64_t)h * (((uint64_t)w * channels * depth + 7) / 8 + 1) + 16 * (uint64_t)h;
+    uint64_t idat_max = raw + raw / 8 + 65536; /* deflate's stored blocks add 5 bytes in 65535 */
+    uint64_t at = 8, idat = 0, other = 0;
+    for (;;) {
+        unsigned char ch[8];
+        size_t got;
+        if (read_at(fd, ch, 8, at, &got) != 0) {
+            set_msg(err, errlen, "%s", strerror(errno));
+            return -1;
+        }
+        if (got < 8) break; /* no IEND: the decoder says where the data end */
+        uint32_t n = get_u32be(ch);
+        uint64_t next = at + 12 + (uint64_t)n;
+        if (memcmp(ch + 4, "IDAT", 4) == 0)
+            idat += n;
+        else
+            other += 12 + (uint64_t)n;
+        if (idat > idat_max) {
+            set_msg(err, errlen, "bad PNG: more than %llu bytes of image data for %ux%u pixels", (ull)idat_max, w,
+                    h);
+            return -1;
+        }
+        if (other > PNG_MAX_OTHER_BYTES) {
+            set_msg(err, errlen, "bad PNG: more than %llu bytes of chunks besides the image data",
+                    (ull)PNG_MAX_OTHER_BYTES);
+            return -1;
+        }
+        at = next;
+        if (memcmp(ch + 4, "IEND", 4) == 0 || at >= fsize) break;
+    }
+    (void)hlen;
+    *needed = min_u64(at, fsize);
+    return 0;
+}
+
+/* How many bytes of the file the decoder needs, from its header (`head`,
+ * the first hlen bytes of fsize); the texel budget is checked here, before
+ * the rest is read. Where the header is malformed, the head alone goes to the
+ * decoder, which says what is wrong. Returns 0, -1 or -2 (over the budget). */
+static int needed_bytes(int fd, uint64_t fsize, const unsigned char *head, size_t hlen, uint64_t budget,
+                        uint64_t *needed, char *err, size_t errlen)
+{
+    *needed = hlen;
+    if (hlen >= 30 && head[0] == 'B' && head[1] == 'M') {
+        uint32_t header_size = get_u32le(head + 14);
+        int64_t w = get_s32le(head + 18), h = get_s32le(head + 22);
+        if (h < 0) h = -h;
+        uint32_t bits = get_u16le(head + 28);
+        if (header_size > HEAD_BYTES / 2 || check_size("BMP", w, h, NULL, 0) != 0)
+            return 0; /* the decoder refuses it from the head */
+        if (check_budget("BMP", w, h, budget, err, errlen)) return -2;
+        uint64_t stride = ((uint64_t)w * bits + 31) / 32 * 4;
+        uint64_t end = (uint64_t)get_u32le(head + 10) + stride * (uint64_t)h;
+        *needed = min_u64(fsize, end > hlen ? end : hlen);
+        return 0;
+    }
+    if (hlen >= 2 && head[0] == 'P' && (head[1] == '3' || head[1] == '6')) {
+        text_cursor t = {head, hlen, 2};
+        uint32_t w, h, maxval;
+        char why[256];
+        if (ppm_header_number(&t, "width", MAX_SIDE, &w, why, sizeof why) != 0 ||
+            ppm_header_number(&t, "height", MAX_SIDE, &h, why, sizeof why) != 0 ||
+            ppm_header_number(&t, "maxval", 65535, &maxval, why, sizeof why) != 0) {
+            if (t.pos >= hlen && hlen < fsize) {
+                set_msg(err, errlen, "bad PPM: a header longer than %d bytes", HEAD_BYTES);
+                return -1;
+            }
+            return 0;
+        }
+        if (check_size("PPM", w, h, NULL, 0) != 0) return 0;
+        if (check_budget("PPM", w, h, budget, err, errlen)) return -2;
+        uint64_t samples = (uint64_t)w * h * 3;
+        uint64_t end = head[1] == '6' ? t.pos + 1 + samples * (maxval > 255 ? 2 : 1)
+                                      : t.pos + samples * P3_BYTES_PER_VALUE + 1;
+        if (head[1] == '3' && fsize > end) {
+            set_msg(err, errlen, "bad PPM: %llu bytes for %u values, more than %d bytes a value", (ull)fsize,
+                    (unsigned)samples, P3_BYTES_PER_VALUE);
+            return -1;
+        }
+        *needed = min_u64(fsize, end > hlen ? end : hlen);
+        return 0;
+    }
+    if (hlen >= 33 && memcmp(head, png_signature, sizeof png_signature) == 0 && memcmp(head + 12, "IHDR", 4) == 0) {
+        uint32_t w = get_u32be(head + 16), h = get_u32be(head + 20);
+        if (check_size("PNG", w, h, NULL, 0) != 0) return 0;
+        if (check_budget("PNG", w, h, budget, err, errlen)) return -2;
+        return png_needed(fd, fsize, head, hlen, needed, err, errlen);
+    }
+    return 0;
+}
+
+/* O_NONBLOCK: a FIFO with no writer would block the open forever; files
+ * that are not regular are refused once open. */
+static int read_image_file(const char *path, uint64_t budget, unsigned char **data, size_t *len,
+                           unsigned long long id[2], char *err, size_t errlen)
 {
     *data = NULL;
     *len = 0;
-    int fd = open(path, O_RDONLY | O_CLOEXEC);
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
     if (fd < 0) {
         set_msg(err, errlen, "cannot open '%s': %s", path, strerror(errno));
         return -1;
@@ -617,20 +772,43 @@ static int read_whole_file(const char *path, unsigned char **data, size_t *len, 
         problem = strerror(errno);
     else if (S_ISDIR(st.st_mode))
         problem = "is a directory";
+    else if (S_ISFIFO(st.st_mode))
+        problem = "a FIFO, not a regular file";
     else if (!S_ISREG(st.st_mode))
         problem = "not a regular file";
-    else if ((uint64_t)st.st_size > MAX_FILE_BYTES || (uint64_t)st.st_size >= SIZE_MAX)
-        problem = "file too large";
-    size_t size = problem ? 0 : (size_t)st.st_size;
-    unsigned char *buf = problem ? NULL : malloc(size ? size : 1);
-    if (!problem && !buf) problem = "out of memory";
-    size_t got = 0;
-    while (!problem && got < size) {
-        ssize_t n = read(fd, buf + got, size - got);
-        if (n < 0 && errno == EINTR) continue;
-        if (n < 0) problem = strerror(errno);
-        if (n <= 0) break; /* error, or the file shrank */
-        got += (size_t)n;
+    if (!problem && id) {
+        id[0] = (unsigned long long)st.st_dev;
+        id[1] = (unsigned long long)st.st_ino;
+    }
+    uint64_t fsize = problem ? 0 : (uint64_t)st.st_size;
+    unsigned char *head = problem ? NULL : malloc(HEAD_BYTES);
+    if (!problem && !head) problem = "out of memory";
+    size_t hlen = 0;
+    if (!problem && read_at(fd, head, (size_t)min_u64(fsize, HEAD_BYTES), 0, &hlen) != 0) problem = strerror(errno);
+    char why[512] = "";
+    uint64_t needed = 0;
+    int rc = problem ? -1 : needed_bytes(fd, fsize, head, hlen, budget, &needed, why, sizeof why);
+    if (!problem && rc != 0) {
+        close(fd);
+        free(head);
+        set_msg(err, errlen, "%s: %s", path, why);
+        return rc;
+    }
+    if (!problem && (needed > MAX_FILE_BYTES || needed >= SIZE_MAX)) problem = "file too large";
+    unsigned char *buf = head;
+    size_t got = hlen;
+    if (!problem && needed > hlen) {
+        buf = realloc(head, (size_t)needed);
+        if (!buf) {
+            buf = head;
+            problem = "out of memory";
+        } else {
+            size_t more = 0;
+            if (read_at(fd, buf + hlen, (size_t)needed - hlen, hlen, &more) != 0) problem = strerror(errno);
+            got += more; /* short if the file shrank: the decoder reports the truncation */
+        }
+    } else if (!problem) {
+        got = (size_t)needed;
     }
     close(fd);
     if (problem) {
@@ -646,14 +824,22 @@ static int read_whole_file(const char *path, unsigned char **data, size_t *len, 
 int rt_image_read(const char *path, rt_image *out, char *err, size_t errlen, char *warn,
                   size_t warnlen)
 {
+    return rt_image_read_file(path, 0, out, NULL, err, errlen, warn, warnlen);
+}
+
+int rt_image_read_file(const char *path, uint64_t max_texels, rt_image *out, unsigned long long id[2], char *err,
+                       size_t errlen, char *warn, size_t warnlen)
+{
     out->width = out->height = 0;
     out->rgb = NULL;
     set_msg(warn, warnlen, "%s", "");
+    uint64_t budget = max_texels ? max_texels : RT_DEFAULT_MAX_TEXELS;
     unsigned char *data;
     size_t len;
-    if (read_whole_file(path, &data, &len, err, errlen) != 0) return -1;
+    int rc = read_image_file(path, budget, &data, &len, id, err, errlen);
+    if (rc != 0) return rc;
     char why[512], caution[512];
-    int rc = rt_image_decode(data, len, out, why, sizeof why, caution, sizeof caution);
+    rc = rt_image_decode_budget(data, len, budget, out, why, sizeof why, caution, sizeof caution);
     free(data);
     if (rc != 0)
         set_msg(err, errlen, "%s: %s", path, why);

@@ -491,23 +491,43 @@ static int join_path(parser *p, int line, int col, const char *path, char out[RT
     return 0;
 }
 
-/* A map that cannot be read is a warning and the map does nothing (as in the original). */
+/* A map that cannot be read is a warning and the map does nothing (as in the
+ * original); so is one over the texel budget, per map and for the scene. */
 static void load_map(parser *p, const rt_material *m, const char *kind, const flag_value *f,
                      const char *path, rt_image **dst)
 {
-    char err[512] = "", warn[512] = "";
+    char err[1024] = "", warn[1024] = "";
+    rt_loader *ld = p->ld;
+    uint64_t left = ld->max_scene_texels > ld->texels ? ld->max_scene_texels - ld->texels : 0;
+    int scene_limited = left < ld->max_texels;
+    uint64_t budget = scene_limited ? left : ld->max_texels;
+    if (budget == 0) {
+        warn_at(p, f->line, f->col,
+                "cannot load %s '%s' for material '%s': the scene's maps already hold %llu texels, the limit "
+                "for a scene (--max-scene-texels raises it)",
+                kind, f->text, m->name, (unsigned long long)ld->texels);
+        return;
+    }
     rt_image *img = calloc(1, sizeof *img);
     if (!img) {
         warn_at(p, f->line, f->col, "cannot load %s '%s' for material '%s': out of memory", kind,
                 f->text, m->name);
         return;
     }
-    if (rt_image_read(path, img, err, sizeof err, warn, sizeof warn) != 0) {
+    unsigned long long id[2] = {0, 0};
+    int rc = rt_image_read_file(path, budget, img, id, err, sizeof err, warn, sizeof warn);
+    if ((id[0] || id[1]) && rt_scene_add_input(ld->root, path, id[0], id[1]) != 0)
+        warn_at(p, f->line, f->col, "out of memory");
+    if (rc != 0) {
         free(img);
-        warn_at(p, f->line, f->col, "cannot load %s '%s' for material '%s': %s", kind, f->text,
-                m->name, err[0] ? err : "unknown error");
+        const char *hint = rc != -2 ? ""
+                           : scene_limited ? " (what is left of the scene's limit; --max-scene-texels raises it)"
+                                           : " (a map's limit; --max-texels raises it)";
+        warn_at(p, f->line, f->col, "cannot load %s '%s' for material '%s': %s%s", kind, f->text,
+                m->name, err[0] ? err : "unknown error", hint);
         return;
     }
+    ld->texels += (uint64_t)img->width * (uint64_t)img->height;
     if (warn[0]) warn_at(p, f->line, f->col, "%s '%s' for material '%s': %s", kind, f->text, m->name, warn);
     *dst = img;
 }

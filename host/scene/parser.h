@@ -4,6 +4,7 @@
 #define RT_SCENE_PARSER_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 #include "scene/scene.h"
 
@@ -28,6 +29,8 @@ typedef struct rt_loader {
     rt_scene *root;    /* owns the interned file names of every scene */
     int max_depth;     /* of includes */
     int nincluded;     /* files read for #rayfile_include, at most RT_MAX_INCLUDED_FILES */
+    uint64_t max_texels, max_scene_texels; /* map budgets (rt_load_opts, defaults filled in) */
+    uint64_t texels;   /* decoded so far, all maps of all files */
 } rt_loader;
 
 /* Each include is read and kept anew, so a few files that include one

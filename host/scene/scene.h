@@ -196,7 +196,12 @@ struct rt_scene {
 /* Load options that affect parsing. */
 typedef struct rt_load_opts {
     int max_include_depth; /* 32 */
+    /* texels a map may decode, and all maps of the scene together (0: the
+     * defaults below); a map over either is refused from its header, with a warning */
+    unsigned long long max_texels, max_scene_texels;
 } rt_load_opts;
+
+#define RT_DEFAULT_MAX_SCENE_TEXELS ((unsigned long long)1 << 26) /* 64 Mi texels, 768 MiB as float RGB */
 
 /* Parse and link `path`. On success returns 0 and *out; warnings go to `diag`.
  * On failure returns 2 (scene or input-file error), the error message

@@ -33,7 +33,9 @@ int view_load(rt_view *v, const char *path)
 {
     rt_diag d;
     rt_diag_init(&d);
-    rt_load_opts lo = {.max_include_depth = 32};
+    rt_load_opts lo = {.max_include_depth = 32,
+                       .max_texels = (unsigned long long)v->opts.max_texels,
+                       .max_scene_texels = (unsigned long long)v->opts.max_scene_texels};
     rt_scene *s = NULL;
     int rc = rt_scene_load(path, &lo, &d, &s);
     for (int i = 0; i < d.nmsgs; i++) fprintf(stderr, "%s\n", d.msgs[i]);

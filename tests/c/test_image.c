@@ -831,14 +831,15 @@ static uint32_t next_random(uint32_t *state)
     return *state >> 8;
 }
 
-/* decode must either fail with a message and an empty image, or succeed */
+/* decode must either fail (-1, or -2 over the texel budget) with a message
+ * and an empty image, or succeed */
 static int decode_is_clean(const unsigned char *data, size_t len)
 {
     rt_image img = {7, 7, (float *)1};
     char err[256] = "", warn[256];
     int rc = rt_image_decode(data, len, &img, err, sizeof err, warn, sizeof warn);
     int ok = rc == 0 ? (img.rgb && img.width > 0 && img.height > 0)
-                     : (rc == -1 && err[0] && !img.rgb && img.width == 0 && img.height == 0);
+                     : ((rc == -1 || rc == -2) && err[0] && !img.rgb && img.width == 0 && img.height == 0);
     rt_image_free(&img);
     return ok;
 }

@@ -637,13 +637,13 @@ static void test_includes(void)
     write_file(&t, "d1.ray", "#version HMCCS155FALL2002\n#rayfile_include -n x -f d2.ray --\n");
     write_file(&t, "d2.ray", "#version HMCCS155FALL2002\n#rayfile_include -n x -f d3.ray --\n");
     write_file(&t, "d3.ray", "#version HMCCS155FALL2002\n");
-    rt_load_opts two = {2};
+    rt_load_opts two = {.max_include_depth = 2};
     rt_diag_init(&l.diag);
     l.rc = rt_scene_load(d0, &two, &l.diag, &l.scene);
     snprintf(msg, sizeof msg, "%s/d2.ray:2:26: error: include depth exceeds 2", t.path);
     CHECK(l.rc == 2 && has_msg(&l, msg));
     unload(&l);
-    rt_load_opts three = {3};
+    rt_load_opts three = {.max_include_depth = 3};
     rt_diag_init(&l.diag);
     l.rc = rt_scene_load(d0, &three, &l.diag, &l.scene);
     CHECK(l.rc == 0 && l.scene->includes[0].scene->includes[0].scene->includes[0].scene->version == 2002);
