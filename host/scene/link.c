@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "scene/names.h"
 #include "scene/parser.h"
 
 typedef struct linker {
@@ -15,6 +16,7 @@ typedef struct linker {
     int failed;
     rt_loc at;
     char msg[512];
+    rt_names materials, macros, includes, gradients;
 } linker;
 
 static void problem(linker *l, rt_loc at, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
@@ -29,32 +31,24 @@ static void problem(linker *l, rt_loc at, const char *fmt, ...)
     va_end(ap);
 }
 
-static int find_material(const rt_scene *s, const char *name)
+static int find_material(linker *l, const char *name)
 {
-    for (int i = 0; i < s->nmaterials; i++)
-        if (strcmp(s->materials[i].name, name) == 0) return i;
-    return -1;
+    return rt_names_find(&l->materials, RT_NAME_TABLE(l->s->materials, rt_material), name);
 }
 
-static int find_macro(const rt_scene *s, const char *name)
+static int find_macro(linker *l, const char *name)
 {
-    for (int i = 0; i < s->nmacros; i++)
-        if (strcmp(s->macros[i].name, name) == 0) return i;
-    return -1;
+    return rt_names_find(&l->macros, RT_NAME_TABLE(l->s->macros, rt_macro), name);
 }
 
-static int find_include(const rt_scene *s, const char *name)
+static int find_include(linker *l, const char *name)
 {
-    for (int i = 0; i < s->nincludes; i++)
-        if (strcmp(s->includes[i].name, name) == 0) return i;
-    return -1;
+    return rt_names_find(&l->includes, RT_NAME_TABLE(l->s->includes, rt_include), name);
 }
 
-static int find_gradient(const rt_scene *s, const char *name)
+static int find_gradient(linker *l, const char *name)
 {
-    for (int i = 0; i < s->ngradients; i++)
-        if (strcmp(s->gradients[i].name, name) == 0) return i;
-    return -1;
+    return rt_names_find(&l->gradients, RT_NAME_TABLE(l->s->gradients, rt_gradient), name);
 }
 
 static void link_shape(linker *l, rt_shape *sh)
@@ -65,15 +59,15 @@ static void link_shape(linker *l, rt_shape *sh)
         for (int i = 0; i < sh->nchildren; i++) link_shape(l, sh->children[i]);
         return;
     case RT_SHAPE_MACRO_INSTANCE:
-        sh->ref = find_macro(l->s, sh->ref_name);
+        sh->ref = find_macro(l, sh->ref_name);
         if (sh->ref < 0) problem(l, sh->loc, "undefined macro '%s'", sh->ref_name);
         return;
     case RT_SHAPE_RAYFILE_INSTANCE:
-        sh->ref = find_include(l->s, sh->ref_name);
+        sh->ref = find_include(l, sh->ref_name);
         if (sh->ref < 0) problem(l, sh->loc, "undefined rayfile include '%s'", sh->ref_name);
         return;
     default:
-        sh->material = find_material(l->s, sh->material_name);
+        sh->material = find_material(l, sh->material_name);
         if (sh->material < 0) problem(l, sh->loc, "undefined material '%s'", sh->material_name);
         return;
     }
@@ -117,7 +111,9 @@ static int visit_shapes(cycle_search *c, rt_shape **items, int n)
             }
             return -1;
         }
-        if (c->state[r] == 0 && visit_macro(c, r) != 0) return -1;
+        /* past the packer's nesting limit a chain is an error there anyway (a cycle
+         * too); stopping here bounds the recursion on a chain of 100,000 macros */
+        if (c->state[r] == 0 && c->depth < RT_MAX_NESTING && visit_macro(c, r) != 0) return -1;
     }
     return 0;
 }
@@ -156,17 +152,29 @@ int rt_scene_link(rt_scene *s, rt_diag *diag)
     memset(&l, 0, sizeof l);
     l.s = s;
     l.diag = diag;
-    for (int i = 0; i < s->nshapes; i++) link_shape(&l, s->shapes[i]);
+    if (rt_names_build(&l.materials, RT_NAME_TABLE(s->materials, rt_material), s->nmaterials) != 0 ||
+        rt_names_build(&l.macros, RT_NAME_TABLE(s->macros, rt_macro), s->nmacros) != 0 ||
+        rt_names_build(&l.includes, RT_NAME_TABLE(s->includes, rt_include), s->nincludes) != 0 ||
+        rt_names_build(&l.gradients, RT_NAME_TABLE(s->gradients, rt_gradient), s->ngradients) != 0) {
+        l.failed = 1;
+        l.at = (rt_loc){s->path, 0, 0};
+        snprintf(l.msg, sizeof l.msg, "out of memory");
+    }
+    for (int i = 0; i < s->nshapes && !l.failed; i++) link_shape(&l, s->shapes[i]);
     for (int m = 0; m < s->nmacros; m++)
         for (int i = 0; i < s->macros[m].nchildren; i++) link_shape(&l, s->macros[m].children[i]);
     for (int i = 0; i < s->nmaterials; i++) {
         rt_material *mat = &s->materials[i];
         mat->gradient = -1;
         if (!mat->grad_name[0]) continue;
-        mat->gradient = find_gradient(s, mat->grad_name);
+        mat->gradient = find_gradient(&l, mat->grad_name);
         if (mat->gradient < 0) problem(&l, mat->loc, "undefined gradient '%s'", mat->grad_name);
     }
     if (!l.failed) check_macro_cycles(&l);
+    rt_names_free(&l.materials);
+    rt_names_free(&l.macros);
+    rt_names_free(&l.includes);
+    rt_names_free(&l.gradients);
     if (l.failed) {
         rt_diag_error(diag, l.at.file, l.at.line, l.at.col, "%s", l.msg);
         return -1;

@@ -17,6 +17,7 @@
 #include "image/image.h"
 #include "scene/expr.h"
 #include "scene/lexer.h"
+#include "scene/names.h"
 
 #define MAX_NESTING 256 /* groups, macros and CSG inside each other */
 
@@ -109,6 +110,7 @@ typedef struct parser {
     rt_parse_frame frame;
     int depth;               /* of includes: 0 for the top file */
     int nesting;             /* of groups, macros and CSG */
+    rt_names materials, gradients, macros, includes; /* of this file's scene, by name */
 } parser;
 
 /* A list of shape items to append to: the scene's top level, a macro, a
@@ -473,6 +475,17 @@ static int parse_light(parser *p, const rt_token *dir, word_id w)
     return 0;
 }
 
+/* A later definition of a name replaces the earlier one, in its place:
+ * returns the earlier one's position (the caller moves the new one there),
+ * or -1 after indexing the new one at `last`, or -2 out of memory. */
+static int earlier_of(rt_names *ix, rt_name_table t, int last)
+{
+    const char *name = (const char *)t.first + t.offset + (size_t)last * t.stride;
+    int j = rt_names_find(ix, t, name);
+    if (j >= 0) return j;
+    return rt_names_add(ix, t, last) == 0 ? -1 : -2;
+}
+
 /* ---- materials ---- */
 
 static int join_path(parser *p, int line, int col, const char *path, char out[RT_PATH_MAX])
@@ -617,13 +630,13 @@ static int parse_material(parser *p, const rt_token *dir)
     }
 
     /* a later material of the same name replaces the earlier one, in its place */
-    for (int i = 0; i < s->nmaterials - 1; i++)
-        if (strcmp(s->materials[i].name, m->name) == 0) {
-            rt_material_clear(&s->materials[i]);
-            s->materials[i] = *m;
-            s->nmaterials--;
-            break;
-        }
+    int i = earlier_of(&p->materials, RT_NAME_TABLE(s->materials, rt_material), s->nmaterials - 1);
+    if (i == -2) return out_of_memory(p, dir);
+    if (i >= 0) {
+        rt_material_clear(&s->materials[i]);
+        s->materials[i] = *m;
+        s->nmaterials--;
+    }
     return 0;
 }
 
@@ -669,13 +682,13 @@ static int parse_gradient(parser *p, const rt_token *dir)
         }
         g->keys[j] = k;
     }
-    for (int i = 0; i < s->ngradients - 1; i++)
-        if (strcmp(s->gradients[i].name, g->name) == 0) {
-            rt_gradient_clear(&s->gradients[i]);
-            s->gradients[i] = *g;
-            s->ngradients--;
-            break;
-        }
+    int i = earlier_of(&p->gradients, RT_NAME_TABLE(s->gradients, rt_gradient), s->ngradients - 1);
+    if (i == -2) return out_of_memory(p, dir);
+    if (i >= 0) {
+        rt_gradient_clear(&s->gradients[i]);
+        s->gradients[i] = *g;
+        s->ngradients--;
+    }
     return 0;
 }
 
@@ -909,13 +922,13 @@ static int parse_macro(parser *p, const rt_token *dir)
     set_text(m->name, f[0].text);
     /* s->macros is not reallocated while the body is read: #macro_begin is top-level only */
     if (parse_block(p, dir, W_MACRO_END, (shape_list){&m->children, &m->nchildren}) != 0) return -1;
-    for (int i = 0; i < idx; i++)
-        if (strcmp(s->macros[i].name, m->name) == 0) {
-            rt_macro_clear(&s->macros[i]);
-            s->macros[i] = *m;
-            s->nmacros--;
-            break;
-        }
+    int i = earlier_of(&p->macros, RT_NAME_TABLE(s->macros, rt_macro), idx);
+    if (i == -2) return out_of_memory(p, dir);
+    if (i >= 0) {
+        rt_macro_clear(&s->macros[i]);
+        s->macros[i] = *m;
+        s->nmacros--;
+    }
     return 0;
 }
 
@@ -995,13 +1008,13 @@ static int parse_include(parser *p, const rt_token *dir)
     free(text);
     if (rc != 0) return -1;
     inc = &s->includes[idx];
-    for (int i = 0; i < idx; i++)
-        if (strcmp(s->includes[i].name, inc->name) == 0) {
-            rt_include_clear(&s->includes[i]);
-            s->includes[i] = *inc;
-            s->nincludes--;
-            break;
-        }
+    int i = earlier_of(&p->includes, RT_NAME_TABLE(s->includes, rt_include), idx);
+    if (i == -2) return out_of_memory(p, dir);
+    if (i >= 0) {
+        rt_include_clear(&s->includes[i]);
+        s->includes[i] = *inc;
+        s->nincludes--;
+    }
     return 0;
 }
 
@@ -1114,6 +1127,10 @@ int rt_parse_file_text(rt_loader *ld, rt_scene *scene, const char *text, size_t 
 
     int rc = parse_version(p);
     if (rc == 0) rc = parse_body(p);
+    rt_names_free(&p->materials);
+    rt_names_free(&p->gradients);
+    rt_names_free(&p->macros);
+    rt_names_free(&p->includes);
     if (rc == 0) rc = rt_scene_link(scene, ld->diag);
     if (rc == 0 && !parent && !scene->has_camera) {
         rt_diag_error(ld->diag, file, 0, 0, "no #camera in scene");

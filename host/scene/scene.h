@@ -190,6 +190,9 @@ struct rt_scene {
     rt_input_file *inputs; int ninputs;
 };
 
+/* Deepest nesting of shapes (groups, CSG, macro and rayfile instances) the packer expands */
+#define RT_MAX_NESTING 256
+
 /* Largest scene or include file read (a clear error past it) */
 #define RT_MAX_SCENE_BYTES ((unsigned long long)1 << 30)
 
