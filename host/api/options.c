@@ -1,3 +1,4 @@
+#define _DEFAULT_SOURCE /* sysconf(_SC_PHYS_PAGES) */
 #include "api/options.h"
 
 #include <errno.h>
@@ -5,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 void rt_options_default(rt_options *o)
 {
@@ -60,6 +62,8 @@ const char *rt_usage(void)
            "      --max-texels N       texels a map image may decode (default 16777216 = 4096^2);\n"
            "                           a larger map is refused from its header, with a warning\n"
            "      --max-scene-texels N texels all map images together may decode (default 67108864)\n"
+           "      --max-memory SIZE    memory budget for a scene's estimate from file to image, bytes\n"
+           "                           or with K, M, G (default: half of physical memory)\n"
            "  -H, --help               this text\n"
            "\n"
            "exit status: 0 done; 1 device, render or write error; 2 usage, scene or input error\n";
@@ -118,6 +122,31 @@ static int get_count(argp *a, const char *opt, long long lo, long long hi, long 
         return 2;
     }
     *out = x;
+    return 0;
+}
+
+/* A size in bytes: an integer with an optional K, M, G or T (powers of 1024). */
+static int get_size(argp *a, const char *opt, double *out)
+{
+    const char *v;
+    if (next(a, opt, &v)) return 2;
+    char *end;
+    errno = 0;
+    long long x = strtoll(v, &end, 10);
+    double scale = 1;
+    if (end != v && *end && !end[1]) {
+        const char *units = "KMGT", *u = strchr(units, *end == 'k' ? 'K' : *end);
+        if (u) {
+            for (long k = 0; k <= u - units; k++) scale *= 1024;
+            end++;
+        }
+    }
+    if (end == v || *end || errno || x < 1 || (double)x * scale < 1048576) {
+        snprintf(a->err, a->errlen, "option %s: '%s' is not a size of at least 1M (bytes, or with K, M, G, T)",
+                 opt, v);
+        return 2;
+    }
+    *out = (double)x * scale;
     return 0;
 }
 
@@ -259,6 +288,8 @@ int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err
             o->partial = 1;
         else if (is(x, "--max-texels", NULL))
             r = get_count(&a, x, 1, 1LL << 28, &o->max_texels); /* the readers' own limit is 2^28 */
+        else if (is(x, "--max-memory", NULL))
+            r = get_size(&a, x, &o->max_memory);
         else if (is(x, "--max-scene-texels", NULL))
             r = get_count(&a, x, 1, 1LL << 40, &o->max_scene_texels);
         else
@@ -266,6 +297,13 @@ int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err
         if (r) return r;
     }
     return 0;
+}
+
+double rt_memory_budget(const rt_options *o)
+{
+    if (o->max_memory > 0) return o->max_memory;
+    long pages = sysconf(_SC_PHYS_PAGES), size = sysconf(_SC_PAGE_SIZE);
+    return pages > 0 && size > 0 ? RT_DEFAULT_MEMORY_FRACTION * (double)pages * (double)size : 0;
 }
 
 int rt_options_check_batch(const rt_options *o, char *err, size_t errlen)

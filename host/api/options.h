@@ -39,6 +39,7 @@ typedef struct rt_options {
     int partial;              /* --partial */
     long long max_texels;       /* --max-texels: a map's decoded texels (default RT_DEFAULT_MAX_TEXELS) */
     long long max_scene_texels; /* --max-scene-texels: all maps together (RT_DEFAULT_MAX_SCENE_TEXELS) */
+    double max_memory;          /* --max-memory in bytes; 0 = the default, rt_memory_budget */
 } rt_options;
 
 /* Limits of extensions.md 8.6 */
@@ -57,6 +58,11 @@ int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err
 
 /* Batch mode needs -s and -d. Returns 0 or 2 with a message. */
 int rt_options_check_batch(const rt_options *o, char *err, size_t errlen);
+
+/* The memory budget a scene's estimate is checked against: --max-memory, or
+ * by default half of the physical memory. */
+#define RT_DEFAULT_MEMORY_FRACTION 0.5
+double rt_memory_budget(const rt_options *o);
 
 /* The usage text (rt --help). */
 const char *rt_usage(void);

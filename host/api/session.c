@@ -76,14 +76,15 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
     double t_load = now();
     rt_load_opts lo = {.max_include_depth = 32,
                        .max_texels = (unsigned long long)s->opts.max_texels,
-                       .max_scene_texels = (unsigned long long)s->opts.max_scene_texels};
+                       .max_scene_texels = (unsigned long long)s->opts.max_scene_texels,
+                       .max_memory = rt_memory_budget(&s->opts)};
     if (rt_scene_load(s->opts.source, &lo, &s->diag, &s->scene)) return 2;
     char why[2400];
     if (dest_is_input(s, s->opts.dest, why, sizeof why)) {
         rt_diag_error(&s->diag, NULL, 0, 0, "%s", why);
         return 2;
     }
-    rt_pack_opts po = {.light_radius = s->opts.light_radius};
+    rt_pack_opts po = {.light_radius = s->opts.light_radius, .max_memory = lo.max_memory};
     if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
     s->parse_seconds = now() - t_load;
     if (rt_accel_build(s->packed.bounds, s->packed.nobjects, &s->packed.scene_bounds, s->opts.accel,

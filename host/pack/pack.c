@@ -777,6 +777,14 @@ int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag
             return 2;
         }
     }
+    double need = scene->model_bytes + ex.prims * RT_BYTES_PER_PRIM;
+    if (opts->max_memory > 0 && need > opts->max_memory) {
+        rt_diag_error(diag, scene->path, 0, 0,
+                      "the scene needs about %.0f MiB from file to image (%.0f primitives after instancing), over "
+                      "the memory budget of %.0f MiB (--max-memory raises the budget)",
+                      need / 1048576, ex.prims, opts->max_memory / 1048576);
+        return 2;
+    }
     rt_mat4 id;
     rt_mat4_identity(&id);
     int r = material_offset(&pk, scene) < 0 ? 2 : pack_items(&pk, scene, scene->shapes, scene->nshapes, &id, 0);

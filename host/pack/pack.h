@@ -61,6 +61,7 @@ typedef struct rt_packed {
 typedef struct rt_pack_opts {
     double light_radius; /* default soft-shadow radius when a light has no -r */
     int max_prims;       /* expansion limit (macro/include instancing) */
+    double max_memory;   /* bytes, 0 = none: the scene's model_bytes + RT_BYTES_PER_PRIM per expanded primitive */
 } rt_pack_opts;
 
 /* Returns 0, or 2 with an error in diag (e.g. too many primitives). */

@@ -210,8 +210,35 @@ static int list_push(shape_list l, rt_shape *s)
     return 0;
 }
 
+/* "1.5 GiB" */
+static const char *human_bytes(double b, char buf[32])
+{
+    static const char *const unit[] = {"bytes", "KiB", "MiB", "GiB", "TiB"};
+    int u = 0;
+    while (b >= 1024 && u < 4) b /= 1024, u++;
+    snprintf(buf, 32, u ? "%.1f %s" : "%.0f %s", b, unit[u]);
+    return buf;
+}
+
+/* The memory estimate, checked as each shape is read: its model and what it
+ * will cost as a primitive on the way to the image (RT_BYTES_PER_PRIM). */
+static int over_memory_budget(parser *p, const rt_token *t)
+{
+    rt_loader *ld = p->ld;
+    ld->nshapes++;
+    ld->root->model_bytes += (double)sizeof(rt_shape) + 2 * sizeof(rt_shape *);
+    double need = ld->root->model_bytes + ld->nshapes * RT_BYTES_PER_PRIM;
+    if (!ld->max_memory || need <= ld->max_memory) return 0;
+    char a[32], b[32];
+    error_tok(p, t, "the scene needs more memory than the budget of %s: %.0f shape items so far need about %s "
+                    "from file to image (--max-memory raises the budget)",
+              human_bytes(ld->max_memory, a), ld->nshapes, human_bytes(need, b));
+    return 1;
+}
+
 static rt_shape *new_shape(parser *p, rt_shape_kind kind, const rt_token *t, shape_list dst)
 {
+    if (over_memory_budget(p, t)) return NULL;
     rt_shape *s = calloc(1, sizeof *s);
     if (!s || list_push(dst, s) != 0) {
         free(s);
@@ -541,6 +568,7 @@ static void load_map(parser *p, const rt_material *m, const char *kind, const fl
         return;
     }
     ld->texels += (uint64_t)img->width * (uint64_t)img->height;
+    ld->root->model_bytes += (double)img->width * (double)img->height * RT_BYTES_PER_TEXEL;
     if (warn[0]) warn_at(p, f->line, f->col, "%s '%s' for material '%s': %s", kind, f->text, m->name, warn);
     *dst = img;
 }

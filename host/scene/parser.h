@@ -31,6 +31,8 @@ typedef struct rt_loader {
     int nincluded;     /* files read for #rayfile_include, at most RT_MAX_INCLUDED_FILES */
     uint64_t max_texels, max_scene_texels; /* map budgets (rt_load_opts, defaults filled in) */
     uint64_t texels;   /* decoded so far, all maps of all files */
+    double max_memory; /* bytes, 0 = no budget (rt_load_opts) */
+    double nshapes;    /* shape items read, all files */
 } rt_loader;
 
 /* Each include is read and kept anew, so a few files that include one

@@ -224,6 +224,7 @@ static int load(const char *text, size_t len, const char *name, rt_file_id id,
     ld.max_depth = opts && opts->max_include_depth > 0 ? opts->max_include_depth : DEFAULT_MAX_INCLUDE_DEPTH;
     ld.max_texels = opts && opts->max_texels ? opts->max_texels : RT_DEFAULT_MAX_TEXELS;
     ld.max_scene_texels = opts && opts->max_scene_texels ? opts->max_scene_texels : RT_DEFAULT_MAX_SCENE_TEXELS;
+    ld.max_memory = opts ? opts->max_memory : 0;
     if (rt_parse_file_text(&ld, s, text, len, file, id, NULL) != 0) {
         rt_scene_free(s);
         return 2;

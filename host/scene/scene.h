@@ -188,6 +188,8 @@ struct rt_scene {
     char **files; int nfiles;
     /* every file read for the scene (root only, in the order read; see rt_scene_input_same_as) */
     rt_input_file *inputs; int ninputs;
+    /* root only: bytes the model holds (shapes, map images), for the memory estimate */
+    double model_bytes;
 };
 
 /* Deepest nesting of shapes (groups, CSG, macro and rayfile instances) the packer expands */
@@ -202,7 +204,20 @@ typedef struct rt_load_opts {
     /* texels a map may decode, and all maps of the scene together (0: the
      * defaults below); a map over either is refused from its header, with a warning */
     unsigned long long max_texels, max_scene_texels;
+    /* memory budget in bytes (0: none): a scene whose estimate from file to
+     * image (rt_scene.model_bytes plus RT_BYTES_PER_PRIM a primitive) passes
+     * it is an error while it is read, before the memory is taken */
+    double max_memory;
 } rt_load_opts;
+
+/* Memory a primitive costs from the packed arrays to the image (packed
+ * primitive and bounds, the acceleration structure and its build, device
+ * buffers), beyond its scene model: measured, 300,000 spheres with the
+ * octree peaked at 1307 bytes a sphere above an empty scene, 730 of them the
+ * model (sizeof(rt_shape) and its pointers). */
+#define RT_BYTES_PER_PRIM 600.0
+/* Each texel of a map is held twice as float RGB: the scene's image, the packed atlas */
+#define RT_BYTES_PER_TEXEL 24.0
 
 #define RT_DEFAULT_MAX_SCENE_TEXELS ((unsigned long long)1 << 26) /* 64 Mi texels, 768 MiB as float RGB */
 

@@ -35,7 +35,8 @@ int view_load(rt_view *v, const char *path)
     rt_diag_init(&d);
     rt_load_opts lo = {.max_include_depth = 32,
                        .max_texels = (unsigned long long)v->opts.max_texels,
-                       .max_scene_texels = (unsigned long long)v->opts.max_scene_texels};
+                       .max_scene_texels = (unsigned long long)v->opts.max_scene_texels,
+                       .max_memory = rt_memory_budget(&v->opts)};
     rt_scene *s = NULL;
     int rc = rt_scene_load(path, &lo, &d, &s);
     for (int i = 0; i < d.nmsgs; i++) fprintf(stderr, "%s\n", d.msgs[i]);
