@@ -761,6 +761,103 @@ static size_t make_png(unsigned char *out, uint32_t w, uint32_t h, int depth, in
     return pos;
 }
 
+/* The texel budget, checked from the header before anything is decoded. */
+static void test_texel_budget(tally *t)
+{
+    unsigned char png[256];
+    rt_image img;
+    char err[512] = "", warn[256];
+    unsigned char grey[] = {0, 10, 20, 0, 30, 40};
+    size_t len = make_png(png, 2, 2, 8, 0, NULL, 0, grey, sizeof grey);
+    CHECK(t, rt_image_decode_budget(png, len, 3, &img, err, sizeof err, warn, sizeof warn) == -2 &&
+                 strstr(err, "PNG image 2x2 has 4 texels, over the limit of 3 texels") && !img.rgb,
+          "PNG over budget: %s", err);
+    CHECK(t, rt_image_decode_budget(png, len, 4, &img, err, sizeof err, warn, sizeof warn) == 0 && img.width == 2,
+          "PNG at budget: %s", err);
+    rt_image_free(&img);
+    const char *ppm = "P3\n3 1\n255\n1 2 3 4 5 6 7 8 9\n";
+    CHECK(t, rt_image_decode_budget((const unsigned char *)ppm, strlen(ppm), 2, &img, err, sizeof err, warn,
+                                    sizeof warn) == -2 && strstr(err, "PPM image 3x1 has 3 texels"),
+          "PPM over budget: %s", err);
+    unsigned char *bmp;
+    unsigned char rows[48] = {0};
+    len = make_bmp(&bmp, 4, 4, 24, 0, NULL, 0, rows, sizeof rows);
+    CHECK(t, rt_image_decode_budget(bmp, len, 15, &img, err, sizeof err, warn, sizeof warn) == -2 &&
+                 strstr(err, "BMP image 4x4 has 16 texels"),
+          "BMP over budget: %s", err);
+    free(bmp);
+
+    /* the fuzz corpus's bomb: 16384x16384 1-bit in 32 KB, over the default budget, never decoded */
+    FILE *f = fopen("tests/fuzz/regressions/image/png-bomb-16384x16384-1bit.png", "rb");
+    unsigned char *bomb = malloc(65536);
+    size_t n = f && bomb ? fread(bomb, 1, 65536, f) : 0;
+    if (f) fclose(f);
+    CHECK(t, n > 30000 && n < 65536, "bomb read: %zu bytes", n);
+    CHECK(t, rt_image_decode(bomb, n, &img, err, sizeof err, warn, sizeof warn) == -2 &&
+                 strstr(err, "PNG image 16384x16384 has 268435456 texels, over the limit of 16777216 texels") &&
+                 !img.rgb,
+          "bomb: %s", err);
+    free(bomb);
+}
+
+static unsigned long long bytes_read_so_far(void) /* rchar of /proc/self/io; 0 where there is none */
+{
+    FILE *f = fopen("/proc/self/io", "r");
+    unsigned long long v = 0;
+    if (f) {
+        if (fscanf(f, "rchar: %llu", &v) != 1) v = 0;
+        fclose(f);
+    }
+    return v;
+}
+
+/* Files: a FIFO does not block; a huge sparse file is read as far as its header says. */
+static void test_read_hostile_files(tally *t)
+{
+    char dir[] = "/tmp/rt_test_image_XXXXXX", path[256], fifo[256];
+    CHECK(t, mkdtemp(dir) != NULL, "mkdtemp");
+    snprintf(path, sizeof path, "%s/big.bmp", dir);
+    snprintf(fifo, sizeof fifo, "%s/fifo.png", dir);
+    rt_image img;
+    char err[512] = "", warn[256];
+    unsigned long long id[2] = {0, 0};
+
+    CHECK(t, mkfifo(fifo, 0600) == 0, "mkfifo");
+    CHECK(t, rt_image_read_file(fifo, 0, &img, id, err, sizeof err, warn, sizeof warn) == -1 && strstr(err, "FIFO"),
+          "FIFO: %s", err);
+
+    unsigned char *bmp;
+    unsigned char rows[48];
+    for (int i = 0; i < 48; i++) rows[i] = (unsigned char)(i * 5);
+    size_t len = make_bmp(&bmp, 4, 4, 24, 0, NULL, 0, rows, sizeof rows);
+    FILE *f = fopen(path, "wb");
+    CHECK(t, f && fwrite(bmp, 1, len, f) == len, "write BMP");
+    if (f) fclose(f);
+    free(bmp);
+    CHECK(t, truncate(path, (off_t)1 << 31) == 0, "truncate to 2 GiB"); /* sparse */
+    unsigned long long before = bytes_read_so_far();
+    CHECK(t, rt_image_read_file(path, 0, &img, id, err, sizeof err, warn, sizeof warn) == 0 && img.width == 4 &&
+                 pixel_is(&img, 0, 3, 10, 5, 0), /* the first pixel stored (B G R) is the bottom left */
+          "sparse BMP: %s", err);
+    unsigned long long read = bytes_read_so_far() - before;
+    CHECK(t, before == 0 || read < (1 << 20), "sparse BMP: %llu bytes read", read);
+    struct stat st;
+    CHECK(t, stat(path, &st) == 0 && id[0] == (unsigned long long)st.st_dev && id[1] == (unsigned long long)st.st_ino,
+          "identity of the file read");
+    rt_image_free(&img);
+
+    /* over the budget: refused after the header, not read further */
+    before = bytes_read_so_far();
+    CHECK(t, rt_image_read_file(path, 15, &img, NULL, err, sizeof err, warn, sizeof warn) == -2 &&
+                 strstr(err, "16 texels, over the limit of 15"),
+          "budget from the file's header: %s", err);
+    read = bytes_read_so_far() - before;
+    CHECK(t, before == 0 || read <= 65536 + 4096, "budget: %llu bytes read", read);
+    unlink(path);
+    unlink(fifo);
+    CHECK(t, rmdir(dir) == 0, "temp directory empty at the end");
+}
+
 static void test_png_variants(tally *t)
 {
     static unsigned char png[80000];
@@ -968,6 +1065,8 @@ int main(void)
     test_ppm_variants(&t);
     test_png_variants(&t);
     test_malformed(&t);
+    test_texel_budget(&t);
+    test_read_hostile_files(&t);
     test_real_textures(&t);
     printf("%d passed, %d failed\n", t.passed, t.failed);
     return t.failed != 0;

@@ -220,6 +220,70 @@ static void test_number_conversion(void)
     CHECK(rt_number_int("99999999999", &i) == RT_NUM_RANGE);
 }
 
+/* A RAY number is decimal: what strtod reads beyond that (hexadecimal, hex
+ * floats, inf, nan) ends the number, as any other trailing characters. */
+static void test_ray_number_rule(void)
+{
+    CHECK(rt_ray_number_prefix("0x10") == 1);
+    CHECK(rt_ray_number_prefix("-0X1p3") == 2);
+    CHECK(rt_ray_number_prefix("1e5") == 3);
+    CHECK(rt_ray_number_prefix("1e") == 1);
+    CHECK(rt_ray_number_prefix("1e+") == 1);
+    CHECK(rt_ray_number_prefix("-.5e-3x") == 6);
+    CHECK(rt_ray_number_prefix("1.2.3") == 3);
+    CHECK(rt_ray_number_prefix("5.") == 2);
+    CHECK(rt_ray_number_prefix(".") == 0);
+    CHECK(rt_ray_number_prefix("+") == 0);
+    CHECK(rt_ray_number_prefix("inf") == 0);
+    CHECK(rt_ray_number_prefix("nan") == 0);
+    CHECK(rt_ray_number_prefix("") == 0);
+    double d = -1;
+    CHECK(rt_number_double("0x10", &d) == RT_NUM_PREFIX && d == 0.0);
+    CHECK(rt_number_double("0x1p3", &d) == RT_NUM_PREFIX && d == 0.0);
+    CHECK(rt_number_double("1e5", &d) == RT_NUM_OK && d == 1e5);
+    CHECK(rt_number_double("2e", &d) == RT_NUM_PREFIX && d == 2.0);
+    int i = -1;
+    CHECK(rt_number_int("0x10", &i) == RT_NUM_PREFIX && i == 0);
+    CHECK(rt_number_int("16", &i) == RT_NUM_OK && i == 16);
+
+    lexed l;
+    start(&l, "1 0x10");
+    CHECK(rt_lexer_double(&l.lx, &d, NULL, NULL) == 0 && d == 1.0);
+    CHECK(rt_lexer_double(&l.lx, &d, NULL, NULL) == 0 && d == 0.0);
+    CHECK(l.diag.nwarnings == 1 &&
+          has_msg(&l.diag, "t.ray:1:3: warning: number '0x10' read as 0 (hexadecimal is not a RAY number)"));
+    finish(&l);
+}
+
+/* Control bytes (but the spaces) are no RAY text: the error names the byte. */
+static void test_control_bytes(void)
+{
+    static const char src[] = "ab\n c\0d e";
+    lexed l;
+    rt_diag_init(&l.diag);
+    rt_lexer_init(&l.lx, src, sizeof src - 1, "t.ray", &l.diag);
+    CHECK(expect_token(&l, "ab", 1, 1));
+    rt_token t;
+    CHECK(rt_lexer_next(&l.lx, &t) == RT_LEX_ERROR);
+    CHECK(l.diag.first_error && strstr(l.diag.first_error, "t.ray:2:3: error: unexpected byte 0x00"));
+    CHECK(rt_lexer_next(&l.lx, &t) == RT_LEX_ERROR); /* sticky */
+    finish(&l);
+
+    start(&l, "x\x7f y");
+    CHECK(rt_lexer_next(&l.lx, &t) == RT_LEX_ERROR);
+    CHECK(l.diag.first_error && strstr(l.diag.first_error, "t.ray:1:2: error: unexpected byte 0x7f"));
+    finish(&l);
+
+    start(&l, "// a comment may hold \x01 anything\n\tok\f\v"); /* tabs, form feeds are spaces */
+    CHECK(expect_token(&l, "ok", 2, 2));
+    CHECK(at_eof(&l));
+    finish(&l);
+
+    start(&l, "caf\xc3\xa9"); /* bytes above 0x7f (UTF-8) are text */
+    CHECK(expect_token(&l, "caf\xc3\xa9", 1, 1));
+    finish(&l);
+}
+
 static void test_number_reading(void)
 {
     lexed l;
@@ -275,5 +339,7 @@ int main(void)
     test_token_length();
     test_number_conversion();
     test_number_reading();
+    test_ray_number_rule();
+    test_control_bytes();
     return check_report("test_lexer");
 }

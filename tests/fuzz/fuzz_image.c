@@ -3,7 +3,8 @@
  * maps.
  *
  * Oracles beyond the sanitizers: a failed decode says why; a decoded image
- * has a sane size and values in [0, 1]; a small decoded image written by
+ * has at most the default texel budget (RT_DEFAULT_MAX_TEXELS: a bomb
+ * declaring more is refused from its header, as maps are) and values in [0, 1]; a small decoded image written by
  * rt's own 8-bit encoders (BMP, PPM, PNG) decodes to the very same values
  * (they are k/255 already), which checks the writers against the readers.
  */
@@ -26,7 +27,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
         return 0;
     }
-    if (img.width <= 0 || img.height <= 0 || !img.rgb || (uint64_t)img.width * (uint64_t)img.height > (1u << 28)) {
+    if (img.width <= 0 || img.height <= 0 || !img.rgb ||
+        (uint64_t)img.width * (uint64_t)img.height > RT_DEFAULT_MAX_TEXELS) {
         fprintf(stderr, "fuzz_image: bad decoded size %dx%d\n", img.width, img.height);
         abort();
     }
