@@ -124,7 +124,7 @@ typedef struct rt_frame {
     rt_i32 nlights;
     rt_i32 nnodes;
     rt_i32 flags;        /* RT_FRAME_* */
-    rt_i32 pad1;
+    rt_i32 round;        /* adaptive sampling: samples a round, its sub-pixel strata; 0: the -j strata */
 } rt_frame; /* 176 bytes */
 
 /* rt_frame.flags: settings that change results are run-time flags, so the
@@ -132,6 +132,14 @@ typedef struct rt_frame {
 #define RT_FRAME_COLOR_SHADOWS 1 /* -k */
 #define RT_FRAME_STRATIFIED 2    /* --sampler stratified */
 #define RT_FRAME_BUMP 4          /* -b: bump maps apply */
+#define RT_FRAME_MOMENTS 8       /* out has RT_OUT_MOMENTS int64 a launch index (render.cl) */
+
+/* With RT_FRAME_MOMENTS a launch index's results are its 3 fixed-point sums,
+ * then per channel the sum of q and of q * q, q the sample clamped to [0,1]
+ * in units of 2^-RT_MOMENT_BITS: exact integers, so any split adds up to the
+ * same standard error (host/cl/launch.c). */
+#define RT_OUT_MOMENTS 9
+#define RT_MOMENT_BITS 16
 
 /* Maps (extensions.md 4, 8.5). An image: texels[offset .. offset + width *
  * height) of the scene's one texel buffer, 3 floats (RGB) per texel, row 0
@@ -219,7 +227,7 @@ typedef struct rt_csg_node {
 /* Counters written by the kernels for --stats: a row of RT_STATS_PER_ROW
  * uints per block of RT_PACKET launch indices (a camera-ray packet; one
  * pixel when RT_PACKET is 1), its pixels' sums and maxima; the host adds
- * the rows up (rt_stats_rows in host/api/session.c: which rows a launch
+ * the rows up (rt_stats_rows in host/cl/launch.c: which rows a launch
  * writes). */
 #define RT_STAT_RAYS 0           /* rays traced: camera, secondary and shadow */
 #define RT_STAT_SHADOW_RAYS 1

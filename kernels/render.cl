@@ -16,7 +16,7 @@
  * The host's batch renders use s near nseg / golden ratio, so the runs of
  * any one launch are spread evenly over the image and its cost is the
  * image's average, not that of whatever rows it lands on
- * (block_pixels; host/api/session.c rt_launch_pixel). A launch index
+ * (block_pixels; host/cl/launch.c rt_launch_pixel). A launch index
  * outside the image (the edge strips' overhang, the row-major tail) writes
  * zeros.
  *
@@ -54,7 +54,7 @@
  * |E| <= 2^(62-b) / S, so a pixel's sum stays below 2^62 and never overflows
  * int64: up to 1024 samples that is 2^-32 resolution and a clamp of
  * 2^30 / S >= 2^20; past that the resolution coarsens so the clamp stays
- * at 2^20 (host/api/session.c rt_fix_bits, python/rtcl/renderer.py). */
+ * at 2^20 (host/cl/launch.c rt_fix_bits, python/rtcl/renderer.py). */
 static RT_INLINE int fix_bits(int nsamples)
 {
     int lg = 0;
@@ -170,22 +170,38 @@ static RT_INLINE void block_camera_rays(__constant const rt_frame *F, const int 
     }
 }
 
+/* Sample c clamped to [0,1] in units of 2^-RT_MOMENT_BITS (moments). */
+static RT_INLINE long4 moment_q(real3 c)
+{
+    real3 y = clamp(c, R(0), R(1));
+    y = (real3)(isnan(c.x) ? R(0) : y.x, isnan(c.y) ? R(0) : y.y, isnan(c.z) ? R(0) : y.z);
+    return (long4)(convert_long_rte(y.x * (real)(1 << RT_MOMENT_BITS)), convert_long_rte(y.y * (real)(1 << RT_MOMENT_BITS)),
+                   convert_long_rte(y.z * (real)(1 << RT_MOMENT_BITS)), 0);
+}
+
+/* active (NULL: every pixel): a pixel whose byte is 0 is skipped and its
+ * results are zeros (adaptive sampling's finished pixels). */
 __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_first, int sample_count,
-                        int order_stride, __global long *out, __global uint *stats)
+                        int order_stride, __global long *out, __global uint *stats, __global const uchar *active)
 {
     int pix[RT_PACKET], px[RT_PACKET], py[RT_PACKET], base;
     int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, px, py, &base);
     if (!nlanes) return;
+    if (active)
+        for (int k = 0; k < RT_PACKET; k++)
+            if (pix[k] >= 0 && !active[pix[k]]) pix[k] = -1;
     RT_SCENE_MAKE(S);
     stats_t st[RT_PACKET];
-    long4 sum[RT_PACKET];
+    long4 sum[RT_PACKET], m1[RT_PACKET], m2[RT_PACKET];
     for (int k = 0; k < RT_PACKET; k++) {
         st[k] = (stats_t){0, 0, 0, 0, 0, 0, 0, 0};
-        sum[k] = (long4)(0, 0, 0, 0);
+        sum[k] = m1[k] = m2[k] = (long4)(0, 0, 0, 0);
     }
+    bool moments = (frame->flags & RT_FRAME_MOMENTS) != 0;
 
     int nj = max(1, frame->jitter);
     int nf = max(1, frame->blur_rays); /* 1 without a lens (host/pack/features.c) */
+    int nr = frame->round > 0 ? frame->round : nj; /* sub-pixel strata: a round's (adaptive) or the -j grid */
     int bits = fix_bits(nf * nj);
     real fix_scale = ldexp(R(1), bits), fix_limit = ldexp(R(1), 62 - bits) / (real)(nf * nj);
     int s_end = min(sample_first + sample_count, nf * nj);
@@ -193,7 +209,7 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
         rng_t rng[RT_PACKET];
         real3 o[RT_PACKET], d[RT_PACKET];
         int live[RT_PACKET];
-        block_camera_rays(frame, pix, px, py, s, s % nj, nj, rng, o, d, live); /* jitter sample s % nj of lens sample s / nj */
+        block_camera_rays(frame, pix, px, py, s, s % nr, nr, rng, o, d, live); /* jitter sample s % nj of lens sample s / nj */
 #if RT_PACKET > 1
         hit_t first[RT_PACKET];
         packet_intersect(&S, live, o, d, first, st, true);
@@ -207,6 +223,11 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
             real3 c = live[k] ? trace(&S, o[k], d[k], 0, &rng[k], &st[k]) : ld3c(frame->background);
 #endif
             sum[k] += fix_from_real(c, fix_scale, fix_limit);
+            if (moments) {
+                long4 q = moment_q(c);
+                m1[k] += q;
+                m2[k] += q * q;
+            }
         }
     }
 
@@ -214,7 +235,14 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
      * row (its lanes' sums and maxima) */
     stats_t t = st[0];
     for (int k = 0; k < nlanes; k++) {
-        vstore3(sum[k].xyz, base + k, out);
+        if (moments) {
+            __global long *o9 = out + (size_t)RT_OUT_MOMENTS * (size_t)(base + k);
+            vstore3(sum[k].xyz, 0, o9);
+            vstore3(m1[k].xyz, 1, o9);
+            vstore3(m2[k].xyz, 2, o9);
+        } else {
+            vstore3(sum[k].xyz, base + k, out);
+        }
         if (k == 0) continue;
         t.rays += st[k].rays;
         t.shadow_rays += st[k].shadow_rays;

@@ -263,3 +263,33 @@ def test_no_stack_overflow_on_the_suite():
             _, st = s.render_native()
         assert st.stack_overflows == 0, path
         assert st.accel_stack >= 1 and math.isfinite(st.accel_build_seconds)
+
+
+AUTO_RE = r"stats: accel auto chose (\w+): "
+
+
+def test_auto_picks_by_the_cost_model(tmp_path):
+    """--accel auto (the default) on two small fixed scenes, by the --stats line: a scene of
+    two spheres is cheapest tested whole (none: 2 tests a ray against a tree's node tests);
+    a scene of 70 scattered primitives gets the hierarchy. Either way the image is the one
+    the chosen kind renders by name (bit for bit)."""
+    import re
+
+    from rtutil import read_pfm, run_rt
+
+    few = tmp_path / "few.ray"
+    few.write_text("#version HMCCS155FALL2005\n#camera 0 -6 0  0 1 0  0 0 1  30\n#background 0.1 0.1 0.1\n"
+                   "#ambient 0.2 0.2 0.2\n#light_point -- 1 1 1  2 -4 3  1 0 0\n"
+                   "#material -n m -- 0.2 0.1 0.1  0.8 0.3 0.2  0.2 0.2 0.2  0 0 0  0.3 0 1\n"
+                   "#sphere -m m -- -1 0 0 0.8\n#sphere -m m -- 1 0 0 0.8\n")
+    many = tmp_path / "many.ray"
+    many.write_text(random_scene(1))
+    for scene, want in ((few, "none"), (many, "bbox")):
+        r = run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "auto.pfm", "-z", 32, 32, "--stats")
+        assert r.returncode == 0, r.stderr
+        m = re.search(AUTO_RE, r.stderr)
+        assert m and m.group(1) == want, r.stderr
+        assert "est. primitive tests a ray" in r.stderr
+        r2 = run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "named.pfm", "-z", 32, 32, "--accel", want, "--stats")
+        assert r2.returncode == 0 and not re.search(AUTO_RE, r2.stderr)  # by name: no choice printed
+        assert np.array_equal(read_pfm(tmp_path / "auto.pfm"), read_pfm(tmp_path / "named.pfm"))

@@ -10,6 +10,7 @@ from both, and a correct render has 0 failing pixels: the tests ask for exactly 
 import pathlib
 import sys
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "bench" / "stability"))
@@ -82,3 +83,53 @@ def test_csg_coincident_faces():
     assert len(rows) == 4
     for r in rows:
         assert C.bad(r) == 0 and r["loop_limits"] == 0, r
+
+
+def _offset_scene(X):
+    """A sphere on a slab with a triangle and a soft light, everything (camera too) moved by
+    (X, X, X); coordinates are binary fractions, exact in double at 1e5."""
+    def p(*v):
+        return " ".join(f"{a + X:.6f}" for a in v)
+    return f"""#version HMCCS155FALL2005
+#camera {p(0, -6, 1.5)}  0 1 -0.25  0 0 1  30
+#background 0.1 0.1 0.15
+#ambient 0.2 0.2 0.2
+#light_point -r 0.25 -- 1 1 1  {p(2, -3, 4)}  1 0 0
+#material -n m -- 0.2 0.1 0.1  0.8 0.3 0.2  0.5 0.5 0.5  0 0 0  0.5 0 1
+#material -n f -- 0.2 0.2 0.2  0.6 0.6 0.6  0 0 0  0 0 0  0 0 1
+#sphere -m m -- {p(0, 0, 1)} 1
+#box -m f -- {p(0, 0, -0.25)}  6 6 0.5
+#triangle -m m -- {p(1.5, -1, 0)}  {p(2.5, -1, 0)}  {p(2, -1, 1.25)}
+"""
+
+
+def test_precision_auto_rebases_far_scenes(tmp_path):
+    """--precision auto (the default): the scene at the origin stays float; moved to 1e5
+    (objects of size 1-6: distance / size ~5e4) it is packed camera-relative and renders
+    like the scene at the origin, where plain float breaks edges and shadows. Tolerance:
+    rebasing subtracts the eye in double, so the packed coordinates are those of the origin
+    scene less the eye: the same geometry up to float rounding of the camera-relative
+    coordinates (2e-6 of the radiance here, far below one 8-bit level)."""
+    import re
+
+    from rtutil import read_pfm, run_rt
+
+    imgs = {}
+    for X in (0, 100000):
+        scene = tmp_path / f"off{X}.ray"
+        scene.write_text(_offset_scene(X))
+        for prec in ("auto", "float"):
+            out = tmp_path / f"{X}-{prec}.pfm"
+            r = run_rt("-I", "-Q", "-s", scene, "-d", out, "-z", 64, 48, "-h", 4, "-j", 4, "--precision", prec,
+                       "--stats")
+            assert r.returncode == 0, r.stderr
+            m = re.search(r"stats: precision auto chose ([a-z -]+):", r.stderr)
+            if prec == "auto":
+                assert m and m.group(1) == ("float" if X == 0 else "camera-relative float"), r.stderr
+            else:
+                assert not m  # by name: no choice printed
+            imgs[X, prec] = read_pfm(out)
+    assert np.abs(imgs[100000, "auto"] - imgs[0, "auto"]).max() < 1e-5
+    assert np.array_equal(imgs[0, "auto"], imgs[0, "float"])  # float chosen: the very same render
+    bad = (np.abs(imgs[100000, "float"] - imgs[0, "float"]).max(axis=-1) > 1 / 255).sum()
+    assert bad > 20  # what rebasing cures: plain float at 1e5 moves edges and shadows

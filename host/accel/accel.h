@@ -25,4 +25,14 @@ int rt_accel_build(const rt_bounds *bounds, int n, const rt_bounds *scene, rt_ac
                    rt_accel_tree *out);
 void rt_accel_free(rt_accel_tree *t);
 
+/* --accel auto: the kind of least estimated cost for n primitive bounds
+ * and about `rays` rays, each kind's cost (primitive tests a ray, the
+ * build's share included) and the reason in words. */
+typedef struct rt_accel_choice {
+    rt_accel kind;
+    double cost[3];
+    char reason[256];
+} rt_accel_choice;
+void rt_accel_choose(const rt_bounds *bounds, int n, const rt_bounds *scene, double rays, rt_accel_choice *out);
+
 #endif

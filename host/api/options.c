@@ -16,7 +16,8 @@ void rt_options_default(rt_options *o)
     o->blur_rays = 1;
     o->light_radius = 0.1;
     o->sampler = RT_SAMPLER_STRATIFIED;
-    o->accel = RT_ACCEL_OCTREE;
+    o->accel = RT_ACCEL_AUTO;
+    o->double_precision = RT_PRECISION_AUTO;
     o->octree_depth = 20; /* bench/accel_report.md: the sweep that chose both */
     o->octree_leaf = 4;
     o->max_texels = 1 << 24;       /* RT_DEFAULT_MAX_TEXELS (image/image.h): 4096 x 4096 */
@@ -49,12 +50,14 @@ const char *rt_usage(void)
            "      --light-radius R     soft-shadow radius of lights without -r (default 0.1)\n"
            "      --seed N             random seed (default 0)\n"
            "      --sampler random|stratified   sample placement (default stratified)\n"
-           "      --accel none|bbox|octree      acceleration structure (default octree; bbox,\n"
-           "                           fitted boxes 8 wide, is often faster)\n"
+           "      --accel auto|none|bbox|octree  acceleration structure (default auto: chosen\n"
+           "                           per scene by a cost model, printed by --stats)\n"
            "      --octree-depth N     octree maximum depth, 0..20 (default 20)\n"
            "      --octree-leaf N      leaf size of the octree and of bbox (default 4)\n"
            "      --kernel specialised|generic  kernel built for the scene's features, or all\n"
-           "      --precision float|double      kernel arithmetic (default float)\n"
+           "      --precision auto|float|double kernel arithmetic (default auto: float, with the\n"
+           "                           scene moved so the camera is at the origin where objects\n"
+           "                           lie far from it for their size, else double; --stats says)\n"
            "      --device P:D|NAME    OpenCL device (default: first GPU, else first device)\n"
            "      --list-devices       list OpenCL platforms and devices and exit\n"
            "      --stats              print ray counts, rates, traversal and build statistics\n"
@@ -64,6 +67,12 @@ const char *rt_usage(void)
            "      --max-scene-texels N texels all map images together may decode (default 67108864)\n"
            "      --max-memory SIZE    memory budget for a scene's estimate from file to image, bytes\n"
            "                           or with K, M, G (default: half of physical memory)\n"
+           "      --target-error E     adaptive sampling: rounds of 4 samples a pixel until its\n"
+           "                           standard error is <= E (radiance clamped to [0,1]; 1/255\n"
+           "                           is one 8-bit level), at least 2 rounds, at most -j samples\n"
+           "                           (x -f with a lens; default -j 64)\n"
+           "      --error-image F.pfm  each pixel's estimated standard error\n"
+           "      --sample-image F.pfm each pixel's samples\n"
            "  -H, --help               this text\n"
            "\n"
            "exit status: 0 done; 1 device, render or write error; 2 usage, scene or input error\n";
@@ -270,9 +279,9 @@ int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err
             r = get_choice(&a, x, n, 2, &v);
             o->sampler = (rt_sampler)v;
         } else if (is(x, "--accel", NULL)) {
-            static const char *const n[] = {"none", "bbox", "octree"};
+            static const char *const n[] = {"none", "bbox", "octree", "auto"};
             int v;
-            r = get_choice(&a, x, n, 3, &v);
+            r = get_choice(&a, x, n, 4, &v);
             o->accel = (rt_accel)v;
         } else if (is(x, "--octree-depth", NULL))
             r = get_int(&a, x, 0, 20, &o->octree_depth);
@@ -282,8 +291,8 @@ int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err
             static const char *const n[] = {"specialised", "generic"};
             r = get_choice(&a, x, n, 2, &o->generic_kernel);
         } else if (is(x, "--precision", NULL)) {
-            static const char *const n[] = {"float", "double"};
-            r = get_choice(&a, x, n, 2, &o->double_precision);
+            static const char *const n[] = {"float", "double", "auto"};
+            r = get_choice(&a, x, n, 3, &o->double_precision);
         } else if (is(x, "--partial", NULL))
             o->partial = 1;
         else if (is(x, "--max-texels", NULL))
@@ -292,6 +301,12 @@ int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err
             r = get_size(&a, x, &o->max_memory);
         else if (is(x, "--max-scene-texels", NULL))
             r = get_count(&a, x, 1, 1LL << 40, &o->max_scene_texels);
+        else if (is(x, "--target-error", NULL))
+            r = get_double(&a, x, 0, 1, &o->target_error);
+        else if (is(x, "--error-image", NULL))
+            r = next(&a, x, &o->error_image);
+        else if (is(x, "--sample-image", NULL))
+            r = next(&a, x, &o->sample_image);
         else
             return fail(&a, "unrecognized option '%s' (rt --help lists them)", x);
         if (r) return r;
@@ -321,7 +336,7 @@ int rt_options_check_batch(const rt_options *o, char *err, size_t errlen)
 
 void rt_options_describe(const rt_options *o, char *buf, size_t n)
 {
-    static const char *const accel[] = {"none", "bbox", "octree"};
+    static const char *const accel[] = {"none", "bbox", "octree", "auto"};
     static const char *const sampler[] = {"random", "stratified"};
     snprintf(buf, n,
              "             source: %s\n"
@@ -339,5 +354,5 @@ void rt_options_describe(const rt_options *o, char *buf, size_t n)
              o->source ? o->source : "(none)", o->dest ? o->dest : "(none)", o->width, o->height, o->depth,
              o->contribution, o->jitter, o->shadow_rays, o->blur_rays, o->fisheye, sampler[o->sampler],
              accel[o->accel], o->generic_kernel ? "generic" : "specialised",
-             o->double_precision ? "double" : "float");
+             o->double_precision == RT_PRECISION_AUTO ? "auto" : o->double_precision ? "double" : "float");
 }

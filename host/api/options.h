@@ -6,7 +6,7 @@
 
 #include <stddef.h>
 
-typedef enum rt_accel { RT_ACCEL_NONE = 0, RT_ACCEL_BBOX, RT_ACCEL_OCTREE } rt_accel;
+typedef enum rt_accel { RT_ACCEL_NONE = 0, RT_ACCEL_BBOX, RT_ACCEL_OCTREE, RT_ACCEL_AUTO } rt_accel;
 typedef enum rt_sampler { RT_SAMPLER_RANDOM = 0, RT_SAMPLER_STRATIFIED } rt_sampler;
 
 typedef struct rt_options {
@@ -31,22 +31,32 @@ typedef struct rt_options {
     const char *device;       /* --device */
     int stats;                /* --stats */
     rt_sampler sampler;       /* --sampler */
-    rt_accel accel;           /* --accel */
+    rt_accel accel;           /* --accel (auto: decided by the session, host/accel/choose.c) */
     int octree_depth;         /* --octree-depth */
     int octree_leaf;          /* --octree-leaf */
     int generic_kernel;       /* --kernel generic */
-    int double_precision;     /* --precision double */
+    int double_precision;     /* --precision: 0 float, 1 double, RT_PRECISION_AUTO (decided by the session) */
     int partial;              /* --partial */
     long long max_texels;       /* --max-texels: a map's decoded texels (default RT_DEFAULT_MAX_TEXELS) */
     long long max_scene_texels; /* --max-scene-texels: all maps together (RT_DEFAULT_MAX_SCENE_TEXELS) */
     double max_memory;          /* --max-memory in bytes; 0 = the default, rt_memory_budget */
+    double target_error;      /* --target-error, 0 = off (uniform sampling) */
+    const char *error_image;  /* --error-image */
+    const char *sample_image; /* --sample-image */
 } rt_options;
+
+#define RT_PRECISION_AUTO 2
 
 /* Limits of extensions.md 8.6 */
 #define RT_MAX_SIDE 16384
 #define RT_MAX_PIXELS (1 << 28)
 #define RT_MAX_SAMPLES 4096
 #define RT_MAX_DEPTH 64
+/* Adaptive sampling (--target-error): samples a round, rounds at least, and
+ * the cap of samples a pixel when -j is not given */
+#define RT_ADAPTIVE_ROUND 4
+#define RT_ADAPTIVE_MIN_ROUNDS 2
+#define RT_ADAPTIVE_DEFAULT_CAP 64
 
 void rt_options_default(rt_options *o);
 

@@ -31,6 +31,10 @@ typedef struct rt_render_stats {
      * pixel-samples one launch traced */
     int tiles;
     double max_launch_seconds, max_launch_samples;
+    /* with --target-error or an error image: the estimated standard error
+     * (mean and largest over pixels) and the samples a pixel (mean, max) */
+    double error_mean, error_max, samples_mean;
+    int samples_max;
 } rt_render_stats;
 
 /* Called after each launch: pixels finished (whole tiles; in launch order,
@@ -47,6 +51,13 @@ void rt_session_close(rt_session *s);
 const rt_options *rt_session_options(const rt_session *s);
 int rt_session_ndiag(const rt_session *s);
 const char *rt_session_diag(const rt_session *s, int i);
+
+/* --accel auto: the reason for the kind chosen (rt_session_options' accel),
+ * "" when the kind was given by name. */
+const char *rt_session_accel_reason(const rt_session *s);
+/* --precision auto: "float", "camera-relative float" or "double", with the
+ * reason; "" when given by name. */
+const char *rt_session_precision_reason(const rt_session *s);
 
 /* Kernel -D defines for this scene and options, and the full build options. */
 const char *rt_session_defines(const rt_session *s);
@@ -65,6 +76,21 @@ int rt_session_buffer(const rt_session *s, const char *name, const void **data, 
  * Returns 0, or 1 with a message (device or render error). */
 int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *user,
                       volatile sig_atomic_t *stop, rt_render_stats *stats, char *err, size_t errlen);
+
+/* As rt_session_render, and with moments (--target-error, or any of the
+ * two images asked for): each pixel's estimated standard error and its
+ * samples into error_image and sample_image (width*height floats each;
+ * either may be NULL). */
+int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *sample_image, rt_progress_fn progress,
+                         void *user, volatile sig_atomic_t *stop, rt_render_stats *stats, char *err, size_t errlen);
+
+/* Adaptive sampling of the session: target error (0: uniform), samples a
+ * round, the minimum rounds, and whether the kernel writes moments
+ * (kernels/layout.h RT_FRAME_MOMENTS); Python's renderer runs the same rounds. */
+void rt_session_adaptive(const rt_session *s, double *target_error, int *round, int *min_rounds, int *moments);
+
+/* rt_pixel_error (host/cl/launch.h): a pixel's error from its moments. */
+double rt_pixel_error(const int64_t *moments, long n);
 
 /* Renders and writes the destination (-d); convenience for Python. Returns 2,
  * writing nothing, when `path` names a file the scene read. */

@@ -29,6 +29,8 @@ struct rt_session {
     int tile;
     int row_order; /* launch in row-major order (the interactive view draws rows as they finish) */
     double parse_seconds; /* load + pack */
+    char accel_reason[256]; /* --accel auto: why this kind (empty: chosen by name) */
+    char precision_reason[256]; /* --precision auto: what and why (empty: chosen by name) */
 };
 
 static double now(void)
@@ -47,6 +49,72 @@ static int dest_is_input(const rt_session *s, const char *dest, char *err, size_
     snprintf(err, errlen, "destination '%s' is '%s', a file the scene reads: refusing to overwrite it", dest,
              in->path);
     return 2;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* Median over the top-level objects of (distance / size): from the origin
+ * (or the camera, whichever is farther) with camera 0, else from the
+ * camera. A coordinate of magnitude D holds D / 2^24 in float; an object of
+ * size S then has edges moved by D / (S 2^24) of itself and spawned rays
+ * offset by a share that grows with D / S. */
+static double median_ratio(const rt_packed *p, const double eye[3], int from_camera)
+{
+    int n = p->nobjects, m = 0;
+    double *r = malloc(sizeof(double) * (size_t)(n > 0 ? n : 1));
+    if (!r) return HUGE_VAL;
+    double e = fmax(fabs(eye[0]), fmax(fabs(eye[1]), fabs(eye[2])));
+    for (int i = 0; i < n; i++) {
+        const rt_bounds *b = &p->bounds[i];
+        double size = 0, dist = from_camera ? 0 : e;
+        for (int k = 0; k < 3; k++) {
+            size = fmax(size, (double)b->hi[k] - b->lo[k]);
+            double lo = b->lo[k] - (from_camera ? eye[k] : 0), hi = b->hi[k] - (from_camera ? eye[k] : 0);
+            dist = fmax(dist, fmax(fabs(lo), fabs(hi)));
+        }
+        if (size > 0 && isfinite(size) && isfinite(dist)) r[m++] = dist / size;
+    }
+    qsort(r, (size_t)m, sizeof *r, cmp_double);
+    double med = m ? (m % 2 ? r[m / 2] : 0.5 * (r[m / 2 - 1] + r[m / 2])) : 0;
+    free(r);
+    return med;
+}
+
+/* --precision auto (bench/REPORT.md section 5: float moves edges once an
+ * object lies more than ~100 times its size from the origin): float where
+ * the objects' median distance / size is at most RT_FLOAT_RATIO; else the
+ * scene rebased so the camera is at the origin where that brings it within
+ * the ratio (procedural patterns are in world space: they would move, so
+ * not with them); else double. Returns 1 to rebase. */
+#define RT_FLOAT_RATIO 100.0
+static int choose_precision(rt_session *s)
+{
+    const double *eye = s->scene->camera.eye;
+    double world = median_ratio(&s->packed, eye, 0), cam = median_ratio(&s->packed, eye, 1);
+    int rebase = 0;
+    const char *what;
+    if (world <= RT_FLOAT_RATIO) {
+        what = "float";
+        s->opts.double_precision = 0;
+    } else if (cam <= RT_FLOAT_RATIO && !s->packed.features.any_procedural) {
+        what = "camera-relative float";
+        s->opts.double_precision = 0;
+        rebase = 1;
+    } else {
+        what = "double";
+        s->opts.double_precision = 1;
+    }
+    snprintf(s->precision_reason, sizeof s->precision_reason,
+             "%s: objects' median distance / size %.3g from the origin, %.3g from the camera (float holds to %g)%s",
+             what, world, cam, RT_FLOAT_RATIO,
+             world > RT_FLOAT_RATIO && cam <= RT_FLOAT_RATIO && s->packed.features.any_procedural
+                 ? "; procedural patterns (world space) rule out rebasing"
+                 : "");
+    return rebase;
 }
 
 int rt_session_open(rt_session **out, int argc, const char *const *argv, char *err, size_t errlen)
@@ -73,6 +141,7 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
         return 2;
     }
     *out = s;
+    if (s->opts.target_error > 0 && s->opts.jitter == 0) s->opts.jitter = RT_ADAPTIVE_DEFAULT_CAP;
     double t_load = now();
     rt_load_opts lo = {.max_include_depth = 32,
                        .max_texels = (unsigned long long)s->opts.max_texels,
@@ -80,13 +149,33 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
                        .max_memory = rt_memory_budget(&s->opts)};
     if (rt_scene_load(s->opts.source, &lo, &s->diag, &s->scene)) return 2;
     char why[2400];
-    if (dest_is_input(s, s->opts.dest, why, sizeof why)) {
-        rt_diag_error(&s->diag, NULL, 0, 0, "%s", why);
-        return 2;
-    }
+    const char *outs[3] = {s->opts.dest, s->opts.error_image, s->opts.sample_image};
+    for (int i = 0; i < 3; i++)
+        if (dest_is_input(s, outs[i], why, sizeof why)) {
+            rt_diag_error(&s->diag, NULL, 0, 0, "%s", why);
+            return 2;
+        }
     rt_pack_opts po = {.light_radius = s->opts.light_radius, .max_memory = lo.max_memory};
     if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
+    if (s->opts.double_precision == RT_PRECISION_AUTO) {
+        int rebase = choose_precision(s);
+        if (rebase) { /* pack again, camera-relative */
+            rt_packed_free(&s->packed);
+            po.rebase = 1;
+            memcpy(po.origin, s->scene->camera.eye, sizeof po.origin);
+            if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
+        }
+    }
     s->parse_seconds = now() - t_load;
+    if (s->opts.accel == RT_ACCEL_AUTO) {
+        /* rays: camera samples, and a shadow ray per light per sample for a start */
+        double rays = (double)s->opts.width * s->opts.height * (s->opts.jitter > 1 ? s->opts.jitter : 1) *
+                      (1 + s->packed.nlights * (s->opts.shadow_rays > 1 ? s->opts.shadow_rays : 1));
+        rt_accel_choice ch;
+        rt_accel_choose(s->packed.bounds, s->packed.nobjects, &s->packed.scene_bounds, rays, &ch);
+        s->opts.accel = ch.kind;
+        snprintf(s->accel_reason, sizeof s->accel_reason, "%s", ch.reason);
+    }
     if (rt_accel_build(s->packed.bounds, s->packed.nobjects, &s->packed.scene_bounds, s->opts.accel,
                        s->opts.octree_depth, s->opts.octree_leaf, &s->accel)) {
         rt_diag_error(&s->diag, NULL, 0, 0, "out of memory building the acceleration structure");
@@ -125,6 +214,8 @@ const rt_options *rt_session_options(const rt_session *s) { return &s->opts; }
 int rt_session_ndiag(const rt_session *s) { return s->diag.nmsgs; }
 const char *rt_session_diag(const rt_session *s, int i) { return i >= 0 && i < s->diag.nmsgs ? s->diag.msgs[i] : NULL; }
 const char *rt_session_defines(const rt_session *s) { return s->defines; }
+const char *rt_session_accel_reason(const rt_session *s) { return s->accel_reason; }
+const char *rt_session_precision_reason(const rt_session *s) { return s->precision_reason; }
 const char *rt_session_build_options(const rt_session *s) { return s->build_options; }
 const char *rt_session_kernel_dir(void) { return rt_kernel_dir(); }
 void rt_session_set_tile(rt_session *s, int pixels) { s->tile = pixels; }
@@ -189,8 +280,22 @@ int rt_session_samples(const rt_session *s)
     return jit * blur;
 }
 
+void rt_session_adaptive(const rt_session *s, double *target_error, int *round, int *min_rounds, int *moments)
+{
+    *moments = (s->frame.flags & RT_FRAME_MOMENTS) != 0;
+    *target_error = s->frame.round > 0 ? s->opts.target_error : 0;
+    *round = s->frame.round;
+    *min_rounds = RT_ADAPTIVE_MIN_ROUNDS;
+}
+
 int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *user, volatile sig_atomic_t *stop,
                       rt_render_stats *stats, char *err, size_t errlen)
+{
+    return rt_session_render_ex(s, rgb, NULL, NULL, progress, user, stop, stats, err, errlen);
+}
+
+int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *sample_image, rt_progress_fn progress,
+                         void *user, volatile sig_atomic_t *stop, rt_render_stats *stats, char *err, size_t errlen)
 {
     rt_render_stats local;
     if (!stats) stats = &local;
@@ -234,7 +339,13 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
                             .row_order = s->row_order,
                             .progress = progress,
                             .user = user,
-                            .stop = stop};
+                            .stop = stop,
+                            .moments = (s->frame.flags & RT_FRAME_MOMENTS) != 0,
+                            .error_image = error_image,
+                            .sample_image = sample_image,
+                            .round = s->frame.round,
+                            .min_rounds = RT_ADAPTIVE_MIN_ROUNDS,
+                            .target_error = s->opts.target_error};
     rt_launch_stats ls;
     int r = rt_launch_render(&cl, &prog, &cfg, rgb, &ls, err, errlen);
     stats->rays = ls.rays;
@@ -253,6 +364,10 @@ int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *
     stats->interrupted = ls.interrupted;
     stats->max_launch_seconds = ls.max_launch_seconds;
     stats->max_launch_samples = ls.max_launch_samples;
+    stats->error_mean = ls.error_mean;
+    stats->error_max = ls.error_max;
+    stats->samples_mean = ls.samples_mean;
+    stats->samples_max = ls.samples_max;
     rt_cl_program_release(&prog);
     rt_cl_close(&cl);
     return r;

@@ -95,6 +95,28 @@ static void print_stats(const rt_render_stats *st, const rt_session *s)
             st->accel_depth, st->accel_stack, st->accel_refs, st->accel_bytes, st->accel_build_seconds,
             st->parse_seconds, st->build_seconds, st->build_cached ? "cached" : "cold",
             rt_session_defines(s));
+    if (rt_session_accel_reason(s)[0])
+        fprintf(stderr, "stats: accel auto chose %s: %s\n", accel_name[rt_session_options(s)->accel],
+                rt_session_accel_reason(s));
+    if (rt_session_precision_reason(s)[0]) fprintf(stderr, "stats: precision auto chose %s\n", rt_session_precision_reason(s));
+    if (st->samples_max > 0)
+        fprintf(stderr, "stats: estimated error %.6f mean, %.6f max; samples per pixel %.2f mean, %d max\n",
+                st->error_mean, st->error_max, st->samples_mean, st->samples_max);
+}
+
+/* A one-channel image (error, samples) written as grey. */
+static int write_grey(const char *path, int w, int h, const float *v, char *err, size_t errlen)
+{
+    size_t n = (size_t)w * (size_t)h;
+    float *rgb = malloc(sizeof(float) * 3 * n);
+    if (!rgb) {
+        snprintf(err, errlen, "out of memory writing %s", path);
+        return 1;
+    }
+    for (size_t i = 0; i < n; i++) rgb[3 * i] = rgb[3 * i + 1] = rgb[3 * i + 2] = v[i];
+    int r = rt_image_write(path, w, h, rgb, err, errlen);
+    free(rgb);
+    return r;
 }
 
 int main(int argc, char **argv)
@@ -125,10 +147,12 @@ int main(int argc, char **argv)
         fprintf(stderr, "rt: error: %s\n\n%s", err, rt_usage());
         return 2;
     }
-    if (rt_image_format_from_path(o.dest) == RT_FMT_UNKNOWN) {
-        fprintf(stderr, "rt: error: unsupported image type '%s' (use .bmp, .ppm, .png or .pfm)\n", o.dest);
-        return 2;
-    }
+    const char *outs[3] = {o.dest, o.error_image, o.sample_image};
+    for (int i = 0; i < 3; i++)
+        if (outs[i] && rt_image_format_from_path(outs[i]) == RT_FMT_UNKNOWN) {
+            fprintf(stderr, "rt: error: unsupported image type '%s' (use .bmp, .ppm, .png or .pfm)\n", outs[i]);
+            return 2;
+        }
 
     rt_session *s = NULL;
     int r = rt_session_open(&s, nargs, args, err, sizeof err);
@@ -148,7 +172,10 @@ int main(int argc, char **argv)
 
     size_t n = (size_t)o.width * (size_t)o.height * 3;
     float *rgb = malloc(sizeof(float) * n);
-    if (!rgb) {
+    float *errimg = o.error_image ? malloc(sizeof(float) * n / 3) : NULL;
+    float *sppimg = o.sample_image ? malloc(sizeof(float) * n / 3) : NULL;
+    if (!rgb || (o.error_image && !errimg) || (o.sample_image && !sppimg)) {
+        free(rgb), free(errimg), free(sppimg);
         fprintf(stderr, "rt: error: out of memory for a %d x %d image\n", o.width, o.height);
         rt_session_close(s);
         return 1;
@@ -158,7 +185,7 @@ int main(int argc, char **argv)
 
     progress_state ps = {.tty = isatty(2), .last_pct = -100};
     rt_render_stats st;
-    r = rt_session_render(s, rgb, o.quiet ? NULL : on_progress, &ps, &g_stop, &st, err, sizeof err);
+    r = rt_session_render_ex(s, rgb, errimg, sppimg, o.quiet ? NULL : on_progress, &ps, &g_stop, &st, err, sizeof err);
     if (r) {
         fprintf(stderr, "rt: error: %s\n", err);
     } else if (st.interrupted && !o.partial) {
@@ -173,6 +200,8 @@ int main(int argc, char **argv)
         sigaddset(&block, SIGTERM);
         sigprocmask(SIG_BLOCK, &block, &old);
         int wr = rt_image_write(o.dest, o.width, o.height, rgb, err, sizeof err);
+        if (!wr && errimg) wr = write_grey(o.error_image, o.width, o.height, errimg, err, sizeof err);
+        if (!wr && sppimg) wr = write_grey(o.sample_image, o.width, o.height, sppimg, err, sizeof err);
         sigprocmask(SIG_SETMASK, &old, NULL);
         if (wr) {
             fprintf(stderr, "rt: error: %s\n", err);
@@ -186,7 +215,7 @@ int main(int argc, char **argv)
         if (o.stats) print_stats(&st, s);
     if (!r && st.stack_overflows > 0)
         fprintf(stderr, "rt: warning: %.0f ray-stack overflows (rays dropped)\n", st.stack_overflows);
-    free(rgb);
+    free(rgb), free(errimg), free(sppimg);
     rt_session_close(s);
     return r;
 }

@@ -148,6 +148,7 @@ typedef struct launch_state {
     const cl_long *host_out[2]; /* the slot's maps while it is being added up */
     const cl_uint *host_stats[2];
     cl_long *acc; /* a tile's sums over its sample passes */
+    cl_mem active; /* adaptive sampling: a byte a pixel, 0 once it has stopped */
 } launch_state;
 
 /* One launch: launch indices [first, first + n) (a tile), samples [sf, sf + k). */
@@ -172,15 +173,16 @@ static void release(launch_state *L, cl_command_queue q)
         if (L->stats[i]) clReleaseMemObject(L->stats[i]);
         if (L->done[i]) clReleaseEvent(L->done[i]);
     }
+    if (L->active) clReleaseMemObject(L->active);
     free(L->acc);
 }
 
 /* Maps the results of the launch in slot b (n launch indices from first),
  * after it in the queue; L->done[b] completes when both are readable. */
-static cl_int map_results(launch_state *L, cl_command_queue q, int b, long first, long n, int packet)
+static cl_int map_results(launch_state *L, cl_command_queue q, int b, long first, long n, int packet, int ch)
 {
     cl_int e;
-    void *o = clEnqueueMapBuffer(q, L->out[b], CL_FALSE, CL_MAP_READ, 0, sizeof(cl_long) * 3 * (size_t)n, 0, NULL,
+    void *o = clEnqueueMapBuffer(q, L->out[b], CL_FALSE, CL_MAP_READ, 0, sizeof(cl_long) * (size_t)ch * (size_t)n, 0, NULL,
                                  NULL, &e);
     if (e != CL_SUCCESS) return e;
     L->host_out[b] = o;
@@ -218,76 +220,118 @@ static cl_int launch_fault(void)
         }                                                                                                        \
     } while (0)
 
-int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *cfg, float *rgb, rt_launch_stats *stats,
-                     char *err, size_t errlen)
+/* The standard error of the mean of a pixel's n samples from its moments
+ * (kernels/layout.h RT_FRAME_MOMENTS: m[3..5] sums of q, m[6..8] of q * q),
+ * the largest of its three channels, in units of radiance clamped to [0,1].
+ * n * S2 - S1^2 is exact in int64 (n <= 4096, q <= 2^16); the double
+ * operations after it are those of python/rtcl/renderer.py pixel_error, so
+ * both stop the same pixels. +inf below two samples (no estimate). */
+double rt_pixel_error(const int64_t *m, long n)
 {
-    memset(stats, 0, sizeof *stats);
-    rt_cl cl = *clp;
-    rt_cl_program prog = *progp;
-    int packet = cfg->packet;
-    const int NBUF = cfg->nbufs;
-    if (NBUF > RT_LAUNCH_MAX_BUFS) {
-        snprintf(err, errlen, "too many kernel buffers");
-        return 1;
+    if (n < 2) return HUGE_VAL;
+    double worst = 0, nn = (double)n * (double)n * (double)(n - 1);
+    for (int c = 0; c < 3; c++) {
+        int64_t s1 = m[3 + c], v = (int64_t)n * m[6 + c] - s1 * s1;
+        double e = sqrt((double)(v > 0 ? v : 0) / nn) / (double)(1 << RT_MOMENT_BITS);
+        if (e > worst) worst = e;
     }
-    launch_state L;
-    memset(&L, 0, sizeof L);
-    long W = cfg->width, H = cfg->height, total = W * H;
-    long stride = cfg->row_order ? 0 : rt_launch_stride(W, H);
-    long nq = rt_launch_count(W, H, stride);        /* launch indices */
-    long cap = nq < RT_MAX_TILE ? nq : RT_MAX_TILE; /* RT_MAX_TILE is a multiple of RT_GRAIN and RT_LOCAL_SIZE */
-    cl_int e;
-    size_t total_bytes = 0;
-    for (int i = 0; i < NBUF; i++) {
-        const void *data = cfg->bufs[i].data;
-        size_t bytes = cfg->bufs[i].bytes;
-        total_bytes += bytes;
-        if (bytes > cl.max_alloc) {
-            snprintf(err, errlen, "scene buffer '%s' needs %zu bytes, more than the device's largest allocation (%llu)",
-                     cfg->bufs[i].name, bytes, (unsigned long long)cl.max_alloc);
-            goto fail;
-        }
-        L.bufs[i] = clCreateBuffer(cl.ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, bytes, (void *)data, &e);
-        CL_CHECK(e, "clCreateBuffer (scene)");
-    }
-    if (total_bytes > cl.global_mem) {
-        snprintf(err, errlen, "the scene needs %zu bytes, more than the device's memory (%llu)", total_bytes,
-                 (unsigned long long)cl.global_mem);
-        goto fail;
-    }
-    for (int i = 0; i < 2; i++) {
-        cl_mem_flags f = CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR;
-        L.out[i] = clCreateBuffer(cl.ctx, f, sizeof(cl_long) * 3 * (size_t)cap, NULL, &e);
-        CL_CHECK(e, "clCreateBuffer (image)");
-        /* a tile of cap indices from any first spans at most cap / packet + 2 blocks */
-        size_t rows = (size_t)cap / (size_t)packet + 2;
-        L.stats[i] = clCreateBuffer(cl.ctx, f, sizeof(cl_uint) * RT_STATS_PER_ROW * rows, NULL, &e);
-        CL_CHECK(e, "clCreateBuffer (stats)");
-    }
-    L.acc = malloc(sizeof(cl_long) * 3 * (size_t)cap);
-    if (!L.acc) {
-        snprintf(err, errlen, "out of memory");
-        goto fail;
-    }
-    for (int i = 0; i < NBUF; i++) CL_CHECK(clSetKernelArg(prog.kernel, (cl_uint)i, sizeof(cl_mem), &L.bufs[i]), "clSetKernelArg");
-    int nsamples = cfg->nsamples;
+    return worst;
+}
 
-    double t0 = now(), c0 = cpu_now();
-    memset(rgb, 0, sizeof(float) * 3 * (size_t)total); /* a pixel stays black until its tile is done */
-    cl_int cl_stride = (cl_int)stride;
-    CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 4, sizeof cl_stride, &cl_stride), "clSetKernelArg");
-    int fixed = cfg->tile > 0; /* a set tile: one launch a tile, every sample (tests) */
-    /* RT_TEST_LAUNCH_SAMPLES (a test hook) caps the pixel-samples of a launch */
-    const char *hook = getenv("RT_TEST_LAUNCH_SAMPLES");
-    double budget_cap = hook && atof(hook) >= 1 ? atof(hook) : HUGE_VAL;
-    double budget = RT_FIRST_LAUNCH < budget_cap ? RT_FIRST_LAUNCH : budget_cap; /* pixel-samples a launch */
+/* The render in progress: the device's buffers and the sizes of launches. */
+typedef struct render_run {
+    rt_cl *cl;
+    rt_cl_program *prog;
+    const rt_launch_config *cfg;
+    rt_launch_stats *stats;
+    launch_state L;
+    float *rgb;
+    long W, H, total, stride, nq, cap;
+    int packet, nbuf, ch; /* ch: int64 a launch index, 3 or RT_OUT_MOMENTS */
+    int fixed;
+    double budget, budget_cap, t0, last_done;
+    long pixels_done;
+    /* moments (adaptive sampling, error image): each pixel's sums and samples */
+    int64_t *img;
+    int *count;
+    unsigned char *act;  /* adaptive: the pixels still sampling */
+    long *act_before;    /* adaptive: active pixels among launch indices < q */
+} render_run;
+
+/* Active pixels among launch indices [first, first + n) (all without a mask). */
+static long active_in(const render_run *R, long first, long n)
+{
+    return R->act_before ? R->act_before[first + n] - R->act_before[first] : n;
+}
+
+/* Launch index q's pixel, or -1 past the image. */
+static long pixel_of(const render_run *R, long q) { return rt_launch_pixel(q, R->W, R->H, R->stride); }
+
+/* A finished tile's sums a (ch int64 a launch index from first) of samples
+ * that make up a whole pixel (uniform renders) or a round of it. */
+static void tile_done(render_run *R, const cl_long *a, long first, long n, int k)
+{
+    if (R->img) { /* into each pixel's sums */
+        for (long q = first; q < first + n; q++) {
+            long p = pixel_of(R, q);
+            if (p < 0 || (R->act && !R->act[p])) continue;
+            const cl_long *src = a + (size_t)R->ch * (size_t)(q - first);
+            int64_t *dst = R->img + (size_t)RT_OUT_MOMENTS * (size_t)p;
+            for (int c = 0; c < RT_OUT_MOMENTS; c++) dst[c] += src[c];
+            R->count[p] += k;
+            if (!R->act) R->pixels_done++;
+        }
+        return;
+    }
+    int nsamples = R->cfg->nsamples;
+    long W = R->W, H = R->H, total = R->total, stride = R->stride, q = first, end = first + n;
+    float *rgb = R->rgb;
+    if (stride == 0 && q < total) { /* row-major: consecutive pixels */
+        long len = (end < total ? end : total) - q;
+        rt_fix_means(a, 3 * len, nsamples, rgb + 3 * q);
+        R->pixels_done += len;
+    }
+    while (stride != 0 && q < end) { /* a run (a strip) at a time */
+        long x0, y0, run_end = (q / RT_RUN + 1) * RT_RUN;
+        run_corner(q, W, H, stride, &x0, &y0);
+        if (run_end > end) run_end = end;
+        for (long len; q < run_end; q += len) { /* a row of a 4 x 4 tile: 4 consecutive pixels */
+            long x = x0 + RT_RUN_X(q % RT_RUN), y = y0 + RT_RUN_Y(q % RT_RUN);
+            len = 4 - q % 4;
+            if (len > run_end - q) len = run_end - q;
+            long m = len < W - x ? len : W - x; /* the strip's overhang lies outside the image */
+            if (y >= H || m <= 0) continue;
+            rt_fix_means(a + 3 * (q - first), 3 * m, nsamples, rgb + 3 * (y * W + x));
+            R->pixels_done += m;
+        }
+    }
+}
+
+#define CL_CHECK(call, what)                                                                                     \
+    do {                                                                                                         \
+        cl_int e_ = (call);                                                                                      \
+        if (e_ != CL_SUCCESS) {                                                                                  \
+            snprintf(err, errlen, "%s failed: %s", what, rt_cl_error_name(e_));                                 \
+            goto fail;                                                                                           \
+        }                                                                                                        \
+    } while (0)
+
+/* Traces samples [s_lo, s_hi) of every (active) pixel in launches of tiles
+ * and sample passes, two in flight. Returns 0, or 1 with a message. */
+static int trace_pass(render_run *R, int s_lo, int s_hi, long progress_done, char *err, size_t errlen)
+{
+    const rt_launch_config *cfg = R->cfg;
+    rt_launch_stats *stats = R->stats;
+    launch_state *L = &R->L;
+    cl_kernel kernel = R->prog->kernel;
+    cl_command_queue queue = R->cl->queue;
+    int packet = R->packet, NBUF = R->nbuf, ch = R->ch;
+    long nq = R->nq, cap = R->cap;
+    int ns = s_hi - s_lo; /* samples a pixel in this pass */
     long issue_first = 0, issue_n = 0; /* the tile being issued */
-    int issue_sf = 0;                  /* its next sample pass */
-    long done = 0;                     /* launch indices of finished tiles */
-    long pixels_done = 0;              /* their pixels */
+    int issue_sf = s_lo;               /* its next sample pass */
     launch_job job[2];
     int slot = 0, pending = 0; /* job[slot] is the oldest in flight; pending: how many are */
-    double last_done = t0;
     for (;;) {
         /* keep two launches in flight: plan and enqueue the next one */
         while (pending < 2 && issue_first < nq) {
@@ -295,69 +339,89 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
                 stats->interrupted = 1; /* what is in flight finishes; an unfinished tile is dropped */
                 break;
             }
-            launch_job *jb = &job[(slot + pending) % 2];
-            if (issue_sf == 0) {
-                /* a new tile: as many pixels as the budget allows at every
-                 * sample, at least RT_MIN_TILE (or what the budget allows at
-                 * one sample, at least one run); too costly a tile gets sample
-                 * passes */
-                double want = budget / nsamples;
-                if (want < RT_MIN_TILE) want = budget < RT_MIN_TILE ? budget : RT_MIN_TILE;
-                issue_n = fixed ? cfg->tile : want < RT_GRAIN ? RT_GRAIN : (long)want / RT_GRAIN * RT_GRAIN;
+            if (issue_sf == s_lo) {
+                /* a new tile: as many (active) pixels as the budget allows at
+                 * every sample, at least RT_MIN_TILE (or what the budget allows
+                 * at one sample, at least one run); too costly a tile gets
+                 * sample passes. Tiles of finished pixels only are skipped. */
+                while (issue_first < nq && active_in(R, issue_first, nq - issue_first) > 0 &&
+                       active_in(R, issue_first, RT_GRAIN < nq - issue_first ? RT_GRAIN : nq - issue_first) == 0)
+                    issue_first += RT_GRAIN;
+                if (issue_first >= nq || active_in(R, issue_first, nq - issue_first) == 0) {
+                    issue_first = nq;
+                    break;
+                }
+                double want = R->budget / ns;
+                if (want < RT_MIN_TILE) want = R->budget < RT_MIN_TILE ? R->budget : RT_MIN_TILE;
+                long want_n = want < RT_GRAIN ? RT_GRAIN : (long)want / RT_GRAIN * RT_GRAIN;
+                if (R->fixed) {
+                    issue_n = cfg->tile;
+                } else if (!R->act_before) {
+                    issue_n = want_n;
+                } else { /* launch indices holding want_n active pixels, in whole grains */
+                    long lo = RT_GRAIN, hi = nq - issue_first;
+                    if (hi > cap) hi = cap;
+                    while (lo < hi) {
+                        long mid = (lo + hi) / 2;
+                        if (active_in(R, issue_first, mid) >= want_n) hi = mid; else lo = mid + 1;
+                    }
+                    issue_n = (lo + RT_GRAIN - 1) / RT_GRAIN * RT_GRAIN;
+                }
                 if (issue_n > cap) issue_n = cap;
                 if (issue_n > nq - issue_first) issue_n = nq - issue_first;
             }
-            int k = nsamples - issue_sf;
-            if (!fixed && budget / (double)issue_n < k) {
+            launch_job *jb = &job[(slot + pending) % 2];
+            double act = (double)active_in(R, issue_first, issue_n);
+            int k = s_hi - issue_sf;
+            if (!R->fixed && R->budget / act < k) {
                 /* sample passes of at most the budget, the rest split evenly */
-                int kmax = budget / (double)issue_n < 1 ? 1 : (int)(budget / (double)issue_n);
+                int kmax = R->budget / act < 1 ? 1 : (int)(R->budget / act);
                 int passes = (k + kmax - 1) / kmax;
                 k = (k + passes - 1) / passes;
             }
             jb->first = issue_first, jb->n = issue_n, jb->sf = issue_sf, jb->k = k;
             issue_sf += k;
-            if (issue_sf >= nsamples) issue_first += issue_n, issue_sf = 0;
+            if (issue_sf >= s_hi) issue_first += issue_n, issue_sf = s_lo;
             int b = (slot + pending) % 2;
             cl_int first = (cl_int)jb->first, count = (cl_int)jb->n, csf = jb->sf, ck = jb->k;
-            CL_CHECK(clSetKernelArg(prog.kernel, NBUF, sizeof first, &first), "clSetKernelArg");
-            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 1, sizeof count, &count), "clSetKernelArg");
-            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 2, sizeof csf, &csf), "clSetKernelArg");
-            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 3, sizeof ck, &ck), "clSetKernelArg");
-            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 5, sizeof(cl_mem), &L.out[b]), "clSetKernelArg");
-            CL_CHECK(clSetKernelArg(prog.kernel, NBUF + 6, sizeof(cl_mem), &L.stats[b]), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(kernel, NBUF, sizeof first, &first), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(kernel, NBUF + 1, sizeof count, &count), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(kernel, NBUF + 2, sizeof csf, &csf), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(kernel, NBUF + 3, sizeof ck, &ck), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(kernel, NBUF + 5, sizeof(cl_mem), &L->out[b]), "clSetKernelArg");
+            CL_CHECK(clSetKernelArg(kernel, NBUF + 6, sizeof(cl_mem), &L->stats[b]), "clSetKernelArg");
             size_t local = RT_LOCAL_SIZE / packet; /* work-items: a block of packet pixels each */
             size_t items = (size_t)rt_stats_rows(jb->first, jb->n, packet);
             size_t global = (items + local - 1) / local * local;
             cl_int fault = launch_fault();
-            CL_CHECK(fault ? fault
-                           : clEnqueueNDRangeKernel(cl.queue, prog.kernel, 1, NULL, &global, &local, 0, NULL, NULL),
+            CL_CHECK(fault ? fault : clEnqueueNDRangeKernel(queue, kernel, 1, NULL, &global, &local, 0, NULL, NULL),
                      "clEnqueueNDRangeKernel (rt_render)");
-            CL_CHECK(map_results(&L, cl.queue, b, jb->first, jb->n, packet), "clEnqueueMapBuffer (results)");
-            CL_CHECK(clFlush(cl.queue), "clFlush");
+            CL_CHECK(map_results(L, queue, b, jb->first, jb->n, packet, ch), "clEnqueueMapBuffer (results)");
+            CL_CHECK(clFlush(queue), "clFlush");
             jb->enqueued = now();
             pending++;
         }
         if (pending == 0) break;
         /* the oldest launch: wait for it, then add it up while the next one runs */
         launch_job *jb = &job[slot];
-        CL_CHECK(clWaitForEvents(1, &L.done[slot]), "clWaitForEvents (rt_render)");
-        clReleaseEvent(L.done[slot]);
-        L.done[slot] = NULL;
+        CL_CHECK(clWaitForEvents(1, &L->done[slot]), "clWaitForEvents (rt_render)");
+        clReleaseEvent(L->done[slot]);
+        L->done[slot] = NULL;
         double t = now();
-        double dt = t - (jb->enqueued > last_done ? jb->enqueued : last_done); /* the device's time on it */
-        last_done = t;
+        double dt = t - (jb->enqueued > R->last_done ? jb->enqueued : R->last_done); /* the device's time on it */
+        R->last_done = t;
         long n = jb->n;
-        const cl_long *o = L.host_out[slot];
-        int whole = jb->sf == 0 && jb->k >= nsamples; /* every sample of the tile in this one launch */
+        const cl_long *o = L->host_out[slot];
+        int whole = jb->sf == s_lo && jb->k >= ns; /* every sample of the tile in this one launch */
         if (!whole) {
-            if (jb->sf == 0) memset(L.acc, 0, sizeof(cl_long) * 3 * (size_t)n);
-            for (long i = 0; i < 3 * n; i++) L.acc[i] += o[i];
+            if (jb->sf == s_lo) memset(L->acc, 0, sizeof(cl_long) * (size_t)ch * (size_t)n);
+            for (long i = 0; i < ch * n; i++) L->acc[i] += o[i];
         }
         /* the counters: integer sums and maxima of each, a row at a time (a
          * loop the compiler vectorises; it runs while the device traces) */
         uint64_t sum[RT_STATS_PER_ROW] = {0};
         cl_uint most[RT_STATS_PER_ROW] = {0};
-        const cl_uint *r = L.host_stats[slot];
+        const cl_uint *r = L->host_stats[slot];
         long rows = rt_stats_rows(jb->first, n, packet);
         for (long i = 0; i < rows; i++, r += RT_STATS_PER_ROW)
             for (int c = 0; c < RT_STATS_PER_ROW; c++) {
@@ -374,52 +438,181 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
         stats->loop_limits += (double)sum[RT_STAT_LOOP_LIMIT];
         stats->launches++;
         if (dt > stats->max_launch_seconds) stats->max_launch_seconds = dt;
-        double traced = (double)n * jb->k;
+        double traced = (double)active_in(R, jb->first, n) * jb->k;
         if (traced > stats->max_launch_samples) stats->max_launch_samples = traced;
-        if (!fixed && dt > 0) { /* later launches: at the target, the budget growing at most 2x */
+        if (!R->fixed && dt > 0 && traced > 0) { /* later launches: at the target, the budget growing at most 2x */
             double want = traced * RT_TARGET_LAUNCH_S / dt;
-            budget = want > 2 * budget ? 2 * budget : want;
-            if (budget > budget_cap) budget = budget_cap;
-            if (budget > (double)cap * nsamples) budget = (double)cap * nsamples; /* the most a launch can take */
+            R->budget = want > 2 * R->budget ? 2 * R->budget : want;
+            if (R->budget > R->budget_cap) R->budget = R->budget_cap;
+            if (R->budget > (double)cap * cfg->nsamples) R->budget = (double)cap * cfg->nsamples; /* the most a launch can take */
         }
-        if (jb->sf + jb->k >= nsamples) { /* the tile is done */
-            const cl_long *a = whole ? o : L.acc;
-            long q = jb->first, end = jb->first + n;
-            if (stride == 0 && q < total) { /* row-major: consecutive pixels */
-                long len = (end < total ? end : total) - q;
-                rt_fix_means(a, 3 * len, nsamples, rgb + 3 * q);
-                pixels_done += len;
-            }
-            while (stride != 0 && q < end) { /* a run (a strip) at a time */
-                long x0, y0, run_end = (q / RT_RUN + 1) * RT_RUN;
-                run_corner(q, W, H, stride, &x0, &y0);
-                if (run_end > end) run_end = end;
-                for (long len; q < run_end; q += len) { /* a row of a 4 x 4 tile: 4 consecutive pixels */
-                    long x = x0 + RT_RUN_X(q % RT_RUN), y = y0 + RT_RUN_Y(q % RT_RUN);
-                    len = 4 - q % 4;
-                    if (len > run_end - q) len = run_end - q;
-                    long m = len < W - x ? len : W - x; /* the strip's overhang lies outside the image */
-                    if (y >= H || m <= 0) continue;
-                    rt_fix_means(a + 3 * (q - jb->first), 3 * m, nsamples, rgb + 3 * (y * W + x));
-                    pixels_done += m;
-                }
-            }
-            done = jb->first + n;
+        if (jb->sf + jb->k >= s_hi) { /* the tile is done */
+            tile_done(R, whole ? o : L->acc, jb->first, n, ns);
             stats->tiles++;
         }
-        CL_CHECK(unmap_results(&L, cl.queue, slot), "clEnqueueUnmapMemObject (results)");
+        CL_CHECK(unmap_results(L, queue, slot), "clEnqueueUnmapMemObject (results)");
         slot ^= 1;
         pending--;
-        if (cfg->progress) cfg->progress(cfg->user, pixels_done, total, now() - t0, stats->rays);
+        if (cfg->progress)
+            cfg->progress(cfg->user, R->act ? progress_done : R->pixels_done, R->total, now() - R->t0, stats->rays);
     }
-    if (done < nq && cfg->stop && *cfg->stop) stats->interrupted = 1;
-    stats->render_seconds = now() - t0;
-    stats->render_cpu_seconds = cpu_now() - c0;
-    stats->camera_rays = (double)pixels_done * nsamples;
-    release(&L, cl.queue);
+    if (issue_first < nq && cfg->stop && *cfg->stop) stats->interrupted = 1;
     return 0;
 fail:
-    release(&L, cl.queue);
     return 1;
 }
 
+/* Adaptive sampling: rounds of cfg->round samples; after each, a pixel with
+ * at least cfg->min_rounds rounds stops when its error is at most the
+ * target, or at the cap. A pixel's decision reads its own sums only, after
+ * whole rounds, so the image is the same whatever the tiles and launches. */
+static int adaptive(render_run *R, char *err, size_t errlen)
+{
+    const rt_launch_config *cfg = R->cfg;
+    long stopped = 0;
+    int round = cfg->round;
+    for (int r = 0, lo = 0; lo < cfg->nsamples && !R->stats->interrupted; r++, lo += round) {
+        int hi = lo + round < cfg->nsamples ? lo + round : cfg->nsamples;
+        R->act_before[0] = 0;
+        for (long q = 0; q < R->nq; q++) {
+            long p = pixel_of(R, q);
+            R->act_before[q + 1] = R->act_before[q] + (p >= 0 && R->act[p]);
+        }
+        if (R->act_before[R->nq] == 0) break;
+        cl_int e = clEnqueueWriteBuffer(R->cl->queue, R->L.active, CL_TRUE, 0, (size_t)R->total, R->act, 0, NULL, NULL);
+        if (e != CL_SUCCESS) {
+            snprintf(err, errlen, "clEnqueueWriteBuffer (active pixels) failed: %s", rt_cl_error_name(e));
+            return 1;
+        }
+        if (trace_pass(R, lo, hi, stopped, err, errlen)) return 1;
+        if (R->stats->interrupted) break;
+        for (long p = 0; p < R->total; p++) {
+            if (!R->act[p]) continue;
+            long n = R->count[p];
+            if (n >= cfg->nsamples ||
+                (r + 1 >= cfg->min_rounds && rt_pixel_error(R->img + (size_t)RT_OUT_MOMENTS * (size_t)p, n) <= cfg->target_error)) {
+                R->act[p] = 0;
+                stopped++;
+            }
+        }
+    }
+    R->pixels_done = stopped;
+    return 0;
+}
+
+int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *cfg, float *rgb, rt_launch_stats *stats,
+                     char *err, size_t errlen)
+{
+    memset(stats, 0, sizeof *stats);
+    if (cfg->nbufs > RT_LAUNCH_MAX_BUFS) {
+        snprintf(err, errlen, "too many kernel buffers");
+        return 1;
+    }
+    render_run run, *R = &run;
+    memset(R, 0, sizeof *R);
+    launch_state *L = &R->L;
+    R->cl = clp, R->prog = progp, R->cfg = cfg, R->stats = stats, R->rgb = rgb;
+    R->packet = cfg->packet, R->nbuf = cfg->nbufs;
+    int NBUF = cfg->nbufs;
+    cl_kernel kernel = progp->kernel;
+    long W = cfg->width, H = cfg->height, total = W * H;
+    R->W = W, R->H = H, R->total = total;
+    R->stride = cfg->row_order ? 0 : rt_launch_stride(W, H);
+    R->nq = rt_launch_count(W, H, R->stride);                 /* launch indices */
+    R->cap = R->nq < RT_MAX_TILE ? R->nq : RT_MAX_TILE; /* RT_MAX_TILE is a multiple of RT_GRAIN and RT_LOCAL_SIZE */
+    int moments = cfg->moments || cfg->round > 0;
+    R->ch = moments ? RT_OUT_MOMENTS : 3;
+    long cap = R->cap;
+    int packet = R->packet;
+    cl_int e;
+    size_t total_bytes = 0;
+    for (int i = 0; i < NBUF; i++) {
+        const void *data = cfg->bufs[i].data;
+        size_t bytes = cfg->bufs[i].bytes;
+        total_bytes += bytes;
+        if (bytes > clp->max_alloc) {
+            snprintf(err, errlen, "scene buffer '%s' needs %zu bytes, more than the device's largest allocation (%llu)",
+                     cfg->bufs[i].name, bytes, (unsigned long long)clp->max_alloc);
+            goto fail;
+        }
+        L->bufs[i] = clCreateBuffer(clp->ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, bytes, (void *)data, &e);
+        CL_CHECK(e, "clCreateBuffer (scene)");
+    }
+    if (total_bytes > clp->global_mem) {
+        snprintf(err, errlen, "the scene needs %zu bytes, more than the device's memory (%llu)", total_bytes,
+                 (unsigned long long)clp->global_mem);
+        goto fail;
+    }
+    for (int i = 0; i < 2; i++) {
+        cl_mem_flags f = CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR;
+        L->out[i] = clCreateBuffer(clp->ctx, f, sizeof(cl_long) * (size_t)R->ch * (size_t)cap, NULL, &e);
+        CL_CHECK(e, "clCreateBuffer (image)");
+        /* a tile of cap indices from any first spans at most cap / packet + 2 blocks */
+        size_t rows = (size_t)cap / (size_t)packet + 2;
+        L->stats[i] = clCreateBuffer(clp->ctx, f, sizeof(cl_uint) * RT_STATS_PER_ROW * rows, NULL, &e);
+        CL_CHECK(e, "clCreateBuffer (stats)");
+    }
+    L->acc = malloc(sizeof(cl_long) * (size_t)R->ch * (size_t)cap);
+    if (moments) {
+        R->img = calloc((size_t)total, sizeof(int64_t) * RT_OUT_MOMENTS);
+        R->count = calloc((size_t)total, sizeof(int));
+    }
+    if (cfg->round > 0) {
+        R->act = malloc((size_t)total);
+        R->act_before = malloc(sizeof(long) * (size_t)(R->nq + 1));
+        if (R->act) memset(R->act, 1, (size_t)total);
+        L->active = clCreateBuffer(clp->ctx, CL_MEM_READ_ONLY, (size_t)total, NULL, &e);
+        CL_CHECK(e, "clCreateBuffer (active pixels)");
+    }
+    if (!L->acc || (moments && (!R->img || !R->count)) || (cfg->round > 0 && (!R->act || !R->act_before))) {
+        snprintf(err, errlen, "out of memory");
+        goto fail;
+    }
+    for (int i = 0; i < NBUF; i++) CL_CHECK(clSetKernelArg(kernel, (cl_uint)i, sizeof(cl_mem), &L->bufs[i]), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(kernel, NBUF + 7, sizeof(cl_mem), L->active ? &L->active : NULL), "clSetKernelArg");
+
+    R->t0 = now(), R->last_done = R->t0;
+    double c0 = cpu_now();
+    memset(rgb, 0, sizeof(float) * 3 * (size_t)total); /* a pixel stays black until its tile is done */
+    cl_int cl_stride = (cl_int)R->stride;
+    CL_CHECK(clSetKernelArg(kernel, NBUF + 4, sizeof cl_stride, &cl_stride), "clSetKernelArg");
+    R->fixed = cfg->tile > 0; /* a set tile: one launch a tile, every sample of a pass (tests) */
+    /* RT_TEST_LAUNCH_SAMPLES (a test hook) caps the pixel-samples of a launch */
+    const char *hook = getenv("RT_TEST_LAUNCH_SAMPLES");
+    R->budget_cap = hook && atof(hook) >= 1 ? atof(hook) : HUGE_VAL;
+    R->budget = RT_FIRST_LAUNCH < R->budget_cap ? RT_FIRST_LAUNCH : R->budget_cap; /* pixel-samples a launch */
+    if (cfg->round > 0 ? adaptive(R, err, errlen) : trace_pass(R, 0, cfg->nsamples, 0, err, errlen)) goto fail;
+    if (moments) { /* the image, and each pixel's error and samples, from its sums */
+        int bits = rt_fix_bits(cfg->nsamples);
+        double esum = 0, emax = 0, ssum = 0;
+        long nerr = 0;
+        int smax = 0;
+        for (long p = 0; p < total; p++) {
+            const int64_t *m = R->img + (size_t)RT_OUT_MOMENTS * (size_t)p;
+            int n = R->count[p];
+            for (int c = 0; c < 3; c++) rgb[3 * p + c] = n > 0 ? (float)(ldexp((double)m[c], -bits) / (double)n) : 0.0f;
+            double er = rt_pixel_error(m, n);
+            if (cfg->error_image) cfg->error_image[p] = (float)er;
+            if (cfg->sample_image) cfg->sample_image[p] = (float)n;
+            if (n >= 2) esum += er, nerr++, emax = er > emax ? er : emax;
+            ssum += n, smax = n > smax ? n : smax;
+        }
+        stats->error_mean = nerr ? esum / (double)nerr : 0;
+        stats->error_max = emax;
+        stats->samples_mean = total ? ssum / (double)total : 0;
+        stats->samples_max = smax;
+        stats->camera_rays = ssum;
+        if (cfg->progress) cfg->progress(cfg->user, R->pixels_done, total, now() - R->t0, stats->rays);
+    } else {
+        stats->camera_rays = (double)R->pixels_done * cfg->nsamples;
+    }
+    stats->render_seconds = now() - R->t0;
+    stats->render_cpu_seconds = cpu_now() - c0;
+    release(L, clp->queue);
+    free(R->img), free(R->count), free(R->act), free(R->act_before);
+    return 0;
+fail:
+    release(L, clp->queue);
+    free(R->img), free(R->count), free(R->act), free(R->act_before);
+    return 1;
+}

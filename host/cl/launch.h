@@ -30,6 +30,15 @@ typedef struct rt_launch_config {
     rt_launch_progress_fn progress;
     void *user;
     volatile sig_atomic_t *stop; /* polled between launches */
+    /* the kernel writes moments (kernels/layout.h RT_FRAME_MOMENTS): each
+     * pixel's error and samples are known, into these when non-NULL */
+    int moments;
+    float *error_image, *sample_image; /* width * height each */
+    /* adaptive sampling (round > 0; implies moments): rounds of `round`
+     * samples up to nsamples; a pixel stops after min_rounds rounds once its
+     * error (rt_pixel_error) is at most target_error */
+    int round, min_rounds;
+    double target_error;
 } rt_launch_config;
 
 typedef struct rt_launch_stats {
@@ -39,12 +48,21 @@ typedef struct rt_launch_stats {
     double render_seconds, render_cpu_seconds;
     int launches, tiles, interrupted;
     double max_launch_seconds, max_launch_samples;
+    /* with moments: the mean and largest estimated error (pixels of >= 2
+     * samples) and samples a pixel */
+    double error_mean, error_max, samples_mean;
+    int samples_max;
 } rt_launch_stats;
 
 /* Renders into rgb (width * height * 3 floats; a pixel stays black until
  * its tile is done). Returns 0, or 1 with a message. */
 int rt_launch_render(rt_cl *cl, rt_cl_program *prog, const rt_launch_config *cfg, float *rgb, rt_launch_stats *st,
                      char *err, size_t errlen);
+
+/* A pixel's standard error of the mean from its RT_OUT_MOMENTS results
+ * over n samples: the largest channel's, in units of radiance clamped to
+ * [0,1]; +inf when n < 2. */
+double rt_pixel_error(const int64_t *moments, long n);
 
 /* The launch order (kernels/render.cl; declared for users in api/rt.h). */
 long rt_launch_stride(long width, long height);

@@ -147,7 +147,8 @@ void rt_make_frame(const rt_scene *s, const rt_packed *p, const rt_options *o, i
 {
     memset(f, 0, sizeof *f);
     const rt_camera *c = &s->camera;
-    v4(f->eye, c->eye);
+    double eye[3] = {c->eye[0] - p->origin[0], c->eye[1] - p->origin[1], c->eye[2] - p->origin[2]};
+    v4(f->eye, eye); /* the packed coordinates' (rebased: camera-relative) */
     v4(f->dir, c->fdir);
     v4(f->right, c->fright);
     v4(f->up, c->fup);
@@ -176,6 +177,17 @@ void rt_make_frame(const rt_scene *s, const rt_packed *p, const rt_options *o, i
     f->nnodes = nnodes;
     f->flags = (o->color_shadows ? RT_FRAME_COLOR_SHADOWS : 0) |
                (o->sampler == RT_SAMPLER_STRATIFIED ? RT_FRAME_STRATIFIED : 0) | (o->bump ? RT_FRAME_BUMP : 0);
+    if (o->error_image || o->sample_image || o->target_error > 0) f->flags |= RT_FRAME_MOMENTS;
+    if (o->target_error > 0) {
+        /* adaptive: the cap's samples in rounds, each a stratified set of its
+         * own (its sub-pixel grid; lens samples unstratified), so every
+         * whole round is an unbiased estimate; the cap is a whole number of
+         * rounds */
+        int cap = (f->jitter > 1 ? f->jitter : 1) * f->blur_rays;
+        f->round = cap < RT_ADAPTIVE_ROUND ? cap : RT_ADAPTIVE_ROUND;
+        f->jitter = cap / f->round * f->round;
+        f->blur_rays = 1;
+    }
 }
 
 void rt_warn_unrendered(const rt_packed *p, const rt_scene *s, const rt_options *o, rt_diag *d)

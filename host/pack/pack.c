@@ -32,6 +32,8 @@ typedef struct packer {
     /* CSG objects met, packed after the top-level objects (csg_pack) */
     struct csg_pending *csg;
     int ncsg, cap_csg;
+    int rebase; /* world coordinates are packed less origin (rt_pack_opts) */
+    double origin[3];
 } packer;
 
 static int grow(void **p, int *cap, int need, size_t elem)
@@ -270,6 +272,19 @@ static int add_primitive(packer *pk, const rt_scene *sc, const rt_shape *s, cons
                (s->cutout ? RT_PF_CUTOUT : 0) | (s->has_uv ? RT_PF_UV : 0);
     const double *g = s->data;
     int identity = is_identity(o2w);
+    /* rebased: the world transform gets a translation by -origin first, and
+     * untransformed shapes' positions move by it, in double */
+    rt_mat4 shifted;
+    const double *org = pk->origin;
+    if (pk->rebase) {
+        rt_mat4 t;
+        rt_mat4_translate(-org[0], -org[1], -org[2], &t);
+        rt_mat4_mul(&t, o2w, &shifted);
+        o2w = &shifted;
+    }
+    double sh[3] = {0, 0, 0}; /* the shift of an untransformed shape's position */
+    if (pk->rebase && identity)
+        for (int k = 0; k < 3; k++) sh[k] = org[k];
     switch (p->type) {
     case RT_PRIM_TRIANGLE:
     {
@@ -290,12 +305,12 @@ static int add_primitive(packer *pk, const rt_scene *sc, const rt_shape *s, cons
     }
     case RT_PRIM_BOX:
         for (int k = 0; k < 3; k++) {
-            p->d[k] = (float)(g[k] - 0.5 * g[3 + k]);
-            p->d[3 + k] = (float)(g[k] + 0.5 * g[3 + k]);
+            p->d[k] = (float)(g[k] - sh[k] - 0.5 * g[3 + k]);
+            p->d[3 + k] = (float)(g[k] - sh[k] + 0.5 * g[3 + k]);
         }
         break;
-    default:
-        for (int k = 0; k < 5; k++) p->d[k] = (float)g[k];
+    default: /* sphere, cylinder, cone, torus: the position first */
+        for (int k = 0; k < 5; k++) p->d[k] = (float)(g[k] - (k < 3 ? sh[k] : 0));
     }
     if (!identity) {
         int x = add_xform(pk, o2w);
@@ -710,6 +725,7 @@ static int pack_items(packer *pk, const rt_scene *sc, rt_shape *const *items, in
 
 static int pack_lights(const rt_scene *s, const rt_pack_opts *opts, rt_packed *o, rt_diag *diag)
 {
+    const double zero[3] = {0, 0, 0}, *org = opts->rebase ? opts->origin : zero;
     o->lights = calloc((size_t)(s->nlights ? s->nlights : 1), sizeof(rt_dev_light));
     o->nlights = s->nlights;
     for (int i = 0; i < s->nlights; i++) {
@@ -717,7 +733,8 @@ static int pack_lights(const rt_scene *s, const rt_pack_opts *opts, rt_packed *o
         rt_dev_light *d = &o->lights[i];
         d->type = l->kind == RT_LIGHT_DIR ? RT_DEV_LIGHT_DIR : l->kind == RT_LIGHT_POINT ? RT_DEV_LIGHT_POINT : RT_DEV_LIGHT_SPOT;
         f3(d->color, l->color, 0);
-        f3(d->pos, l->pos, (float)(l->radius >= 0 ? l->radius : opts->light_radius));
+        double pos[3] = {l->pos[0] - org[0], l->pos[1] - org[1], l->pos[2] - org[2]};
+        f3(d->pos, pos, (float)(l->radius >= 0 ? l->radius : opts->light_radius));
         f3(d->dir, l->dir, 0);
         f3(d->atten, l->atten, 0);
         if (l->kind == RT_LIGHT_SPOT) {
@@ -764,6 +781,11 @@ int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag
     memset(out, 0, sizeof *out);
     packer pk = {.out = out, .diag = diag};
     pk.max_prims = opts && opts->max_prims > 0 ? opts->max_prims : RT_DEFAULT_MAX_PRIMS;
+    if (opts && opts->rebase) {
+        pk.rebase = 1;
+        memcpy(pk.origin, opts->origin, sizeof pk.origin);
+        memcpy(out->origin, opts->origin, sizeof out->origin);
+    }
     rt_pack_opts defaults = {.light_radius = 0.1};
     if (!opts) opts = &defaults;
     expansion ex = {0, 0, pk.max_prims, 4.0 * pk.max_prims};

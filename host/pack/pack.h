@@ -55,11 +55,14 @@ typedef struct rt_packed {
     char **exprs;            int nexprs;
     const rt_image **texture_images; /* source of each texture (borrowed from the scene) */
     rt_bounds scene_bounds; /* union of the top-level objects' bounds (empty scene: the origin) */
+    double origin[3];       /* the world point at 0 of the packed coordinates (rebase; else 0) */
     rt_features features;
 } rt_packed;
 
 typedef struct rt_pack_opts {
     double light_radius; /* default soft-shadow radius when a light has no -r */
+    int rebase;          /* subtract origin from every world coordinate (primitives, transforms, lights) */
+    double origin[3];    /* in double, before the float conversion: --precision auto's camera-relative float */
     int max_prims;       /* expansion limit (macro/include instancing) */
     double max_memory;   /* bytes, 0 = none: the scene's model_bytes + RT_BYTES_PER_PRIM per expanded primitive */
 } rt_pack_opts;

@@ -44,6 +44,10 @@ class RenderStats(ctypes.Structure):
         ("tiles", ctypes.c_int),
         ("max_launch_seconds", ctypes.c_double),
         ("max_launch_samples", ctypes.c_double),
+        ("error_mean", ctypes.c_double),
+        ("error_max", ctypes.c_double),
+        ("samples_mean", ctypes.c_double),
+        ("samples_max", ctypes.c_int),
     ]
 
 
@@ -61,6 +65,9 @@ def _load():
         "rt_session_kernel_buffers": (S, []),
         "rt_session_buffer": (I, [P, S, ctypes.POINTER(P), ctypes.POINTER(ctypes.c_size_t)]),
         "rt_session_render": (I, [P, P, P, P, P, ctypes.POINTER(RenderStats), S, ctypes.c_size_t]),
+        "rt_session_render_ex": (I, [P, P, P, P, P, P, P, ctypes.POINTER(RenderStats), S, ctypes.c_size_t]),
+        "rt_session_adaptive": (None, [P, ctypes.POINTER(ctypes.c_double), ctypes.POINTER(I), ctypes.POINTER(I),
+                                        ctypes.POINTER(I)]),
         "rt_session_set_tile": (None, [P, I]),
         "rt_session_set_row_order": (None, [P, I]),
         "rt_launch_stride": (ctypes.c_long, [ctypes.c_long, ctypes.c_long]),

@@ -48,7 +48,7 @@ from collections import OrderedDict
 import numpy as np
 
 from ._lib import lib as _librt
-from .renderer import LOCAL_SIZE, _programs, build, fix_mean, render_sums
+from .renderer import LOCAL_SIZE, _programs, adaptive_mean, build, fix_mean, render_adaptive_sums, render_sums
 from .session import RenderError, SceneError, Session
 
 __all__ = ["SceneFiles", "pack_scene", "render", "map_renders", "main"]
@@ -258,6 +258,7 @@ class _Job:
     def _open(self, path):
         with Session(path, *self.options) as s:  # SceneError here: before any task
             self.width, self.height, self.samples = s.width, s.height, s.samples
+            self.adaptive = s.adaptive[0] > 0  # --target-error: a task renders its pixels' every round
             self.diagnostics = list(s.diagnostics)
             self.nwarnings = len(s.warnings)
             self.packed = _packed_digest(s)
@@ -332,7 +333,9 @@ def _identity(x):
 
 
 def _render_task(bundle, options, packed, nwarnings, first_pixel, npixels, sample_first, sample_count):
-    """Runs on a worker: int64 sums (npixels, 3) and a dict of timings."""
+    """Runs on a worker: int64 sums (npixels, 3) and a dict of timings; with adaptive
+    sampling (every sample of the range: a pixel's rounds depend on its own sums only) the
+    sums are (moments (npixels, 9), samples (npixels,))."""
     import socket
 
     with _worker_lock:
@@ -349,7 +352,12 @@ def _render_task(bundle, options, packed, nwarnings, first_pixel, npixels, sampl
         t1 = time.perf_counter()
         build(ctx, s.build_options)  # cached per (context, build options)
         t2 = time.perf_counter()
-        sums, _ = render_sums(s, ctx, queue, first_pixel, npixels, sample_first, sample_count)
+        if s.adaptive[0] > 0:
+            m, n, _ = render_adaptive_sums(s, ctx, queue, first_pixel, npixels)
+            sums = (m, n)
+        else:
+            sums, _ = render_sums(s, ctx, queue, first_pixel, npixels, sample_first, sample_count)
+            sums = sums[:, :3]  # the mean's sums (moments, for an error image, stay local)
         t3 = time.perf_counter()
     return sums, {"host": socket.gethostname(), "pid": os.getpid(), "setup_seconds": t1 - t0,
                   "build_seconds": t2 - t1, "build_cached": cached, "render_seconds": t3 - t2,
@@ -443,7 +451,10 @@ def render(scene, *options, client=None, scheduler=None, workers=None, tile_pixe
 
 def _render_job(c, job, tile_pixels, passes, retries, progress):
     tiles, sample_ranges = plan(job.npixels, job.samples, _nworkers(c), tile_pixels, passes)
+    if job.adaptive:
+        sample_ranges = [(0, job.samples)]  # rounds end where a pixel's sums say: no sample passes
     total = np.zeros((job.npixels, 3), np.int64)
+    counts = np.zeros(job.npixels, np.int64)
     pending = [dict() for _ in tiles]  # per tile: finished passes not yet added
     next_pass = [0] * len(tiles)
     task_info = []
@@ -455,7 +466,12 @@ def _render_job(c, job, tile_pixels, passes, retries, progress):
         pending[t][p] = sums
         p0, n = tiles[t]
         while next_pass[t] in pending[t]:  # a tile's passes are added in pass order
-            total[p0:p0 + n] += pending[t].pop(next_pass[t])
+            r = pending[t].pop(next_pass[t])
+            if job.adaptive:
+                total[p0:p0 + n] += r[0][:, :3]
+                counts[p0:p0 + n] += r[1]
+            else:
+                total[p0:p0 + n] += r
             next_pass[t] += 1
 
     bundle_future = _upload(c, [job.bundle])[job.bundle.digest]
@@ -472,7 +488,10 @@ def _render_job(c, job, tile_pixels, passes, retries, progress):
     finally:
         bundle_future.release()
     assert all(n == len(sample_ranges) for n in next_pass)
-    img = fix_mean(total, job.samples).reshape(job.height, job.width, 3)
+    if job.adaptive:
+        img = adaptive_mean(total, counts, job.samples).reshape(job.height, job.width, 3)
+    else:
+        img = fix_mean(total, job.samples).reshape(job.height, job.width, 3)
     info = {
         "width": job.width, "height": job.height, "samples": job.samples,
         "tiles": len(tiles), "passes": len(sample_ranges), "tasks": ntasks, "workers": _nworkers(c),
@@ -508,7 +527,11 @@ def map_renders(client, jobs, retries=DEFAULT_RETRIES, progress=None, return_inf
 
     def on_result(i, result):
         sums, info = result
-        img = fix_mean(sums, prepared[i].samples).reshape(prepared[i].height, prepared[i].width, 3)
+        j = prepared[i]
+        if j.adaptive:
+            img = adaptive_mean(sums[0][:, :3], sums[1], j.samples).reshape(j.height, j.width, 3)
+        else:
+            img = fix_mean(sums, j.samples).reshape(j.height, j.width, 3)
         out[i] = (img, info) if return_info else img
 
     try:

@@ -42,6 +42,35 @@ def fix_mean(sums, nsamples):
     return ((sums.astype(np.float64) / 2.0 ** fix_bits(nsamples)) / float(nsamples)).astype(np.float32)
 
 
+MOMENTS = 9  # int64 a pixel with moments (kernels/layout.h RT_OUT_MOMENTS)
+MOMENT_UNIT = 2.0 ** 16  # RT_MOMENT_BITS
+
+
+def pixel_error(moments, n):
+    """Each pixel's estimated standard error (float64) from its moments (N, 9) int64 over n (N,)
+    samples, with librt's rt_pixel_error's very operations (the same stop decisions): the
+    largest channel's sqrt((n S2 - S1^2) / (n^2 (n - 1))) / 2^16; +inf below two samples."""
+    n = np.asarray(n)
+    v = np.maximum(n.astype(np.int64)[:, None] * moments[:, 6:9] - moments[:, 3:6] * moments[:, 3:6], 0)
+    nf = n.astype(np.float64)
+    nn = nf * nf * (nf - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e = np.sqrt(v.astype(np.float64) / nn[:, None]) / MOMENT_UNIT
+    e = np.max(e, axis=1)
+    e[n < 2] = np.inf
+    return e
+
+
+def adaptive_mean(sums, n, nsamples):
+    """Pixel values of an adaptive render: fixed-point sums (N, 3) (the unit of nsamples, the
+    cap) over each pixel's n samples, as librt computes them."""
+    n = np.asarray(n).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        img = (sums.astype(np.float64) / 2.0 ** fix_bits(nsamples)) / n[:, None]
+    img[n == 0] = 0
+    return img.astype(np.float32)
+
+
 def launch_pixels(width, height, first, count, stride):
     """Pixel indices (y * width + x) of launch indices [first, first + count) in the launch
     order of the given run stride (kernels/render.cl; -1 outside the image); stride 0 is
@@ -63,12 +92,14 @@ def scene_buffers(session: Session, ctx):
 
 
 def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sample_first=0, sample_count=None,
-                tile=65536, local_size=None):
-    """Fixed-point sums (npixels, 3) int64 and the counters (rows, 8) uint32 (a row a
+                tile=65536, local_size=None, active=None):
+    """Fixed-point sums (npixels, 3) int64 ((npixels, 9) with moments: see Session.adaptive)
+    and the counters (rows, 8) uint32 (a row a
     block of RT_PACKET pixels; their sums and maxima are the render's) for pixels
     [first_pixel, first_pixel + npixels) (row-major: launch order 0) and samples
     [sample_first, sample_first + sample_count). A work-item renders a block (kernels/render.cl);
-    local_size is work-items a work-group, by default the binary's (LOCAL_SIZE pixels)."""
+    local_size is work-items a work-group, by default the binary's (LOCAL_SIZE pixels).
+    active: None, or a device buffer of a byte a pixel (0: skipped, zeros)."""
     total = session.width * session.height
     if npixels is None:
         npixels = total - first_pixel
@@ -81,9 +112,10 @@ def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sampl
     packet = packet_of(session.build_options)
     if local_size is None:
         local_size = max(1, LOCAL_SIZE // packet)
-    out = cl.Buffer(ctx, mf.WRITE_ONLY, 24 * cap)
+    ch = MOMENTS if session.adaptive[3] else 3
+    out = cl.Buffer(ctx, mf.WRITE_ONLY, 8 * ch * cap)
     st = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * STATS_PER_ROW * (cap // packet + 2))  # rows of cap indices from any first
-    sums = np.empty((npixels, 3), np.int64)
+    sums = np.empty((npixels, ch), np.int64)
     rows = []
     knl = cl.Kernel(prg, "rt_render")
     done = 0
@@ -92,7 +124,7 @@ def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sampl
         items = lib.rt_stats_rows(first_pixel + done, n, packet)
         glob = (items + local_size - 1) // local_size * local_size
         knl(queue, (glob,), (local_size,), *bufs, np.int32(first_pixel + done), np.int32(n),
-            np.int32(sample_first), np.int32(sample_count), np.int32(0), out, st)  # order 0: row-major
+            np.int32(sample_first), np.int32(sample_count), np.int32(0), out, st, active)  # order 0: row-major
         cl.enqueue_copy(queue, sums[done:done + n], out)
         r = np.empty((items, STATS_PER_ROW), np.uint32)
         cl.enqueue_copy(queue, r, st)
@@ -102,16 +134,65 @@ def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sampl
     return sums, np.concatenate(rows)
 
 
-def render(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
-    """Returns (image (H, W, 3) float32 linear radiance, the counters (rows, 8) uint32:
-    see render_sums)."""
+def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, tile=65536, local_size=None):
+    """Adaptive sampling (--target-error) of pixels [first_pixel, first_pixel + npixels)
+    (row-major), as librt runs it: rounds of `round` samples; after each, a pixel with
+    min_rounds rounds or more stops once pixel_error <= the target, or at the cap. A pixel's
+    decision reads its own sums only, so any split of the image into ranges gives the same
+    pixels. Returns (moments (npixels, 9) int64, samples (npixels,) int, counters)."""
+    target, rnd, min_rounds, _ = session.adaptive
+    total = session.width * session.height
+    if npixels is None:
+        npixels = total - first_pixel
+    cap = session.samples
+    mask = np.zeros(total, np.uint8)
+    mask[first_pixel:first_pixel + npixels] = 1
+    act = cl.Buffer(ctx, cl.mem_flags.READ_ONLY, max(1, total))
+    acc = np.zeros((npixels, MOMENTS), np.int64)
+    n = np.zeros(npixels, np.int64)
+    rows = []
+    for r, lo in enumerate(range(0, cap, rnd)):
+        live = mask[first_pixel:first_pixel + npixels].astype(bool)
+        if not live.any():
+            break
+        cl.enqueue_copy(queue, act, mask)
+        k = min(rnd, cap - lo)
+        sums, st = render_sums(session, ctx, queue, first_pixel, npixels, lo, k, tile, local_size, act)
+        acc[live] += sums[live]
+        n[live] += k
+        rows.append(st)
+        stop = live & ((n >= cap) | ((r + 1 >= min_rounds) & (pixel_error(acc, n) <= target)))
+        mask[first_pixel:first_pixel + npixels][stop] = 0
+    return acc, n, np.concatenate(rows)
+
+
+def render_full(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
+    """(image (H, W, 3) float32, estimated standard error (H, W) float32 or None, samples a pixel
+    (H, W) float32 or None, counters): the error and samples need moments (Session.adaptive:
+    --target-error, --error-image or --sample-image), as the rt binary writes them."""
     if ctx is None:
         ctx = cl.create_some_context(interactive=False)
     if queue is None:
         queue = cl.CommandQueue(ctx)
-    sums, stats = render_sums(session, ctx, queue, tile=tile, local_size=local_size)
-    img = fix_mean(sums, session.samples)
-    return img.reshape(session.height, session.width, 3), stats
+    h, w = session.height, session.width
+    target, _, _, moments = session.adaptive
+    if target > 0:
+        m, n, stats = render_adaptive_sums(session, ctx, queue, tile=tile, local_size=local_size)
+    else:
+        m, stats = render_sums(session, ctx, queue, tile=tile, local_size=local_size)
+        n = np.full(w * h, session.samples, np.int64)
+    if not moments:
+        return fix_mean(m, session.samples).reshape(h, w, 3), None, None, stats
+    img = adaptive_mean(m[:, :3], n, session.samples)
+    err = pixel_error(m, n).astype(np.float32)
+    return img.reshape(h, w, 3), err.reshape(h, w), n.astype(np.float32).reshape(h, w), stats
+
+
+def render(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
+    """Returns (image (H, W, 3) float32 linear radiance, the counters (rows, 8) uint32:
+    see render_sums). With --target-error, adaptive sampling (render_adaptive_sums)."""
+    img, _, _, stats = render_full(session, ctx, queue, tile, local_size)
+    return img, stats
 
 
 def cast(session: Session, ctx, queue, bufs=None, tile=None, local_size=None):

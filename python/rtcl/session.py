@@ -81,6 +81,29 @@ class Session:
     def buffers(self):
         return {n: self.buffer(n) for n in self.kernel_buffers()}
 
+    @property
+    def adaptive(self):
+        """(target_error, round, min_rounds, moments): adaptive sampling (target 0: uniform; samples
+        a round; rounds at least) and whether the kernel writes moments (error estimates)."""
+        t, r, m, mo = ctypes.c_double(), ctypes.c_int(), ctypes.c_int(), ctypes.c_int()
+        lib.rt_session_adaptive(self._h, ctypes.byref(t), ctypes.byref(r), ctypes.byref(m), ctypes.byref(mo))
+        return t.value, r.value, m.value, bool(mo.value)
+
+    def render_native_ex(self, tile=0):
+        """As render_native, also each pixel's estimated standard error and samples ((H, W)
+        float32 each; with moments, see adaptive): (img, error, samples, stats)."""
+        if tile:
+            lib.rt_session_set_tile(self._h, int(tile))
+        img = np.zeros((self.height, self.width, 3), np.float32)
+        er = np.zeros((self.height, self.width), np.float32)
+        sp = np.zeros((self.height, self.width), np.float32)
+        stats = RenderStats()
+        err = ctypes.create_string_buffer(8192)
+        if lib.rt_session_render_ex(self._h, img.ctypes.data, er.ctypes.data, sp.ctypes.data, None, None, None,
+                                    ctypes.byref(stats), err, len(err)):
+            raise RenderError(err.value.decode())
+        return img, er, sp, stats
+
     def render_native(self, tile=0, row_order=False):
         """Render through librt's own OpenCL host code; returns (H, W, 3) float32 and the stats.
         tile: pixels a launch (0: adaptive); row_order: launch in row-major order instead of

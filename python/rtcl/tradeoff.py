@@ -73,12 +73,14 @@ KEYS = {
     "sampler": ("--sampler", str), "precision": ("--precision", str), "kernel": ("--kernel", str),
     "accel": ("--accel", str), "octree-depth": ("--octree-depth", int), "octree-leaf": ("--octree-leaf", int),
     "light-radius": ("--light-radius", float), "seed": ("--seed", int),
+    "target-error": ("--target-error", float),
 }
 ALIASES = {"jitter": "j", "shadow": "h", "shadow-rays": "h", "blur": "f", "blur-rays": "f", "contribution": "c",
-           "depth": "r"}
+           "depth": "r", "te": "target-error"}
 SHORT = {"precision": {"float": "flt", "double": "dbl"}, "kernel": {"specialised": "spec", "generic": "gen"},
          "sampler": {"random": "rnd", "stratified": "strat"}}
-LABEL_KEY = {"octree-depth": "od", "octree-leaf": "ol", "light-radius": "lr", "sampler": "", "precision": "",
+LABEL_KEY = {"target-error": "te", "octree-depth": "od", "octree-leaf": "ol", "light-radius": "lr", "sampler": "",
+             "precision": "",
              "kernel": "", "accel": ""}
 METRICS = ("rmse", "flip", "max")
 # kernels/render.cl clamps a sample to 2^(62-bits)/S >= 2^20 (renderer.fix_limit): a pixel mean
@@ -328,7 +330,8 @@ def reference_options(base_opts, sweep, points, jitter):
     h = largest("h", "-h", int, 1)
     f = largest("f", "-f", int, 1)
     r = largest("r", "-r", int, 0)
-    opts = strip_flags(base_opts, {"-j", "-h", "-f", "-r", "-c", "--precision", "--kernel", "--sampler", "--seed"})
+    opts = strip_flags(base_opts, {"-j", "-h", "-f", "-r", "-c", "--precision", "--kernel", "--sampler", "--seed",
+                                   "--target-error"})
     opts += ["-j", str(jitter), "-h", str(h), "-f", str(f), "-r", str(r), "-c", "0", "--precision", "double",
              "--kernel", "specialised", "--sampler", "stratified"]
     return opts

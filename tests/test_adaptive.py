@@ -1,0 +1,204 @@
+"""Adaptive sampling (--target-error): where pixels stop, the error estimate against an
+analytic case and against the spread of independent renders, and the same image whatever
+the launches, tiles, renderer (librt or rtcl's pyopencl loop) or farm split."""
+import numpy as np
+import pytest
+
+import rtcl
+from rtcl import renderer
+from rtutil import read_pfm, run_rt
+
+MIN_SAMPLES = 8  # two rounds of 4 (host/api/options.h RT_ADAPTIVE_*)
+
+# The right half of the view (x > 0) is an emissive quad of 0.75 on a background of 0.25,
+# no lights: every pixel is flat but the middle column of an odd-width image, whose
+# centre lies on the edge (x = 0 is the image's centre line), so half its area is covered.
+HALF = """#version HMCCS155FALL2005
+#camera 0 0 5  0 0 -1  0 1 0  30
+#background 0.25 0.25 0.25
+#ambient 0 0 0
+#material -n glow -- 0 0 0  0 0 0  0 0 0  0.75 0.75 0.75  0 0 1
+#triangle -m glow -- 0 -100 0  100 -100 0  0 100 0
+#triangle -m glow -- 100 -100 0  100 100 0  0 100 0
+"""
+
+# A floor seen from above, lit by a large round light past a ball: lit floor (smooth),
+# penumbra and umbra, the ball's silhouette (edges: the HALF scene tests them exactly).
+PENUMBRA = """#version HMCCS155FALL2005
+#camera 0 3 0  0 -1 0  0 0 -1  30
+#background 0 0 0
+#ambient 0.1 0.1 0.1
+#light_point -r 2 -- 1 1 1  -8 8 0  1 0 0
+#material -n floor -- 0.3 0.3 0.3  0.6 0.6 0.6  0 0 0  0 0 0  0 0 1
+#triangle -m floor -- -50 0 -50  50 0 -50  -50 0 50
+#triangle -m floor -- 50 0 -50  50 0 50  -50 0 50
+#sphere -m floor -- -1 1 0 0.5
+"""
+
+
+@pytest.fixture(scope="module")
+def scenes(tmp_path_factory):
+    d = tmp_path_factory.mktemp("adaptive")
+    (d / "half.ray").write_text(HALF)
+    (d / "pen.ray").write_text(PENUMBRA)
+    return d
+
+
+def render_rt(scene, out, *opts):
+    r = run_rt("-I", "-Q", "-s", scene, "-d", out / "img.pfm", "--error-image", out / "err.pfm",
+               "--sample-image", out / "spp.pfm", "--stats", *opts)
+    assert r.returncode == 0, r.stderr
+    return (read_pfm(out / "img.pfm"), read_pfm(out / "err.pfm")[..., 0], read_pfm(out / "spp.pfm")[..., 0],
+            r.stderr)
+
+
+def test_half_covered_pixel_error_is_analytic(scenes, tmp_path):
+    img, err, spp, stderr = render_rt(scenes / "half.ray", tmp_path, "-z", "21", "5", "--target-error", "0.05")
+    # Flat pixels: every sample is the same value, the estimate is exactly 0, and they
+    # stop at the minimum.
+    flat = np.ones(21, bool)
+    flat[10] = False
+    assert np.all(spp[:, flat] == MIN_SAMPLES)
+    assert np.all(err[:, flat] == 0)
+    assert np.all(img[:, :10] == 0.25) and np.all(img[:, 11:] == 0.75)
+    # The edge pixel: a round of 4 stratified samples is a 2 x 2 grid, so exactly half of
+    # its samples see 0.75 and half 0.25: the sample variance over n is n/(n-1) * 0.25^2,
+    # the estimated error of the mean 0.25 / sqrt(n - 1). It is at most 0.05 first at
+    # n - 1 >= 25, in whole rounds n = 28. 0.25 and 0.75 are exact in the 2^-16 moment units,
+    # so the estimate is exact up to float rounding of the image (1e-6).
+    assert np.all(spp[:, 10] == 28)
+    assert np.allclose(err[:, 10], 0.25 / np.sqrt(27), rtol=0, atol=1e-6)
+    assert np.all(img[:, 10] == 0.5)  # 14 of each: the exact mean
+    assert "stats: estimated error" in stderr and "28 max" in stderr
+
+
+def test_flat_stops_at_minimum_penumbra_gets_more(scenes, tmp_path, cl_context, cl_queue):
+    scene = scenes / "pen.ray"
+    with rtcl.Session(scene, "-z", "32", "32") as s:
+        prim, _ = renderer.cast(s, cl_context, cl_queue)
+    ball = prim == 2  # the sphere (the floor's two triangles are 0 and 1)
+    near_ball = ball.copy()  # its pixels and their neighbours: the silhouette's pixels
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            near_ball |= np.roll(np.roll(ball, dy, 0), dx, 1)
+    img, err, spp, _ = render_rt(scene, tmp_path, "-z", "32", "32", "-h", "4", "--target-error", "0.01")
+    ref = tmp_path / "ref.pfm"
+    r = run_rt("-I", "-Q", "-s", scene, "-d", ref, "-z", "32", "32", "-h", "4", "-j", "64")
+    assert r.returncode == 0, r.stderr
+    conv = read_pfm(ref)[..., 0]
+    # Rows 0-7 and 24-31 see only lit floor (no shadow, no silhouette): samples differ by a
+    # smooth shading gradient across the pixel (far below 0.01), so they stop at the minimum.
+    assert np.all(spp[:8] == MIN_SAMPLES) and np.all(spp[24:] == MIN_SAMPLES)
+    # The penumbra (partly lit: between the umbra's 0.03 and the lit floor's 0.41+, with a
+    # margin) has shadow rays that differ per sample: it samples beyond the minimum.
+    band = (conv > 0.08) & (conv < 0.3) & ~near_ball
+    assert band.sum() > 30
+    # A penumbra pixel may stop at the minimum on a lucky start (eight samples that happen to
+    # agree: the risk the two-round minimum bounds); here 1 of about 100 does.
+    assert np.mean(spp[band] > MIN_SAMPLES) > 0.95
+    assert spp[band].mean() > 3 * MIN_SAMPLES
+    # Every pixel stopped by the target or at the cap (-j 64 by default).
+    assert np.all((err <= 0.01) | (spp == 64))
+    # Unbiased: the adaptive image agrees with the converged one within its own error
+    # estimate (|diff| <= 5 estimated errors + the reference's 64-sample noise, 0.02) but
+    # for the few lucky starts, and on average over the penumbra (a bias would show: the
+    # mean of 150 pixels' errors of about 0.01 each is about 0.001).
+    diff = img[..., 0] - conv
+    assert np.mean(np.abs(diff) > 5 * err + 0.02) < 0.01
+    assert abs(diff[band].mean()) < 0.005
+
+
+@pytest.mark.parametrize("hook", ["37", "500"])
+def test_same_image_whatever_the_launches(scenes, tmp_path, hook):
+    opts = ("-z", "32", "32", "-h", "4", "--target-error", "0.01", "--seed", "3")
+    a = tmp_path / "a"
+    b = tmp_path / "b"
+    a.mkdir(), b.mkdir()
+    ia, ea, sa, _ = render_rt(scenes / "pen.ray", a, *opts)
+    r = run_rt("-I", "-Q", "-s", scenes / "pen.ray", "-d", b / "img.pfm", "--error-image", b / "err.pfm",
+               "--sample-image", b / "spp.pfm", "--stats", *opts, extra_env={"RT_TEST_LAUNCH_SAMPLES": hook})
+    assert r.returncode == 0, r.stderr
+    launches = int(r.stderr.split(" launches")[0].rsplit(" ", 1)[1])
+    assert launches > 4  # split into many launches (sample passes within a round)
+    assert np.array_equal(ia, read_pfm(b / "img.pfm"))
+    assert np.array_equal(ea, read_pfm(b / "err.pfm")[..., 0])
+    assert np.array_equal(sa, read_pfm(b / "spp.pfm")[..., 0])
+
+
+def test_same_image_from_rtcl_and_tiles(scenes, cl_context, cl_queue):
+    opts = ("-z", "32", "32", "-h", "4", "--target-error", "0.01", "--seed", "3")
+    with rtcl.Session(scenes / "pen.ray", *opts) as s:
+        native = s.render_native_ex()
+        tiled = s.render_native_ex(tile=48)  # fixed tiles of 48 launch indices
+        # rtcl's loop: row-major order, launches of 100 pixels
+        img, err, spp, _ = renderer.render_full(s, cl_context, cl_queue, tile=100)
+    for a, b in [(native, tiled), (native, (img, err, spp))]:
+        for x, y in zip(a[:3], b[:3]):
+            assert np.array_equal(x, y)
+    assert native[3].samples_max == 64 and native[3].samples_mean < 40
+
+
+def test_farm_matches_local(scenes, cl_context, cl_queue):
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    from rtcl import farm
+
+    opts = ("-z", "24", "20", "-h", "4", "--target-error", "0.02", "--seed", "1")
+    with rtcl.Session(scenes / "pen.ray", *opts) as s:
+        local, _ = renderer.render(s, cl_context, cl_queue)
+    cluster = LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=":0",
+                           silence_logs=40)
+    try:
+        with Client(cluster) as c:
+            c.wait_for_workers(2, timeout=60)
+            img, info = farm.render(scenes / "pen.ray", *opts, client=c, tile_pixels=70, passes=3,
+                                    return_info=True)
+    finally:
+        cluster.close()
+    assert info["passes"] == 1  # adaptive: a task renders its pixels' every round
+    assert np.array_equal(img.view(np.uint32), local.view(np.uint32))
+
+
+def test_error_image_matches_spread_of_seeds(scenes, cl_context, cl_queue):
+    """A uniform render's error image (-j 16, random sampler: independent samples, which the
+    estimate assumes) against the standard deviation of the pixel over K renders that differ
+    only in the seed."""
+    K = 16
+    imgs, errs = [], []
+    for seed in range(K):
+        with rtcl.Session(scenes / "pen.ray", "-z", "24", "24", "-h", "2", "-j", "16", "--sampler", "random",
+                          "--seed", str(seed), "--error-image", "unused.pfm") as s:
+            img, err, _, _ = renderer.render_full(s, cl_context, cl_queue)
+        imgs.append(img[..., 0])
+        errs.append(err)
+    imgs, errs = np.array(imgs), np.array(errs)
+    noisy = errs.mean(axis=0) > 1e-3  # pixels with noise: the penumbra and the silhouette
+    assert noisy.sum() > 40
+    # Grey scene, values in [0, 1]: the largest channel's error is the red channel's, and
+    # clamping changes nothing. Compared as mean variances over the noisy pixels P: each
+    # pixel's spread over K renders has relative variance 2/(K-1), the mean over P
+    # independent pixels sqrt(2/((K-1)P)) (about 2.5% here for P = 200), the estimate's mean
+    # over K renders less; 15% is more than 5 of those standard errors.
+    measured = imgs[:, noisy].var(axis=0, ddof=1).mean()
+    estimated = (errs[:, noisy] ** 2).mean()
+    assert 0.85 < estimated / measured < 1.15, (estimated, measured)
+
+
+def test_tradeoff_sweeps_target_error(scenes):
+    from rtcl import tradeoff
+
+    sweep = tradeoff.parse_sweep(["te=0.05,0.02", "j=16"])
+    points = tradeoff.grid(sweep)
+    assert [tradeoff.options_of(p) for p in points] == [["--target-error", "0.05", "-j", "16"],
+                                                        ["--target-error", "0.02", "-j", "16"]]
+    assert tradeoff.label_of(points[1]) == "te0.02 j16"
+    # the reference is uniform: the target error is not passed on to it
+    ref = tradeoff.reference_options(["-z", "8", "8", "--target-error", "0.05"], sweep, points, 256)
+    assert "--target-error" not in ref
+    r = tradeoff.LocalRenderer(scenes / "half.ray")
+    try:
+        img, info = r.render(["-z", "21", "5", "--target-error", "0.05"])
+    finally:
+        r.close()
+    assert info["camera_rays"] == 20 * 5 * 8 + 5 * 28  # flat pixels 8 samples, the edge column 28
