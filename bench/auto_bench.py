@@ -53,13 +53,32 @@ def run(scene, opts, kind, dest, timeout):
     return dt, (m.group(1), m.group(2)) if m else None
 
 
+def report(data):
+    """The markdown table of bench/auto_report.md from the JSON."""
+    rows = data["rows"]
+    L = [f"| scene | none s | bbox s | octree s | fastest | auto's choice | its time / fastest | auto run / fastest |",
+         "|---|---:|---:|---:|---|---|---:|---:|"]
+    for r in rows:
+        m = r["median_s"]
+        L.append(f"| {r['scene']} | {m['none']:.3f} | {m['bbox']:.3f} | {m['octree']:.3f} | {r['fastest']} | "
+                 f"{r['auto_choice']} | {r['auto_over_fastest']:.3f} | {r['auto_run_over_fastest']:.3f} |")
+    within = sum(r["auto_over_fastest"] <= 1.05 for r in rows)
+    L += ["", f"auto's choice within 5% of the fastest kind on {within} of {len(rows)} scenes; worst "
+          f"{max(r['auto_over_fastest'] for r in rows):.3f}x."]
+    return "\n".join(L)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--size", type=int, nargs=2, default=(160, 120))
     ap.add_argument("--timeout", type=float, default=120)
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "auto.json"))
+    ap.add_argument("--report", action="store_true", help="print the table of --out and exit")
     a = ap.parse_args(argv)
+    if a.report:
+        print(report(json.loads(pathlib.Path(a.out).read_text())))
+        return
     size = ["-z", str(a.size[0]), str(a.size[1])]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -86,6 +105,8 @@ def main(argv=None):
                    "auto_reason": choice[1], "auto_over_fastest": med[choice[0]] / best,
                    "auto_run_over_fastest": med["auto"] / best}
             rows.append(row)
+            pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+            pathlib.Path(a.out).write_text(json.dumps({"size": a.size, "rounds": a.rounds, "rows": rows}, indent=1))
             print(f"{name:32s} none {med['none']:.3f} bbox {med['bbox']:.3f} octree {med['octree']:.3f} "
                   f"auto {med['auto']:.3f} -> {choice[0]} ({row['auto_over_fastest']:.3f}x)", flush=True)
     pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
