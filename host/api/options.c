@@ -171,7 +171,8 @@ static int get_samples(argp *a, const char *opt, int lowest, int *out)
         return 2;
     }
     if (x > RT_MAX_SAMPLES) {
-        snprintf(a->err, a->errlen, "option %s: %ld is out of range (at most %d)", opt, x, RT_MAX_SAMPLES);
+        snprintf(a->err, a->errlen, "option %s: %ld is out of range [%d, %d] (any N <= 1, negative too, is one sample)",
+                 opt, x, lowest, RT_MAX_SAMPLES);
         return 2;
     }
     *out = x < lowest ? lowest : (int)x;
