@@ -1,5 +1,7 @@
 #include "scene/lexer.h"
 
+#include "scene/number.h"
+
 #include <ctype.h>
 #include <errno.h>
 #include <limits.h>
@@ -48,15 +50,29 @@ static int starts_with(const raw_token *t, const char *prefix)
     return t->len >= n && memcmp(t->s, prefix, n) == 0;
 }
 
+/* Every space byte is <= ' ': most bytes are told apart by one comparison. */
+static int is_space_fast(char c) { return (unsigned char)c <= ' ' && is_space(c); }
+
 static int next_raw(rt_lexer *lx, raw_token *t)
 {
-    while (lx->pos < lx->len && is_space(lx->src[lx->pos])) advance(lx);
-    if (lx->pos >= lx->len) return 0;
-    t->s = lx->src + lx->pos;
-    t->line = lx->line;
-    t->col = lx->col;
-    while (lx->pos < lx->len && !is_space(lx->src[lx->pos])) advance(lx);
-    t->len = (size_t)(lx->src + lx->pos - t->s);
+    const char *src = lx->src;
+    size_t pos = lx->pos, len = lx->len;
+    int line = lx->line, col = lx->col;
+    for (; pos < len && is_space_fast(src[pos]); pos++) {
+        if (src[pos] == '\n')
+            line++, col = 1;
+        else
+            col++;
+    }
+    lx->pos = pos, lx->line = line, lx->col = col;
+    if (pos >= len) return 0;
+    t->s = src + pos;
+    t->line = line;
+    t->col = col;
+    while (pos < len && !is_space_fast(src[pos])) pos++; /* no newline inside a token */
+    t->len = pos - lx->pos;
+    lx->col = col + (int)t->len;
+    lx->pos = pos;
     return 1;
 }
 
@@ -184,12 +200,8 @@ rt_num_status rt_number_double(const char *text, double *out)
 {
     size_t n = rt_ray_number_prefix(text);
     if (n == 0) return RT_NUM_INVALID;
-    char num[RT_TOKEN_MAX + 1];
-    if (n > RT_TOKEN_MAX) return RT_NUM_RANGE;
-    memcpy(num, text, n);
-    num[n] = '\0';
-    errno = 0;
-    double v = strtod(num, NULL);
+    double v;
+    rt_decimal_read(text, &v); /* reads exactly that prefix (tests/c/test_number.c) */
     if (!isfinite(v)) return RT_NUM_RANGE;
     *out = v;
     return text[n] ? RT_NUM_PREFIX : RT_NUM_OK;

@@ -93,8 +93,8 @@ static const char *const words[W_COUNT] = {
 static word_id lookup_word(const char *text)
 {
     if (text[0] != '#') return W_NONE;
-    for (int i = 0; i < W_COUNT; i++)
-        if (strcmp(words[i], text) == 0) return (word_id)i;
+    for (int i = 0; i < W_COUNT; i++) /* the second byte first: one strcmp, mostly */
+        if (words[i][1] == text[1] && strcmp(words[i], text) == 0) return (word_id)i;
     return W_NONE;
 }
 
@@ -266,9 +266,17 @@ static int read_numbers(parser *p, const char *what, int count, double *out, num
         const rt_token *ahead;
         rt_lex_status st = rt_lexer_peek(&p->lx, &ahead);
         double dummy;
+        rt_num_status ns = st == RT_LEX_OK ? rt_number_double(ahead->text, &dummy) : RT_NUM_INVALID;
+        if (ns == RT_NUM_OK) { /* the common case: the value is read once, the token just consumed */
+            if (pos) pos[i] = (num_pos){ahead->line, ahead->col};
+            out[i] = dummy;
+            rt_token t;
+            rt_lexer_next(&p->lx, &t);
+            continue;
+        }
         char ctx[160] = "";
         /* the context text is built only when the number is missing or bad */
-        if (st != RT_LEX_OK || rt_number_double(ahead->text, &dummy) > RT_NUM_PREFIX)
+        if (ns > RT_NUM_PREFIX)
             snprintf(ctx, sizeof ctx, "%.100s needs %d number%s, %d read", what, count,
                      count == 1 ? "" : "s", i);
         rt_token t;
@@ -321,6 +329,21 @@ typedef struct flag_value {
 
 #define MAX_FLAGS 12
 
+/* 1 when the next token reads as a value of this kind with no message that
+ * would name the flag (so that text need not be built). */
+static int flag_value_ok(parser *p, flag_kind kind)
+{
+    const rt_token *t;
+    if (rt_lexer_peek(&p->lx, &t) != RT_LEX_OK) return 0;
+    double d;
+    int i;
+    switch (kind) {
+    case FLAG_DOUBLE: return rt_number_double(t->text, &d) <= RT_NUM_PREFIX;
+    case FLAG_INT: return rt_number_int(t->text, &i) <= RT_NUM_PREFIX;
+    default: return t->text[0] != '#' && strncmp(t->text, "--", 2) != 0;
+    }
+}
+
 /* Flags up to and including the `--` (ray-format.md section 3). */
 static int parse_flags(parser *p, const rt_token *dir, const flag_spec *specs, int nspecs,
                        flag_value *vals)
@@ -349,8 +372,13 @@ static int parse_flags(parser *p, const rt_token *dir, const flag_spec *specs, i
         v->given = 1;
         v->line = t.line;
         v->col = t.col;
+        /* the context text is built only when a message may need it */
+        if (specs[k].kind == FLAG_BOOL) continue;
         char what[160];
-        snprintf(what, sizeof what, "a value for flag %s of %.40s", specs[k].sym, dir->text);
+        if (!flag_value_ok(p, specs[k].kind))
+            snprintf(what, sizeof what, "a value for flag %s of %.40s", specs[k].sym, dir->text);
+        else
+            what[0] = '\0'; /* never shown */
         rt_token vt;
         switch (specs[k].kind) {
         case FLAG_BOOL: continue;

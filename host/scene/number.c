@@ -1,0 +1,84 @@
+/* Clinger's fast path: a decimal with at most 19 significant digits w and a
+ * power of ten 10^e with w < 2^53 and |e| <= 22 has w and 10^e exactly
+ * representable as doubles, so one IEEE multiplication or division rounds
+ * correctly and gives strtod's result. Everything else (long mantissas,
+ * large exponents, subnormals, overflow) goes to strtod on a copy of the
+ * decimal prefix alone, so strtod's other syntaxes cannot come in. */
+#include "scene/number.h"
+
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const double pow10_exact[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
+                                       1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+
+static int is_digit(char c) { return c >= '0' && c <= '9'; }
+
+int rt_decimal_read(const char *s, double *out)
+{
+    const char *p = s;
+    int neg = 0;
+    if (*p == '+' || *p == '-') neg = *p++ == '-';
+    uint64_t w = 0;
+    int sig = 0;      /* significant digits accumulated in w (leading zeros skipped) */
+    int dropped = 0;  /* significant digits beyond 19: the fast path cannot take them */
+    int scale = 0;    /* decimal exponent adjustment from the point and dropped digits */
+    int mdigits = 0;
+    for (; is_digit(*p); p++, mdigits++) {
+        if (sig < 19) {
+            if (w || *p != '0') w = 10 * w + (uint64_t)(*p - '0'), sig += w != 0;
+        } else {
+            dropped = 1;
+            scale++;
+        }
+    }
+    if (*p == '.') {
+        p++;
+        for (; is_digit(*p); p++, mdigits++) {
+            if (sig < 19) {
+                if (w || *p != '0') w = 10 * w + (uint64_t)(*p - '0'), sig += w != 0;
+                scale--;
+            } else {
+                dropped = 1;
+            }
+        }
+    }
+    if (mdigits == 0) return 0;
+    int e = 0;
+    if (*p == 'e' || *p == 'E') {
+        const char *q = p + 1;
+        int eneg = 0;
+        if (*q == '+' || *q == '-') eneg = *q++ == '-';
+        if (is_digit(*q)) {
+            for (; is_digit(*q); q++)
+                if (e < 100000) e = 10 * e + (*q - '0');
+            if (eneg) e = -e;
+            p = q;
+        }
+    }
+    int len = (int)(p - s);
+    if (w == 0 && !dropped) { /* all digits zero: a signed zero whatever the exponent */
+        *out = neg ? -0.0 : 0.0;
+        return len;
+    }
+    long ex = (long)e + scale;
+    if (!dropped && w <= (UINT64_C(1) << 53) && ex >= -22 && ex <= 22) {
+        double v = (double)w;
+        v = ex >= 0 ? v * pow10_exact[ex] : v / pow10_exact[-ex];
+        *out = neg ? -v : v;
+        return len;
+    }
+    /* the slow, exact path: strtod on the decimal prefix only */
+    char local[128];
+    char *buf = (size_t)len < sizeof local ? local : malloc((size_t)len + 1);
+    if (!buf) { /* out of memory for a >127-byte number: strtod stops where we did anyway */
+        *out = strtod(s, NULL);
+        return len;
+    }
+    memcpy(buf, s, (size_t)len);
+    buf[len] = '\0';
+    *out = strtod(buf, NULL);
+    if (buf != local) free(buf);
+    return len;
+}

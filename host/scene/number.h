@@ -1,0 +1,17 @@
+/* Exact decimal-to-double conversion without the C library's locale-aware
+ * paths: the lexer's number reader (lexer.c decides what a RAY number is;
+ * this file only converts the decimal text it is given).
+ *
+ * rt_decimal_read reads the longest prefix of `s` of the form
+ *   [+-] digits [. digits] [(e|E) [+-] digits]   (at least one mantissa digit,
+ *   which may be on either side of the point), the C locale's decimal
+ * floating-point syntax, and gives exactly strtod's double for it (strtod is
+ * correctly rounded). Hexadecimal ("0x10": the prefix "0"), inf and nan are
+ * not decimal syntax and are never read as such. */
+#ifndef RT_SCENE_NUMBER_H
+#define RT_SCENE_NUMBER_H
+
+/* Returns the number of bytes read (0: no decimal prefix, *out untouched). */
+int rt_decimal_read(const char *s, double *out);
+
+#endif
