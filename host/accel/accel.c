@@ -7,10 +7,13 @@
 #include "accel/accel.h"
 
 #include <float.h>
+#include <pthread.h>
+#include <stdatomic.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "accel/build.h"
 
@@ -153,6 +156,55 @@ int rt_accel_build(const rt_bounds *bounds, int n, const rt_bounds *scene, rt_ac
     out->bytes = sizeof(rt_node) * (size_t)out->nnodes + sizeof(int) * (size_t)out->nleaf_prims;
     out->build_seconds = now() - t0;
     return 0;
+}
+
+static int accel_threads; /* 0: every online core */
+
+void rt_accel_set_threads(int n) { accel_threads = n < 0 ? 0 : n; }
+
+int rt_accel_threads(void)
+{
+    long n = accel_threads;
+    if (n == 0) n = sysconf(_SC_NPROCESSORS_ONLN);
+    if (n < 1) n = 1;
+    return n > RT_ACCEL_MAX_THREADS ? RT_ACCEL_MAX_THREADS : (int)n;
+}
+
+typedef struct pfor {
+    int n, chunk;
+    atomic_int next;
+    void (*fn)(void *, int);
+    void *ctx;
+} pfor;
+
+static void *pfor_worker(void *arg)
+{
+    pfor *P = arg;
+    for (;;) {
+        int i0 = atomic_fetch_add(&P->next, P->chunk);
+        if (i0 >= P->n) return NULL;
+        int i1 = i0 + P->chunk < P->n ? i0 + P->chunk : P->n;
+        for (int i = i0; i < i1; i++) P->fn(P->ctx, i);
+    }
+}
+
+void rt_parallel_for(int n, void (*fn)(void *ctx, int i), void *ctx)
+{
+    int nthreads = rt_accel_threads();
+    if (nthreads > n) nthreads = n;
+    if (nthreads <= 1) {
+        for (int i = 0; i < n; i++) fn(ctx, i);
+        return;
+    }
+    /* chunks: a few per thread, so a slow item or a descheduled thread leaves work to the others */
+    pfor P = {.n = n, .chunk = n / (16 * nthreads) > 1 ? n / (16 * nthreads) : 1, .fn = fn, .ctx = ctx};
+    atomic_init(&P.next, 0);
+    pthread_t th[RT_ACCEL_MAX_THREADS];
+    int started = 0;
+    for (int i = 1; i < nthreads; i++)
+        if (pthread_create(&th[started], NULL, pfor_worker, &P) == 0) started++;
+    pfor_worker(&P); /* this thread too: with no thread started it does every item */
+    for (int i = 0; i < started; i++) pthread_join(th[i], NULL);
 }
 
 void rt_accel_free(rt_accel_tree *t)

@@ -35,4 +35,10 @@ typedef struct rt_accel_choice {
 } rt_accel_choice;
 void rt_accel_choose(const rt_bounds *bounds, int n, const rt_bounds *scene, double rays, rt_accel_choice *out);
 
+/* Threads the builders use: n >= 1, or 0 (the default) for every online
+ * core, at most RT_ACCEL_MAX_THREADS. The structures built do not depend on
+ * it. Not to be changed while a build runs. */
+#define RT_ACCEL_MAX_THREADS 64
+void rt_accel_set_threads(int n);
+
 #endif

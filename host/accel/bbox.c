@@ -21,6 +21,7 @@
  * most 2n - 1 nodes (fewer after the collapse: the binary tree is freed). */
 #include <float.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -35,23 +36,48 @@ typedef struct fbox {
     float lo[3], hi[3];
 } fbox;
 
+/* A primitive as the builder moves it: its bounds, centroid and index.
+ * Partitioning these in place keeps every pass over a node sequential. */
+typedef struct item {
+    float lo[3], hi[3], c[3];
+    int id;
+} item;
+
+typedef struct bvh_task {
+    int node, begin, end, depth;
+    fbox box, cb;
+} bvh_task;
+
 typedef struct bvh_builder {
-    const rt_bounds *bounds;
-    float (*cen)[3];
-    int *idx;
+    item *items;
     rt_node *nodes;
     int nnodes, cap;
     int leaf_size;
+    /* top-level builder: subtrees at RT_BVH_TASK_DEPTH are left as tasks */
+    int spawn;
+    bvh_task *tasks;
+    int ntasks, cap_tasks;
 } bvh_builder;
+
+/* Subtrees at this depth (up to 2^depth of them) are built as separate
+ * tasks on the worker threads and joined in task order, so the tree is the
+ * same whatever the number of threads; nodes with fewer primitives than
+ * RT_BVH_TASK_MIN are built where they are met. */
+#define RT_BVH_TASK_DEPTH 4
+#define RT_BVH_TASK_MIN 4096
+
+/* Inputs are sanitised (no NaN): plain comparisons, not libm's fminf. */
+static inline float minf(float a, float b) { return a < b ? a : b; }
+static inline float maxf(float a, float b) { return a > b ? a : b; }
 
 static void fbox_empty(fbox *b)
 {
     for (int k = 0; k < 3; k++) b->lo[k] = FLT_MAX, b->hi[k] = -FLT_MAX;
 }
 
-static void fbox_grow(fbox *b, const float lo[3], const float hi[3])
+static inline void fbox_grow(fbox *b, const float lo[3], const float hi[3])
 {
-    for (int k = 0; k < 3; k++) b->lo[k] = fminf(b->lo[k], lo[k]), b->hi[k] = fmaxf(b->hi[k], hi[k]);
+    for (int k = 0; k < 3; k++) b->lo[k] = minf(b->lo[k], lo[k]), b->hi[k] = maxf(b->hi[k], hi[k]);
 }
 
 static double area(const fbox *b)
@@ -77,22 +103,25 @@ static int new_nodes(bvh_builder *B, int count)
     return first;
 }
 
-/* Reorders idx[begin, end) so that idx[k] has the k-th smallest centroid
+static void swap_items(item *a, int i, int j)
+{
+    item t = a[i];
+    a[i] = a[j];
+    a[j] = t;
+}
+
+/* Reorders items[begin, end) so that items[k] has the k-th smallest centroid
  * along axis, smaller ones before it and larger ones after (quickselect). */
 static void select_kth(bvh_builder *B, int begin, int end, int k, int axis)
 {
-    int *a = B->idx;
+    item *a = B->items;
     while (end - begin > 1) {
-        float pivot = B->cen[a[begin + (end - begin) / 2]][axis];
+        float pivot = a[begin + (end - begin) / 2].c[axis];
         int i = begin, j = end - 1;
         while (i <= j) {
-            while (B->cen[a[i]][axis] < pivot) i++;
-            while (B->cen[a[j]][axis] > pivot) j--;
-            if (i <= j) {
-                int t = a[i];
-                a[i++] = a[j];
-                a[j--] = t;
-            }
+            while (a[i].c[axis] < pivot) i++;
+            while (a[j].c[axis] > pivot) j--;
+            if (i <= j) swap_items(a, i++, j--);
         }
         if (k <= j)
             end = j + 1;
@@ -103,22 +132,33 @@ static void select_kth(bvh_builder *B, int begin, int end, int k, int axis)
     }
 }
 
-/* Builds the subtree of node `ni` over idx[begin, end). */
-static int build(bvh_builder *B, int ni, int begin, int end, int depth)
+static inline int bin_of(const item *it, int axis, float c0, float scale)
+{
+    int bin = (int)((it->c[axis] - c0) * scale);
+    return bin >= RT_BVH_BINS ? RT_BVH_BINS - 1 : bin < 0 ? 0 : bin;
+}
+
+static void bounds_of(const item *it, int begin, int end, fbox *box, fbox *cb)
+{
+    fbox_empty(box);
+    fbox_empty(cb);
+    for (int j = begin; j < end; j++) {
+        fbox_grow(box, it[j].lo, it[j].hi);
+        fbox_grow(cb, it[j].c, it[j].c);
+    }
+}
+
+/* Builds the subtree of node `ni` over items[begin, end), whose bounds are
+ * box and whose centroids' bounds are cb (the parent's bins give both). */
+static int build(bvh_builder *B, int ni, int begin, int end, int depth, const fbox *box, const fbox *cbp)
 {
     int n = end - begin;
-    fbox box, cb;
-    fbox_empty(&box);
-    fbox_empty(&cb);
-    for (int j = begin; j < end; j++) {
-        const rt_bounds *b = &B->bounds[B->idx[j]];
-        fbox_grow(&box, b->lo, b->hi);
-        fbox_grow(&cb, B->cen[B->idx[j]], B->cen[B->idx[j]]);
-    }
+    const item *it = B->items;
+    fbox cb = *cbp;
     rt_node *nd = &B->nodes[ni];
-    memcpy(nd->lo, box.lo, sizeof box.lo);
-    memcpy(nd->hi, box.hi, sizeof box.hi);
-    nd->first_prim = begin; /* references are idx itself: each subtree a contiguous range */
+    memcpy(nd->lo, box->lo, sizeof box->lo);
+    memcpy(nd->hi, box->hi, sizeof box->hi);
+    nd->first_prim = begin; /* references are the items' order: each subtree a contiguous range */
     nd->nprims = n;
     nd->first_child = -1;
     nd->nchildren = 0;
@@ -127,19 +167,28 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth)
         if (cb.hi[k] - cb.lo[k] > cb.hi[axis] - cb.lo[axis]) axis = k;
     float c0 = cb.lo[axis], ext = cb.hi[axis] - cb.lo[axis];
     if (n <= B->leaf_size || depth >= RT_BVH_MAX_DEPTH || !(ext > 0)) return 0;
+    if (B->spawn && depth == RT_BVH_TASK_DEPTH && n >= RT_BVH_TASK_MIN) {
+        if (B->ntasks == B->cap_tasks) {
+            int cap = B->cap_tasks ? 2 * B->cap_tasks : 16;
+            bvh_task *t = realloc(B->tasks, sizeof *t * (size_t)cap);
+            if (!t) return -1;
+            B->tasks = t;
+            B->cap_tasks = cap;
+        }
+        B->tasks[B->ntasks++] = (bvh_task){ni, begin, end, depth, *box, cb};
+        return 0;
+    }
 
     /* binned SAH */
     int cnt[RT_BVH_BINS] = {0};
-    fbox bb[RT_BVH_BINS];
-    for (int i = 0; i < RT_BVH_BINS; i++) fbox_empty(&bb[i]);
-    double scale = RT_BVH_BINS / (double)ext;
+    fbox bb[RT_BVH_BINS], bc[RT_BVH_BINS]; /* bounds and centroid bounds of each bin */
+    for (int i = 0; i < RT_BVH_BINS; i++) fbox_empty(&bb[i]), fbox_empty(&bc[i]);
+    float scale = (float)(RT_BVH_BINS / (double)ext);
     for (int j = begin; j < end; j++) {
-        int p = B->idx[j];
-        int bin = (int)(((double)B->cen[p][axis] - c0) * scale);
-        if (bin >= RT_BVH_BINS) bin = RT_BVH_BINS - 1;
-        if (bin < 0) bin = 0;
+        int bin = bin_of(&it[j], axis, c0, scale);
         cnt[bin]++;
-        fbox_grow(&bb[bin], B->bounds[p].lo, B->bounds[p].hi);
+        fbox_grow(&bb[bin], it[j].lo, it[j].hi);
+        fbox_grow(&bc[bin], it[j].c, it[j].c);
     }
     double right_area[RT_BVH_BINS];
     int right_cnt[RT_BVH_BINS];
@@ -167,31 +216,100 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth)
     if (best_split > 0) {
         int i = begin, j = end - 1;
         while (i <= j) {
-            int p = B->idx[i];
-            int bin = (int)(((double)B->cen[p][axis] - c0) * scale);
-            if (bin >= RT_BVH_BINS) bin = RT_BVH_BINS - 1;
-            if (bin < best_split)
+            if (bin_of(&B->items[i], axis, c0, scale) < best_split)
                 i++;
-            else {
-                B->idx[i] = B->idx[j];
-                B->idx[j--] = p;
-            }
+            else
+                swap_items(B->items, i, j--);
         }
         mid = i;
     } else {
         mid = begin; /* fall through to the median */
     }
+    fbox lb, lc, rb, rc; /* the children's bounds: from the bins, or counted again after a median split */
     if (mid == begin || mid == end) {
         mid = begin + n / 2;
         select_kth(B, begin, end, mid, axis);
+        bounds_of(it, begin, mid, &lb, &lc);
+        bounds_of(it, mid, end, &rb, &rc);
+    } else {
+        fbox_empty(&lb), fbox_empty(&lc), fbox_empty(&rb), fbox_empty(&rc);
+        for (int i = 0; i < RT_BVH_BINS; i++) {
+            fbox_grow(i < best_split ? &lb : &rb, bb[i].lo, bb[i].hi);
+            fbox_grow(i < best_split ? &lc : &rc, bc[i].lo, bc[i].hi);
+        }
     }
     int first = new_nodes(B, 2);
     if (first < 0) return -1;
     nd = &B->nodes[ni]; /* new_nodes may move the array */
     nd->first_child = first;
     nd->nchildren = 2;
-    if (build(B, first, begin, mid, depth + 1)) return -1;
-    return build(B, first + 1, mid, end, depth + 1);
+    if (build(B, first, begin, mid, depth + 1, &lb, &lc)) return -1;
+    return build(B, first + 1, mid, end, depth + 1, &rb, &rc);
+}
+
+/* ---- the subtrees on worker threads ---- */
+
+typedef struct task_pool {
+    const bvh_builder *top;
+    bvh_builder *local; /* one per task: its subtree, local node 0 its root */
+    pthread_mutex_t lock;
+    int next, failed;
+} task_pool;
+
+static void *worker(void *arg)
+{
+    task_pool *P = arg;
+    for (;;) {
+        pthread_mutex_lock(&P->lock);
+        int t = P->next < P->top->ntasks && !P->failed ? P->next++ : -1;
+        pthread_mutex_unlock(&P->lock);
+        if (t < 0) return NULL;
+        const bvh_task *task = &P->top->tasks[t];
+        bvh_builder *L = &P->local[t];
+        L->items = P->top->items;
+        L->leaf_size = P->top->leaf_size;
+        if (new_nodes(L, 1) < 0 || build(L, 0, task->begin, task->end, task->depth, &task->box, &task->cb)) {
+            pthread_mutex_lock(&P->lock);
+            P->failed = 1;
+            pthread_mutex_unlock(&P->lock);
+        }
+    }
+}
+
+/* Builds the tasks' subtrees and appends them to B's nodes in task order. */
+static int run_tasks(bvh_builder *B)
+{
+    if (B->ntasks == 0) return 0;
+    task_pool P = {.top = B};
+    P.local = calloc((size_t)B->ntasks, sizeof *P.local);
+    if (!P.local) return -1;
+    pthread_mutex_init(&P.lock, NULL);
+    int nthreads = rt_accel_threads();
+    if (nthreads > B->ntasks) nthreads = B->ntasks;
+    pthread_t th[RT_ACCEL_MAX_THREADS];
+    int started = 0;
+    for (int i = 1; i < nthreads; i++)
+        if (pthread_create(&th[started], NULL, worker, &P) == 0) started++;
+    worker(&P); /* this thread too: with no worker started it does every task */
+    for (int i = 0; i < started; i++) pthread_join(th[i], NULL);
+    pthread_mutex_destroy(&P.lock);
+    int r = P.failed ? -1 : 0;
+    for (int t = 0; t < B->ntasks && r == 0; t++) {
+        const bvh_builder *L = &P.local[t];
+        int base = new_nodes(B, L->nnodes - 1); /* local node j > 0 becomes base + j - 1 */
+        if (base < 0) {
+            r = -1;
+            break;
+        }
+        for (int j = 0; j < L->nnodes; j++) {
+            rt_node nd = L->nodes[j];
+            if (nd.first_child >= 0) nd.first_child += base - 1;
+            B->nodes[j == 0 ? B->tasks[t].node : base + j - 1] = nd;
+        }
+    }
+    for (int t = 0; t < B->ntasks; t++) free(P.local[t].nodes);
+    free(P.local);
+    return r;
 }
 
 /* Surface area of node nd's box. */
@@ -246,16 +364,26 @@ static int collapse(const rt_node *bin, int bi, bvh_builder *W, int wi)
 int rt_bvh_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int leaf_size, rt_accel_tree *out)
 {
     (void)scene;
-    bvh_builder B = {.bounds = bounds, .leaf_size = leaf_size};
-    B.cen = malloc(sizeof *B.cen * (size_t)n);
-    B.idx = malloc(sizeof(int) * (size_t)n);
-    int r = -1;
-    if (!B.cen || !B.idx) goto fail;
+    bvh_builder B = {.leaf_size = leaf_size, .spawn = 1};
+    B.items = malloc(sizeof *B.items * (size_t)n);
+    int *refs = NULL;
+    if (!B.items) goto fail;
     for (int j = 0; j < n; j++) {
-        B.idx[j] = j;
-        for (int k = 0; k < 3; k++) B.cen[j][k] = 0.5f * bounds[j].lo[k] + 0.5f * bounds[j].hi[k];
+        item *it = &B.items[j];
+        it->id = j;
+        for (int k = 0; k < 3; k++) {
+            it->lo[k] = bounds[j].lo[k], it->hi[k] = bounds[j].hi[k];
+            it->c[k] = 0.5f * bounds[j].lo[k] + 0.5f * bounds[j].hi[k];
+        }
     }
-    if (new_nodes(&B, 1) < 0 || build(&B, 0, 0, n, 0)) goto fail;
+    fbox box, cb;
+    bounds_of(B.items, 0, n, &box, &cb);
+    if (new_nodes(&B, 1) < 0 || build(&B, 0, 0, n, 0, &box, &cb) || run_tasks(&B)) goto fail;
+    refs = malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    if (!refs) goto fail;
+    for (int j = 0; j < n; j++) refs[j] = B.items[j].id;
+    free(B.items);
+    B.items = NULL;
     bvh_builder Wd = {0};
     if (new_nodes(&Wd, 1) < 0) goto fail;
     Wd.nodes[0] = B.nodes[0];
@@ -266,15 +394,16 @@ int rt_bvh_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int lea
         goto fail;
     }
     free(B.nodes);
+    free(B.tasks);
     out->nodes = Wd.nodes;
     out->nnodes = Wd.nnodes;
-    out->leaf_prims = B.idx;
+    out->leaf_prims = refs;
     out->nleaf_prims = n;
-    free(B.cen);
     return 0;
 fail:
-    free(B.cen);
-    free(B.idx);
+    free(B.items);
     free(B.nodes);
-    return r;
+    free(B.tasks);
+    free(refs);
+    return -1;
 }

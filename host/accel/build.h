@@ -18,6 +18,14 @@ int rt_octree_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int 
                     rt_accel_tree *out);
 int rt_bvh_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int leaf_size, rt_accel_tree *out);
 
+/* The thread count rt_accel_set_threads asked for (>= 1). */
+int rt_accel_threads(void);
+
+/* fn(ctx, i) for i in [0, n), on up to rt_accel_threads() threads (this
+ * one among them), items handed out one at a time; returns when all are
+ * done. fn must not depend on which thread or in what order items run. */
+void rt_parallel_for(int n, void (*fn)(void *ctx, int i), void *ctx);
+
 /* Deepest BVH level: bounds the kernel stack (one entry per level). */
 #define RT_BVH_MAX_DEPTH 48
 

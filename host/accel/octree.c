@@ -75,6 +75,10 @@ typedef struct onode {
     int first_child, nchildren;
 } onode;
 
+/* Bounds are sanitised (no NaN): plain comparisons, not libm's fmin. */
+static inline double dmin(double a, double b) { return a < b ? a : b; }
+static inline double dmax(double a, double b) { return a > b ? a : b; }
+
 static double measure(const obox *b, int area)
 {
     double e0 = b->hi[0] - b->lo[0], e1 = b->hi[1] - b->lo[1], e2 = b->hi[2] - b->lo[2];
@@ -91,10 +95,23 @@ typedef struct octree_builder {
     onode *nodes;
     int nnodes, cap;
     size_t refs, max_refs;
-    uint8_t *mask; /* scratch: the set of octants of each primitive of the node being split */
+    int max_depth, leaf_size;
     int *out_prims;
     int nout;
 } octree_builder;
+
+/* The split a node would get, worked out from the node alone (rules 0 and
+ * 1), so the nodes of one level are analysed in parallel; rule 2 and the
+ * children's slots are then decided in node order, as a serial breadth-first
+ * build would, so the tree does not depend on the thread count. */
+typedef struct split_plan {
+    int split; /* rules 0 and 1 allow it */
+    int count[8];
+    obox tight[8];
+    size_t sum;
+    uint8_t *mask; /* the set of octants of each primitive of the node */
+    int slot[8];   /* children's node indices, -1 for empty octants; set when split */
+} split_plan;
 
 static int push_node(octree_builder *B, const onode *nd)
 {
@@ -109,11 +126,13 @@ static int push_node(octree_builder *B, const onode *nd)
     return 0;
 }
 
-/* Splits node i if the rules above allow it. Returns 0 or -1 (memory). */
-static int split(octree_builder *B, int i, int max_depth, int leaf_size)
+/* Rules 0 and 1 for node nd. Returns 0, or -1 (memory). */
+static int analyse(const octree_builder *B, const onode *ndp, split_plan *pl)
 {
-    onode nd = B->nodes[i];
-    if (nd.n <= leaf_size || nd.depth >= max_depth) return 0;
+    const onode nd = *ndp;
+    pl->split = 0;
+    pl->mask = NULL;
+    if (nd.n <= B->leaf_size || nd.depth >= B->max_depth) return 0;
     /* the split point: the centre of the box, on each axis leaving out the
      * primitives that cover the box's whole extent along it (they go to both
      * sides of any plane, so they say nothing about where to cut) */
@@ -123,14 +142,14 @@ static int split(octree_builder *B, int i, int max_depth, int leaf_size)
         const rt_bounds *b = &B->bounds[nd.prims[j]];
         for (int k = 0; k < 3; k++)
             if (!((double)b->lo[k] <= nd.box.lo[k] && (double)b->hi[k] >= nd.box.hi[k])) {
-                sb.lo[k] = fmin(sb.lo[k], fmax((double)b->lo[k], nd.box.lo[k]));
-                sb.hi[k] = fmax(sb.hi[k], fmin((double)b->hi[k], nd.box.hi[k]));
+                sb.lo[k] = dmin(sb.lo[k], dmax((double)b->lo[k], nd.box.lo[k]));
+                sb.hi[k] = dmax(sb.hi[k], dmin((double)b->hi[k], nd.box.hi[k]));
             }
     }
     double ext[3], emax = 0, mid[3];
     for (int k = 0; k < 3; k++) {
         ext[k] = sb.hi[k] > sb.lo[k] ? sb.hi[k] - sb.lo[k] : 0;
-        emax = fmax(emax, ext[k]);
+        emax = dmax(emax, ext[k]);
         mid[k] = 0.5 * (sb.lo[k] + sb.hi[k]);
     }
     if (!(emax > 0)) return 0;
@@ -148,10 +167,12 @@ static int split(octree_builder *B, int i, int max_depth, int leaf_size)
         }
 
     /* pass 1: octants of each primitive, child counts and tight boxes */
-    int count[8] = {0};
-    obox tight[8];
-    for (int o = 0; o < 8; o++) box_empty(&tight[o]);
+    int *count = pl->count;
+    obox *tight = pl->tight;
+    for (int o = 0; o < 8; o++) box_empty(&tight[o]), count[o] = 0;
     size_t sum = 0;
+    uint8_t *mask = pl->mask = malloc((size_t)nd.n);
+    if (!mask) return -1;
     for (int j = 0; j < nd.n; j++) {
         const rt_bounds *b = &B->bounds[nd.prims[j]];
         int side[3]; /* bit 0: low half, bit 1: high half */
@@ -168,12 +189,12 @@ static int split(octree_builder *B, int i, int max_depth, int leaf_size)
             count[o]++;
             sum++;
             for (int k = 0; k < 3; k++) {
-                double lo = fmax((double)b->lo[k], cell[o].lo[k]), hi = fmin((double)b->hi[k], cell[o].hi[k]);
-                tight[o].lo[k] = fmin(tight[o].lo[k], lo);
-                tight[o].hi[k] = fmax(tight[o].hi[k], hi);
+                double lo = dmax((double)b->lo[k], cell[o].lo[k]), hi = dmin((double)b->hi[k], cell[o].hi[k]);
+                tight[o].lo[k] = dmin(tight[o].lo[k], lo);
+                tight[o].hi[k] = dmax(tight[o].hi[k], hi);
             }
         }
-        B->mask[j] = m;
+        mask[j] = m;
     }
 
     /* rule 1: expected primitive tests must drop */
@@ -183,36 +204,92 @@ static int split(octree_builder *B, int i, int max_depth, int leaf_size)
     for (int o = 0; o < 8; o++)
         if (count[o]) after += (double)count[o] * measure(&tight[o], area) / whole + RT_OCT_NODE_COST;
     if (!(after < (double)nd.n)) return 0;
-    /* rule 2: the reference budget */
-    if (B->refs - (size_t)nd.n + sum > B->max_refs) return 0;
+    pl->sum = sum;
+    pl->split = 1;
+    return 0;
+}
 
-    /* pass 2: the children's lists */
+/* Rule 2 and the children's nodes of node i, in node order. Returns 0 or -1. */
+static int commit(octree_builder *B, int i, split_plan *pl)
+{
+    onode nd = B->nodes[i];
+    if (!pl->split) return 0;
+    if (B->refs - (size_t)nd.n + pl->sum > B->max_refs) {
+        pl->split = 0;
+        return 0;
+    }
     int first = B->nnodes, nch = 0;
     for (int o = 0; o < 8; o++) {
-        if (!count[o]) continue;
-        onode c = {.box = tight[o], .n = 0, .depth = nd.depth + 1, .first_child = -1, .nchildren = 0};
-        c.prims = malloc(sizeof(int) * (size_t)count[o]);
+        pl->slot[o] = -1;
+        if (!pl->count[o]) continue;
+        onode c = {.box = pl->tight[o], .n = 0, .depth = nd.depth + 1, .first_child = -1, .nchildren = 0};
+        c.prims = malloc(sizeof(int) * (size_t)pl->count[o]);
         if (!c.prims || push_node(B, &c)) {
             free(c.prims);
             return -1;
         }
-        nch++;
+        pl->slot[o] = first + nch++;
     }
-    int slot[8], s = first;
-    for (int o = 0; o < 8; o++) slot[o] = count[o] ? s++ : -1;
-    for (int j = 0; j < nd.n; j++)
-        for (int o = 0; o < 8; o++)
-            if (B->mask[j] >> o & 1) {
-                onode *c = &B->nodes[slot[o]];
-                c->prims[c->n++] = nd.prims[j];
-            }
     onode *p = &B->nodes[i];
-    free(p->prims);
-    p->prims = NULL;
     p->first_child = first;
     p->nchildren = nch;
-    B->refs = B->refs - (size_t)nd.n + sum;
+    B->refs = B->refs - (size_t)nd.n + pl->sum;
     return 0;
+}
+
+/* Pass 2: the children's lists of a committed split (children are distinct
+ * per parent, so parents fill theirs in parallel). */
+static void fill(octree_builder *B, int i, split_plan *pl)
+{
+    onode *nd = &B->nodes[i];
+    if (pl->split)
+        for (int j = 0; j < nd->n; j++)
+            for (int o = 0; o < 8; o++)
+                if (pl->mask[j] >> o & 1) {
+                    onode *c = &B->nodes[pl->slot[o]];
+                    c->prims[c->n++] = nd->prims[j];
+                }
+    if (pl->split) {
+        free(nd->prims);
+        nd->prims = NULL;
+    }
+    free(pl->mask);
+    pl->mask = NULL;
+}
+
+/* One breadth-first level: nodes [i0, i1). */
+typedef struct level_job {
+    octree_builder *B;
+    split_plan *plans;
+    int i0;
+    int failed;
+} level_job;
+
+static void analyse_one(void *ctx, int k)
+{
+    level_job *J = ctx;
+    if (analyse(J->B, &J->B->nodes[J->i0 + k], &J->plans[k])) J->failed = 1; /* any thread: only ever set */
+}
+
+static void fill_one(void *ctx, int k)
+{
+    level_job *J = ctx;
+    fill(J->B, J->i0 + k, &J->plans[k]);
+}
+
+static int split_level(octree_builder *B, int i0, int i1)
+{
+    level_job J = {.B = B, .i0 = i0};
+    J.plans = calloc((size_t)(i1 - i0), sizeof *J.plans);
+    if (!J.plans) return -1;
+    rt_parallel_for(i1 - i0, analyse_one, &J);
+    int r = J.failed ? -1 : 0;
+    for (int i = i0; i < i1 && r == 0; i++) r = commit(B, i, &J.plans[i - i0]);
+    if (r == 0)
+        rt_parallel_for(i1 - i0, fill_one, &J);
+    for (int k = 0; k < i1 - i0; k++) free(J.plans[k].mask);
+    free(J.plans);
+    return r;
 }
 
 /* Depth-first emission of the leaf references, so every subtree's
@@ -237,13 +314,12 @@ int rt_octree_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int 
                     rt_accel_tree *out)
 {
     (void)scene;
-    octree_builder B = {.bounds = bounds};
+    octree_builder B = {.bounds = bounds, .max_depth = max_depth, .leaf_size = leaf_size};
     B.max_refs = (size_t)RT_OCT_REF_FACTOR * (size_t)n + 4096;
-    B.mask = malloc((size_t)n);
     onode root = {.n = n, .depth = 0, .first_child = -1, .nchildren = 0};
     root.prims = malloc(sizeof(int) * (size_t)n);
     int r = -1;
-    if (!B.mask || !root.prims) {
+    if (!root.prims) {
         free(root.prims);
         goto done;
     }
@@ -251,8 +327,8 @@ int rt_octree_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int 
     for (int j = 0; j < n; j++) {
         root.prims[j] = j;
         for (int k = 0; k < 3; k++) {
-            root.box.lo[k] = fmin(root.box.lo[k], bounds[j].lo[k]);
-            root.box.hi[k] = fmax(root.box.hi[k], bounds[j].hi[k]);
+            root.box.lo[k] = dmin(root.box.lo[k], bounds[j].lo[k]);
+            root.box.hi[k] = dmax(root.box.hi[k], bounds[j].hi[k]);
         }
     }
     B.refs = (size_t)n;
@@ -261,8 +337,11 @@ int rt_octree_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int 
         goto done;
     }
     /* breadth first: the budget of rule 2 is spent level by level */
-    for (int i = 0; i < B.nnodes; i++)
-        if (split(&B, i, max_depth, leaf_size)) goto done;
+    for (int i0 = 0; i0 < B.nnodes;) {
+        int i1 = B.nnodes;
+        if (split_level(&B, i0, i1)) goto done;
+        i0 = i1;
+    }
 
     out->nodes = calloc((size_t)B.nnodes, sizeof(rt_node));
     out->leaf_prims = malloc(sizeof(int) * (B.refs > 0 ? B.refs : 1));
@@ -281,6 +360,5 @@ int rt_octree_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int 
 done:
     for (int i = 0; i < B.nnodes; i++) free(B.nodes[i].prims);
     free(B.nodes);
-    free(B.mask);
     return r;
 }

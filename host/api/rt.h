@@ -35,6 +35,7 @@ typedef struct rt_render_stats {
      * (mean and largest over pixels) and the samples a pixel (mean, max) */
     double error_mean, error_max, samples_mean;
     int samples_max;
+    int accel_prims; /* primitives the structure is built over (leaf refs / this: the duplication) */
 } rt_render_stats;
 
 /* Called after each launch: pixels finished (whole tiles; in launch order,

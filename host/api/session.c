@@ -304,6 +304,7 @@ int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *s
     stats->accel_depth = s->accel.depth;
     stats->accel_stack = s->accel.stack_depth;
     stats->accel_refs = s->accel.nleaf_prims;
+    stats->accel_prims = s->packed.nobjects;
     /* what the device holds of the hierarchy: nodes and references */
     stats->accel_bytes = (double)(sizeof(rt_node) * (size_t)s->accel.nnodes + sizeof(rt_ref) * (size_t)s->accel.nleaf_prims);
     stats->accel_build_seconds = s->accel.build_seconds;

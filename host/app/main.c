@@ -84,7 +84,8 @@ static void print_stats(const rt_render_stats *st, const rt_session *s)
             "pixel-samples)\n"
             "stats: node visits per ray %.2f mean, %u max; primitive tests per ray %.2f mean, %u max\n"
             "stats: traversal stack overflows %.0f, loop bounds reached %.0f\n"
-            "stats: accel %s: %d nodes, depth %d, stack %d, %d leaf refs, %.0f bytes, build %.3f s (parse %.3f s)\n"
+            "stats: accel %s: %d nodes, depth %d, stack %d, %d leaf refs, %.0f bytes, build %.3f s (parse %.3f s), "
+            "%.2f refs per primitive\n"
             "stats: kernel build %.3f s (%s), defines: %s\n",
             st->rays, st->camera_rays, st->shadow_rays, st->rays - st->camera_rays - st->shadow_rays,
             st->render_seconds, st->render_cpu_seconds,
@@ -93,7 +94,8 @@ static void print_stats(const rt_render_stats *st, const rt_session *s)
             st->node_visits / traced, st->max_node_visits, st->prim_tests / traced, st->max_prim_tests,
             st->stack_overflows, st->loop_limits, accel_name[rt_session_options(s)->accel], st->accel_nodes,
             st->accel_depth, st->accel_stack, st->accel_refs, st->accel_bytes, st->accel_build_seconds,
-            st->parse_seconds, st->build_seconds, st->build_cached ? "cached" : "cold",
+            st->parse_seconds, st->accel_refs / (st->accel_prims > 0 ? (double)st->accel_prims : 1.0),
+            st->build_seconds, st->build_cached ? "cached" : "cold",
             rt_session_defines(s));
     if (rt_session_accel_reason(s)[0])
         fprintf(stderr, "stats: accel auto chose %s: %s\n", accel_name[rt_session_options(s)->accel],

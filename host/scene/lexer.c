@@ -174,37 +174,61 @@ void rt_lexer_eof_pos(const rt_lexer *lx, int *line, int *col)
 /* What a RAY number is: [+-] digits [. digits] [(e|E) [+-] digits], with at
  * least one digit before the exponent. strtod takes more (hexadecimal, hex
  * floats, inf, nan): those are not RAY numbers, so only the longest prefix of
- * this form is converted. Returns the prefix's length (0: no number). */
-size_t rt_ray_number_prefix(const char *s)
+ * this form is converted. Returns the prefix's length within s[0 .. len)
+ * (0: no number). The one place that says it: the conversion (number.c) is
+ * given exactly this prefix. */
+static size_t number_prefix(const char *s, size_t len)
 {
     size_t i = 0, digits = 0;
-    if (s[i] == '+' || s[i] == '-') i++;
-    while (isdigit((unsigned char)s[i])) i++, digits++;
-    if (s[i] == '.') {
+    if (i < len && (s[i] == '+' || s[i] == '-')) i++;
+    while (i < len && isdigit((unsigned char)s[i])) i++, digits++;
+    if (i < len && s[i] == '.') {
         i++;
-        while (isdigit((unsigned char)s[i])) i++, digits++;
+        while (i < len && isdigit((unsigned char)s[i])) i++, digits++;
     }
     if (!digits) return 0;
-    if (s[i] == 'e' || s[i] == 'E') {
+    if (i < len && (s[i] == 'e' || s[i] == 'E')) {
         size_t j = i + 1;
-        if (s[j] == '+' || s[j] == '-') j++;
-        if (isdigit((unsigned char)s[j])) {
-            while (isdigit((unsigned char)s[j])) j++;
+        if (j < len && (s[j] == '+' || s[j] == '-')) j++;
+        if (j < len && isdigit((unsigned char)s[j])) {
+            while (j < len && isdigit((unsigned char)s[j])) j++;
             i = j;
         }
     }
     return i;
 }
 
-rt_num_status rt_number_double(const char *text, double *out)
+size_t rt_ray_number_prefix(const char *s) { return number_prefix(s, strlen(s)); }
+
+/* The number of token text[0 .. len), converted exactly (number.c). */
+static rt_num_status number_of(const char *text, size_t len, double *out)
 {
-    size_t n = rt_ray_number_prefix(text);
+    size_t n = number_prefix(text, len);
     if (n == 0) return RT_NUM_INVALID;
     double v;
-    rt_decimal_read(text, &v); /* reads exactly that prefix (tests/c/test_number.c) */
+    if ((size_t)rt_decimal_read(text, n, &v) != n) return RT_NUM_INVALID; /* out of memory for a long number */
     if (!isfinite(v)) return RT_NUM_RANGE;
     *out = v;
-    return text[n] ? RT_NUM_PREFIX : RT_NUM_OK;
+    return n < len ? RT_NUM_PREFIX : RT_NUM_OK;
+}
+
+rt_num_status rt_number_double(const char *text, double *out) { return number_of(text, strlen(text), out); }
+
+int rt_lexer_number_fast(rt_lexer *lx, double *out, int *line, int *col)
+{
+    if (lx->has_ahead || lx->failed) return 0;
+    size_t pos = lx->pos;
+    int l = lx->line, c = lx->col;
+    raw_token t;
+    if (next_raw(lx, &t) && t.len <= RT_TOKEN_MAX && t.s[0] != '/' && number_of(t.s, t.len, out) == RT_NUM_OK) {
+        lx->end_line = lx->line;
+        lx->end_col = lx->col;
+        *line = t.line;
+        *col = t.col;
+        return 1;
+    }
+    lx->pos = pos, lx->line = l, lx->col = c; /* not taken: the token is read again by the slow path */
+    return 0;
 }
 
 rt_num_status rt_number_int(const char *text, int *out)

@@ -77,6 +77,12 @@ rt_num_status rt_number_int(const char *text, int *out);
  * 2 read"); it may be NULL. The token read is stored in *tok if tok is not
  * NULL. Returns 0, or -1 after reporting an error. */
 int rt_lexer_double(rt_lexer *lx, double *out, const char *what, rt_token *tok);
+
+/* The common case of rt_lexer_double without a token copy: when the next
+ * token is a whole, valid number (no comment, nothing pending from a peek)
+ * it is consumed, *out and its position set, and 1 returned; otherwise
+ * nothing is consumed and 0 returned (use rt_lexer_double for the message). */
+int rt_lexer_number_fast(rt_lexer *lx, double *out, int *line, int *col);
 int rt_lexer_int(rt_lexer *lx, int *out, const char *what, rt_token *tok);
 
 #endif

@@ -6,6 +6,7 @@
  * decimal prefix alone, so strtod's other syntaxes cannot come in. */
 #include "scene/number.h"
 
+#include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -15,17 +16,17 @@ static const double pow10_exact[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6, 
 
 static int is_digit(char c) { return c >= '0' && c <= '9'; }
 
-int rt_decimal_read(const char *s, double *out)
+int rt_decimal_read(const char *s, size_t len, double *out)
 {
-    const char *p = s;
+    const char *p = s, *end = s + len;
     int neg = 0;
-    if (*p == '+' || *p == '-') neg = *p++ == '-';
+    if (p < end && (*p == '+' || *p == '-')) neg = *p++ == '-';
     uint64_t w = 0;
     int sig = 0;      /* significant digits accumulated in w (leading zeros skipped) */
     int dropped = 0;  /* significant digits beyond 19: the fast path cannot take them */
     int scale = 0;    /* decimal exponent adjustment from the point and dropped digits */
     int mdigits = 0;
-    for (; is_digit(*p); p++, mdigits++) {
+    for (; p < end && is_digit(*p); p++, mdigits++) {
         if (sig < 19) {
             if (w || *p != '0') w = 10 * w + (uint64_t)(*p - '0'), sig += w != 0;
         } else {
@@ -33,9 +34,9 @@ int rt_decimal_read(const char *s, double *out)
             scale++;
         }
     }
-    if (*p == '.') {
+    if (p < end && *p == '.') {
         p++;
-        for (; is_digit(*p); p++, mdigits++) {
+        for (; p < end && is_digit(*p); p++, mdigits++) {
             if (sig < 19) {
                 if (w || *p != '0') w = 10 * w + (uint64_t)(*p - '0'), sig += w != 0;
                 scale--;
@@ -46,39 +47,36 @@ int rt_decimal_read(const char *s, double *out)
     }
     if (mdigits == 0) return 0;
     int e = 0;
-    if (*p == 'e' || *p == 'E') {
+    if (p < end && (*p == 'e' || *p == 'E')) {
         const char *q = p + 1;
         int eneg = 0;
-        if (*q == '+' || *q == '-') eneg = *q++ == '-';
-        if (is_digit(*q)) {
-            for (; is_digit(*q); q++)
+        if (q < end && (*q == '+' || *q == '-')) eneg = *q++ == '-';
+        if (q < end && is_digit(*q)) {
+            for (; q < end && is_digit(*q); q++)
                 if (e < 100000) e = 10 * e + (*q - '0');
             if (eneg) e = -e;
             p = q;
         }
     }
-    int len = (int)(p - s);
+    int n = (int)(p - s);
     if (w == 0 && !dropped) { /* all digits zero: a signed zero whatever the exponent */
         *out = neg ? -0.0 : 0.0;
-        return len;
+        return n;
     }
     long ex = (long)e + scale;
     if (!dropped && w <= (UINT64_C(1) << 53) && ex >= -22 && ex <= 22) {
         double v = (double)w;
         v = ex >= 0 ? v * pow10_exact[ex] : v / pow10_exact[-ex];
         *out = neg ? -v : v;
-        return len;
+        return n;
     }
     /* the slow, exact path: strtod on the decimal prefix only */
     char local[128];
-    char *buf = (size_t)len < sizeof local ? local : malloc((size_t)len + 1);
-    if (!buf) { /* out of memory for a >127-byte number: strtod stops where we did anyway */
-        *out = strtod(s, NULL);
-        return len;
-    }
-    memcpy(buf, s, (size_t)len);
-    buf[len] = '\0';
+    char *buf = (size_t)n < sizeof local ? local : malloc((size_t)n + 1);
+    if (!buf) return 0; /* out of memory for a >127-byte number */
+    memcpy(buf, s, (size_t)n);
+    buf[n] = '\0';
     *out = strtod(buf, NULL);
     if (buf != local) free(buf);
-    return len;
+    return n;
 }

@@ -11,7 +11,10 @@
 #ifndef RT_SCENE_NUMBER_H
 #define RT_SCENE_NUMBER_H
 
-/* Returns the number of bytes read (0: no decimal prefix, *out untouched). */
-int rt_decimal_read(const char *s, double *out);
+#include <stddef.h>
+
+/* Reads from s[0 .. len). Returns the number of bytes read (0: no decimal
+ * prefix, *out untouched). */
+int rt_decimal_read(const char *s, size_t len, double *out);
 
 #endif

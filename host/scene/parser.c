@@ -263,6 +263,11 @@ typedef struct num_pos {
 static int read_numbers(parser *p, const char *what, int count, double *out, num_pos *pos)
 {
     for (int i = 0; i < count; i++) {
+        int line, col;
+        if (rt_lexer_number_fast(&p->lx, &out[i], &line, &col)) {
+            if (pos) pos[i] = (num_pos){line, col};
+            continue;
+        }
         const rt_token *ahead;
         rt_lex_status st = rt_lexer_peek(&p->lx, &ahead);
         double dummy;

@@ -48,6 +48,7 @@ class RenderStats(ctypes.Structure):
         ("error_max", ctypes.c_double),
         ("samples_mean", ctypes.c_double),
         ("samples_max", ctypes.c_int),
+        ("accel_prims", ctypes.c_int),
     ]
 
 

@@ -215,8 +215,42 @@ static void test_empty(void)
     }
 }
 
+/* The builders run on threads (subtrees of the BVH, the nodes of an octree
+ * level); the structure must be the same whatever the thread count. Large
+ * enough that the BVH's parallel subtrees (4096 primitives and more at
+ * depth 4) exist, with sizes mixed so that the octree duplicates. */
+static void test_threads(rt_accel kind)
+{
+    enum { N = 100000 };
+    rt_bounds *b = malloc(sizeof *b * N);
+    random_boxes(b, N / 2, 0.01);
+    random_boxes(b + N / 2, N / 2, 0.05);
+    rt_bounds s = scene_of(b, N);
+    rt_accel_tree ref;
+    rt_accel_set_threads(1);
+    CHECK(rt_accel_build(b, N, &s, kind, 20, 4, &ref) == 0);
+    CHECK(ref.nnodes > 1000);
+    static const int counts[] = {2, 3, 8};
+    for (int c = 0; c < 3; c++) {
+        rt_accel_tree t;
+        rt_accel_set_threads(counts[c]);
+        CHECK(rt_accel_build(b, N, &s, kind, 20, 4, &t) == 0);
+        CHECK(t.nnodes == ref.nnodes && t.nleaf_prims == ref.nleaf_prims && t.stack_depth == ref.stack_depth);
+        CHECK(t.nnodes == ref.nnodes && memcmp(t.nodes, ref.nodes, sizeof(rt_node) * (size_t)t.nnodes) == 0);
+        CHECK(t.nleaf_prims == ref.nleaf_prims &&
+              memcmp(t.leaf_prims, ref.leaf_prims, sizeof(int) * (size_t)t.nleaf_prims) == 0);
+        rt_accel_free(&t);
+    }
+    check_tree(&ref, N);
+    rt_accel_set_threads(0);
+    rt_accel_free(&ref);
+    free(b);
+}
+
 int main(void)
 {
+    test_threads(RT_ACCEL_BBOX);
+    test_threads(RT_ACCEL_OCTREE);
     test_random(RT_ACCEL_BBOX);
     test_random(RT_ACCEL_OCTREE);
     test_random(RT_ACCEL_NONE);

@@ -26,7 +26,7 @@ static int same_as_strtod(const char *s)
     char *end;
     double want = strtod(s, &end);
     double got = 12345.0;
-    int n = rt_decimal_read(s, &got);
+    int n = rt_decimal_read(s, strlen(s), &got);
     if (n != (int)(end - s) || (n > 0 && bits(got) != bits(want))) {
         fprintf(stderr, "  '%s': strtod %.17g (%d bytes), rt_decimal_read %.17g (%d bytes)\n", s, want,
                 (int)(end - s), got, n);
@@ -86,16 +86,46 @@ int main(void)
     /* hexadecimal, inf and nan are strtod syntaxes but not decimal ones: read
      * as the decimal prefix ("0x10" -> "0"), or not at all */
     double v = 99;
-    CHECK(rt_decimal_read("0x10", &v) == 1 && v == 0);
-    CHECK(rt_decimal_read("-0X1p3", &v) == 2 && v == 0 && signbit(v));
-    CHECK(rt_decimal_read("inf", &v) == 0);
-    CHECK(rt_decimal_read("-infinity", &v) == 0);
-    CHECK(rt_decimal_read("nan", &v) == 0);
-    CHECK(rt_decimal_read("+NaN(1)", &v) == 0);
+    CHECK(rt_decimal_read("0x10", strlen("0x10"), &v) == 1 && v == 0);
+    CHECK(rt_decimal_read("-0X1p3", strlen("-0X1p3"), &v) == 2 && v == 0 && signbit(v));
+    CHECK(rt_decimal_read("inf", strlen("inf"), &v) == 0);
+    CHECK(rt_decimal_read("-infinity", strlen("-infinity"), &v) == 0);
+    CHECK(rt_decimal_read("nan", strlen("nan"), &v) == 0);
+    CHECK(rt_decimal_read("+NaN(1)", strlen("+NaN(1)"), &v) == 0);
     CHECK(rt_number_double("0x10", &v) == RT_NUM_PREFIX && v == 0);
     CHECK(rt_number_double("inf", &v) == RT_NUM_INVALID);
     CHECK(rt_number_double("1e400", &v) == RT_NUM_RANGE);
     CHECK(rt_number_double("-2.5", &v) == RT_NUM_OK && v == -2.5);
+    /* the length bounds the read: a token inside a buffer, no terminator needed */
+    CHECK(rt_decimal_read("12.5e3", 4, &v) == 4 && v == 12.5);
+    CHECK(rt_decimal_read("12.5e3", 5, &v) == 4 && v == 12.5);
+    CHECK(rt_decimal_read("-", 1, &v) == 0);
+
+    /* the lexer's copy-free path takes whole valid numbers only, with their
+     * positions; anything else stays for rt_lexer_next (comments, words,
+     * prefixes, hexadecimal, a token pending from a peek) */
+    {
+        const char *src = " 1.5  -2\n  3e2 // c\n 4x 0x10 #sphere";
+        rt_diag dg;
+        rt_diag_init(&dg);
+        rt_lexer lx;
+        rt_lexer_init(&lx, src, strlen(src), "t.ray", &dg);
+        int line = 0, col = 0;
+        CHECK(rt_lexer_number_fast(&lx, &v, &line, &col) && v == 1.5 && line == 1 && col == 2);
+        CHECK(rt_lexer_number_fast(&lx, &v, &line, &col) && v == -2 && line == 1 && col == 7);
+        CHECK(rt_lexer_number_fast(&lx, &v, &line, &col) && v == 300 && line == 2 && col == 3);
+        CHECK(!rt_lexer_number_fast(&lx, &v, &line, &col)); /* the comment */
+        rt_token t;
+        CHECK(rt_lexer_next(&lx, &t) == RT_LEX_OK && strcmp(t.text, "4x") == 0 && t.line == 3 && t.col == 2);
+        CHECK(!rt_lexer_number_fast(&lx, &v, &line, &col));
+        const rt_token *ahead;
+        CHECK(rt_lexer_peek(&lx, &ahead) == RT_LEX_OK && strcmp(ahead->text, "0x10") == 0);
+        CHECK(!rt_lexer_number_fast(&lx, &v, &line, &col));
+        CHECK(rt_lexer_next(&lx, &t) == RT_LEX_OK && strcmp(t.text, "0x10") == 0 && t.col == 5);
+        CHECK(rt_lexer_next(&lx, &t) == RT_LEX_OK && strcmp(t.text, "#sphere") == 0);
+        CHECK(!rt_lexer_number_fast(&lx, &v, &line, &col) && rt_lexer_next(&lx, &t) == RT_LEX_EOF);
+        rt_diag_free(&dg);
+    }
 
     /* random decimal strings, and the floats the packer makes from them */
     char buf[256];
@@ -104,7 +134,7 @@ int main(void)
         random_decimal(buf);
         agree += same_as_strtod(buf);
         double d = 0;
-        if (rt_decimal_read(buf, &d) > 0) float_agree += bits((double)(float)d) == bits((double)(float)strtod(buf, NULL));
+        if (rt_decimal_read(buf, strlen(buf), &d) > 0) float_agree += bits((double)(float)d) == bits((double)(float)strtod(buf, NULL));
         else float_agree++;
     }
     CHECK(agree == total);
