@@ -239,7 +239,7 @@ static int over_memory_budget(parser *p, const rt_token *t)
 static rt_shape *new_shape(parser *p, rt_shape_kind kind, const rt_token *t, shape_list dst)
 {
     if (over_memory_budget(p, t)) return NULL;
-    rt_shape *s = calloc(1, sizeof *s);
+    rt_shape *s = calloc(1, RT_SHAPE_SIZE(kind));
     if (!s || list_push(dst, s) != 0) {
         free(s);
         out_of_memory(p, t);
@@ -247,9 +247,10 @@ static rt_shape *new_shape(parser *p, rt_shape_kind kind, const rt_token *t, sha
     }
     s->kind = kind;
     s->loc = (rt_loc){p->file, t->line, t->col};
+    s->name = s->material_name = s->ref_name = "";
     s->material = -1;
     s->ref = -1;
-    rt_mat4_identity(&s->xform);
+    if (kind == RT_SHAPE_GROUP) rt_mat4_identity(&s->xform);
     return s;
 }
 
@@ -816,8 +817,9 @@ static int parse_primitive(parser *p, const rt_token *dir, word_id w, shape_list
     };
     rt_shape *s = new_shape(p, kinds[w], dir, dst);
     if (!s) return -1;
-    if (f[SF_N].given) set_text(s->name, f[SF_N].text);
-    set_text(s->material_name, f[SF_M].text);
+    if ((f[SF_N].given && !(s->name = rt_scene_intern_name(p->scene, f[SF_N].text))) ||
+        !(s->material_name = rt_scene_intern_name(p->scene, f[SF_M].text)))
+        return out_of_memory(p, dir);
     s->texture = f[SF_T].given;
     s->bump = f[SF_U].given ? f[SF_U].num : 0;
     s->alpha = f[SF_A].given;
@@ -905,7 +907,7 @@ static int parse_group(parser *p, const rt_token *dir, shape_list dst)
     if (parse_flags(p, dir, specs, 1, f) != 0) return -1;
     rt_shape *g = new_shape(p, RT_SHAPE_GROUP, dir, dst);
     if (!g) return -1;
-    if (f[0].given) set_text(g->name, f[0].text);
+    if (f[0].given && !(g->name = rt_scene_intern_name(p->scene, f[0].text))) return out_of_memory(p, dir);
     if (p->scene->version == 2002) {
         if (read_numbers(p, "#group_begin (FALL2002: a 4x4 matrix, row by row)", 16, g->xform.m, NULL) != 0)
             return -1;
@@ -934,7 +936,7 @@ static int parse_csg(parser *p, const rt_token *dir, shape_list dst)
                         "intersection, difference, xor or inv)", f[1].text);
     rt_shape *c = new_shape(p, RT_SHAPE_CSG, dir, dst);
     if (!c) return -1;
-    if (f[0].given) set_text(c->name, f[0].text);
+    if (f[0].given && !(c->name = rt_scene_intern_name(p->scene, f[0].text))) return out_of_memory(p, dir);
     c->csg_op = (rt_csg_op)op;
     if (parse_block(p, dir, W_CSG_END, (shape_list){&c->children, &c->nchildren}) != 0) return -1;
     int need = op == RT_CSG_INV ? 1 : 2;
@@ -953,7 +955,11 @@ static int parse_instance(parser *p, const rt_token *dir, word_id w, shape_list 
     rt_shape *s = new_shape(p, w == W_MACRO_INSTANCE ? RT_SHAPE_MACRO_INSTANCE : RT_SHAPE_RAYFILE_INSTANCE,
                             dir, dst);
     if (!s) return -1;
-    return copy_name(p, &name, s->ref_name, sizeof s->ref_name, "name");
+    size_t n = strlen(name.text);
+    if (n >= RT_NAME_MAX)
+        return error_tok(p, &name, "name too long (%zu characters; at most %d)", n, RT_NAME_MAX - 1);
+    if (!(s->ref_name = rt_scene_intern_name(p->scene, name.text))) return out_of_memory(p, &name);
+    return 0;
 }
 
 static int parse_shape_item(parser *p, const rt_token *dir, word_id w, shape_list dst)

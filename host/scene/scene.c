@@ -32,6 +32,52 @@ const char *rt_scene_intern_file(rt_scene *root, const char *path)
     return copy;
 }
 
+struct rt_names {
+    char **slot; /* open addressing, linear probing; at most half full */
+    size_t cap, n;
+};
+
+static size_t name_hash(const char *s)
+{
+    size_t h = 1469598103934665603u; /* FNV-1a */
+    for (; *s; s++) h = (h ^ (unsigned char)*s) * 1099511628211u;
+    return h;
+}
+
+static int names_insert(struct rt_names *t, char *s)
+{
+    size_t i = name_hash(s) & (t->cap - 1);
+    while (t->slot[i]) i = (i + 1) & (t->cap - 1);
+    t->slot[i] = s;
+    return 0;
+}
+
+const char *rt_scene_intern_name(rt_scene *s, const char *text)
+{
+    if (!text[0]) return "";
+    struct rt_names *t = s->names;
+    if (!t && !(t = s->names = calloc(1, sizeof *t))) return NULL;
+    if (t->cap) {
+        for (size_t i = name_hash(text) & (t->cap - 1); t->slot[i]; i = (i + 1) & (t->cap - 1))
+            if (strcmp(t->slot[i], text) == 0) return t->slot[i];
+    }
+    if (2 * (t->n + 1) > t->cap) {
+        struct rt_names g = {calloc(t->cap ? 2 * t->cap : 64, sizeof(char *)), t->cap ? 2 * t->cap : 64, t->n};
+        if (!g.slot) return NULL;
+        for (size_t i = 0; i < t->cap; i++)
+            if (t->slot[i]) names_insert(&g, t->slot[i]);
+        free(t->slot);
+        *t = g;
+    }
+    size_t n = strlen(text);
+    char *copy = malloc(n + 1);
+    if (!copy) return NULL;
+    memcpy(copy, text, n + 1);
+    names_insert(t, copy);
+    t->n++;
+    return copy;
+}
+
 const char *rt_file_kind(unsigned mode)
 {
     if (S_ISDIR(mode)) return "a directory";
@@ -202,6 +248,11 @@ void rt_scene_free(rt_scene *s)
     free(s->files);
     for (int i = 0; i < s->ninputs; i++) free(s->inputs[i].path);
     free(s->inputs);
+    if (s->names) {
+        for (size_t i = 0; i < s->names->cap; i++) free(s->names->slot[i]);
+        free(s->names->slot);
+        free(s->names);
+    }
     free(s);
 }
 

@@ -49,41 +49,54 @@ typedef enum rt_csg_op {
 
 typedef struct rt_shape rt_shape;
 
+/* A shape is kept small (a million of them are common): names are interned
+ * in the owning scene (rt_scene_intern_name), a group's transform shares
+ * storage with a primitive's data, and a primitive other than a triangle is
+ * allocated with room for 6 numbers only (RT_SHAPE_SIZE). */
 struct rt_shape {
     rt_shape_kind kind;
     rt_loc loc;
-    char name[RT_NAME_MAX]; /* -n, may be empty */
+    const char *name; /* -n; "" when not given */
 
     /* primitives (kinds SPHERE..TORUS) */
-    char material_name[RT_NAME_MAX]; /* -m */
-    int material;                    /* index into the owning scene's materials; -1 until linked */
-    int texture;                     /* -t */
-    double bump;                     /* -u SCALE (0 = off) */
-    int alpha;                       /* -a (transparency map) */
-    int cutout;                      /* -x */
-    int closed;                      /* -c (cylinder, cone) */
-    int has_uv;                      /* triangle: u v given per vertex */
-    /* positional data, in the order of ray-format.md:
-     * sphere   cx cy cz r
-     * triangle x0 y0 z0 [u0 v0] ... stored as x0 y0 z0 x1 y1 z1 x2 y2 z2 u0 v0 u1 v1 u2 v2
-     * box      cx cy cz sx sy sz   (sizes stored as absolute values)
-     * cylinder bx by bz r len;  cone bx by bz r h;  torus cx cy cz R r */
-    double data[15];
-
-    /* group */
-    rt_mat4 xform;
-
+    const char *material_name; /* -m */
+    int material;              /* index into the owning scene's materials; -1 until linked */
+    int texture;               /* -t */
+    double bump;               /* -u SCALE (0 = off) */
+    int alpha;                 /* -a (transparency map) */
+    int cutout;                /* -x */
+    int closed;                /* -c (cylinder, cone) */
+    int has_uv;                /* triangle: u v given per vertex */
     /* group, CSG: children in order (CSG: 1 or 2 operands) */
     rt_shape **children;
     int nchildren;
 
     /* instances */
-    char ref_name[RT_NAME_MAX]; /* macro or include name */
-    int ref;                    /* index into macros or includes of the owning scene; -1 until linked */
+    const char *ref_name; /* macro or include name */
+    int ref;              /* index into macros or includes of the owning scene; -1 until linked */
 
     /* CSG */
     rt_csg_op csg_op;
+
+    /* last: a primitive is allocated only as far as its data reaches (RT_SHAPE_SIZE) */
+    union {
+        /* primitives: positional data, in the order of ray-format.md:
+         * sphere   cx cy cz r
+         * triangle x0 y0 z0 [u0 v0] ... stored as x0 y0 z0 x1 y1 z1 x2 y2 z2 u0 v0 u1 v1 u2 v2
+         * box      cx cy cz sx sy sz   (sizes stored as absolute values)
+         * cylinder bx by bz r len;  cone bx by bz r h;  torus cx cy cz R r */
+        double data[15];
+        /* group */
+        rt_mat4 xform;
+    };
 };
+
+/* Bytes allocated for a shape of kind k: triangles hold 15 numbers, other
+ * primitives at most 6; groups, CSG and instances the whole struct. */
+#define RT_SHAPE_SIZE(k)                                                                \
+    ((k) == RT_SHAPE_TRIANGLE ? offsetof(rt_shape, data) + 15 * sizeof(double)         \
+     : (k) <= RT_SHAPE_TORUS  ? offsetof(rt_shape, data) + 6 * sizeof(double)          \
+                              : sizeof(rt_shape))
 
 typedef enum rt_light_kind { RT_LIGHT_DIR = 0, RT_LIGHT_POINT, RT_LIGHT_SPOT } rt_light_kind;
 
@@ -190,6 +203,8 @@ struct rt_scene {
     rt_input_file *inputs; int ninputs;
     /* root only: bytes the model holds (shapes, map images), for the memory estimate */
     double model_bytes;
+
+    struct rt_names *names; /* interned shape, material and reference names (scene.c) */
 };
 
 /* Deepest nesting of shapes (groups, CSG, macro and rayfile instances) the packer expands */
@@ -236,6 +251,9 @@ void rt_scene_free(rt_scene *scene);
 /* The input of `scene` that `path` names, if it exists and is one (same
  * device and inode, so ./x, ../d/x and links all match); else NULL. */
 const rt_input_file *rt_scene_input_same_as(const rt_scene *scene, const char *path);
+/* The scene's one copy of a name (text itself when it is ""): valid until
+ * rt_scene_free; NULL when out of memory. */
+const char *rt_scene_intern_name(rt_scene *scene, const char *text);
 
 /* Matrix helpers (scene/xform.c) */
 void rt_mat4_identity(rt_mat4 *m);
