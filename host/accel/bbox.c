@@ -64,7 +64,7 @@ typedef struct bvh_builder {
  * same whatever the number of threads; nodes with fewer primitives than
  * RT_BVH_TASK_MIN are built where they are met. */
 #define RT_BVH_TASK_DEPTH 4
-#define RT_BVH_TASK_MIN 4096
+#define RT_BVH_TASK_MIN 1024
 
 /* Inputs are sanitised (no NaN): plain comparisons, not libm's fminf. */
 static inline float minf(float a, float b) { return a < b ? a : b; }

@@ -217,11 +217,11 @@ static void test_empty(void)
 
 /* The builders run on threads (subtrees of the BVH, the nodes of an octree
  * level); the structure must be the same whatever the thread count. Large
- * enough that the BVH's parallel subtrees (4096 primitives and more at
+ * enough that the BVH's parallel subtrees (1024 primitives and more at
  * depth 4) exist, with sizes mixed so that the octree duplicates. */
 static void test_threads(rt_accel kind)
 {
-    enum { N = 100000 };
+    enum { N = 30000 };
     rt_bounds *b = malloc(sizeof *b * N);
     random_boxes(b, N / 2, 0.01);
     random_boxes(b + N / 2, N / 2, 0.05);
