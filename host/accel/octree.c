@@ -173,19 +173,24 @@ static int analyse(const octree_builder *B, const onode *ndp, split_plan *pl)
     size_t sum = 0;
     uint8_t *mask = pl->mask = malloc((size_t)nd.n);
     if (!mask) return -1;
+    /* octant sets: those on the low and on the high side of each cut axis
+     * (octants with a bit set on an axis not cut do not exist) */
+    uint8_t valid = 0, low_of[3], high_of[3];
+    for (int o = 0; o < 8; o++)
+        if (!(o & ~axes)) valid |= (uint8_t)(1u << o);
+    for (int k = 0; k < 3; k++) {
+        low_of[k] = high_of[k] = 0;
+        for (int o = 0; o < 8; o++) *((o >> k) & 1 ? &high_of[k] : &low_of[k]) |= (uint8_t)(1u << o);
+    }
     for (int j = 0; j < nd.n; j++) {
         const rt_bounds *b = &B->bounds[nd.prims[j]];
-        int side[3]; /* bit 0: low half, bit 1: high half */
+        unsigned m = valid;
         for (int k = 0; k < 3; k++)
-            side[k] = ((axes >> k) & 1) ? ((double)b->lo[k] <= mid[k]) | (((double)b->hi[k] >= mid[k]) << 1) : 1;
-        uint8_t m = 0;
-        for (int o = 0; o < 8; o++) {
-            if (o & ~axes) continue;
-            int in = 1;
-            for (int k = 0; k < 3 && in; k++)
-                if ((axes >> k) & 1) in = (side[k] >> ((o >> k) & 1)) & 1;
-            if (!in) continue;
-            m |= (uint8_t)(1u << o);
+            if ((axes >> k) & 1)
+                m &= ((double)b->lo[k] <= mid[k] ? low_of[k] : 0u) | ((double)b->hi[k] >= mid[k] ? high_of[k] : 0u);
+        mask[j] = (uint8_t)m;
+        for (unsigned r = m; r; r &= r - 1) {
+            int o = __builtin_ctz(r);
             count[o]++;
             sum++;
             for (int k = 0; k < 3; k++) {
@@ -194,7 +199,6 @@ static int analyse(const octree_builder *B, const onode *ndp, split_plan *pl)
                 tight[o].hi[k] = dmax(tight[o].hi[k], hi);
             }
         }
-        mask[j] = m;
     }
 
     /* rule 1: expected primitive tests must drop */
@@ -244,11 +248,10 @@ static void fill(octree_builder *B, int i, split_plan *pl)
     onode *nd = &B->nodes[i];
     if (pl->split)
         for (int j = 0; j < nd->n; j++)
-            for (int o = 0; o < 8; o++)
-                if (pl->mask[j] >> o & 1) {
-                    onode *c = &B->nodes[pl->slot[o]];
-                    c->prims[c->n++] = nd->prims[j];
-                }
+            for (unsigned r = pl->mask[j]; r; r &= r - 1) {
+                onode *c = &B->nodes[pl->slot[__builtin_ctz(r)]];
+                c->prims[c->n++] = nd->prims[j];
+            }
     if (pl->split) {
         free(nd->prims);
         nd->prims = NULL;

@@ -194,7 +194,9 @@ static void object_bounds(const rt_prim *p, double lo[3], double hi[3])
 static void world_bounds(const double lo[3], const double hi[3], const rt_mat4 *o2w, rt_bounds *b)
 {
     double wl[3] = {DBL_MAX, DBL_MAX, DBL_MAX}, wh[3] = {-DBL_MAX, -DBL_MAX, -DBL_MAX};
-    for (int c = 0; c < 8; c++) {
+    if (!o2w) /* untransformed: the box itself, as the corners would give it */
+        for (int k = 0; k < 3; k++) wl[k] = fmin(lo[k], hi[k]), wh[k] = fmax(lo[k], hi[k]);
+    for (int c = 0; c < 8 && o2w; c++) {
         double p[3] = {(c & 1) ? hi[0] : lo[0], (c & 2) ? hi[1] : lo[1], (c & 4) ? hi[2] : lo[2]};
         double q[3];
         if (o2w)
