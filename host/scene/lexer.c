@@ -174,39 +174,20 @@ void rt_lexer_eof_pos(const rt_lexer *lx, int *line, int *col)
 /* What a RAY number is: [+-] digits [. digits] [(e|E) [+-] digits], with at
  * least one digit before the exponent. strtod takes more (hexadecimal, hex
  * floats, inf, nan): those are not RAY numbers, so only the longest prefix of
- * this form is converted. Returns the prefix's length within s[0 .. len)
- * (0: no number). The one place that says it: the conversion (number.c) is
- * given exactly this prefix. */
-static size_t number_prefix(const char *s, size_t len)
+ * this form is converted. The syntax is read in one place, the exact
+ * conversion (number.c), which returns the prefix's length (0: no number). */
+size_t rt_ray_number_prefix(const char *s)
 {
-    size_t i = 0, digits = 0;
-    if (i < len && (s[i] == '+' || s[i] == '-')) i++;
-    while (i < len && isdigit((unsigned char)s[i])) i++, digits++;
-    if (i < len && s[i] == '.') {
-        i++;
-        while (i < len && isdigit((unsigned char)s[i])) i++, digits++;
-    }
-    if (!digits) return 0;
-    if (i < len && (s[i] == 'e' || s[i] == 'E')) {
-        size_t j = i + 1;
-        if (j < len && (s[j] == '+' || s[j] == '-')) j++;
-        if (j < len && isdigit((unsigned char)s[j])) {
-            while (j < len && isdigit((unsigned char)s[j])) j++;
-            i = j;
-        }
-    }
-    return i;
+    double v;
+    return (size_t)rt_decimal_read(s, strlen(s), &v);
 }
 
-size_t rt_ray_number_prefix(const char *s) { return number_prefix(s, strlen(s)); }
-
-/* The number of token text[0 .. len), converted exactly (number.c). */
+/* The number of token text[0 .. len), converted exactly in the same pass. */
 static rt_num_status number_of(const char *text, size_t len, double *out)
 {
-    size_t n = number_prefix(text, len);
-    if (n == 0) return RT_NUM_INVALID;
     double v;
-    if ((size_t)rt_decimal_read(text, n, &v) != n) return RT_NUM_INVALID; /* out of memory for a long number */
+    size_t n = (size_t)rt_decimal_read(text, len, &v);
+    if (n == 0) return RT_NUM_INVALID;
     if (!isfinite(v)) return RT_NUM_RANGE;
     *out = v;
     return n < len ? RT_NUM_PREFIX : RT_NUM_OK;

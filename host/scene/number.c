@@ -71,9 +71,9 @@ int rt_decimal_read(const char *s, size_t len, double *out)
         return n;
     }
     /* the slow, exact path: strtod on the decimal prefix only */
-    char local[128];
+    char local[1100]; /* any token of a scene (RT_TOKEN_MAX, 1024) fits */
     char *buf = (size_t)n < sizeof local ? local : malloc((size_t)n + 1);
-    if (!buf) return 0; /* out of memory for a >127-byte number */
+    if (!buf) return 0; /* out of memory for a number longer than any token */
     memcpy(buf, s, (size_t)n);
     buf[n] = '\0';
     *out = strtod(buf, NULL);

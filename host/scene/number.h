@@ -1,6 +1,6 @@
 /* Exact decimal-to-double conversion without the C library's locale-aware
- * paths: the lexer's number reader (lexer.c decides what a RAY number is;
- * this file only converts the decimal text it is given).
+ * paths: the lexer's number reader, and the one definition of a RAY number's
+ * syntax (lexer.c's rt_ray_number_prefix is the length this reads).
  *
  * rt_decimal_read reads the longest prefix of `s` of the form
  *   [+-] digits [. digits] [(e|E) [+-] digits]   (at least one mantissa digit,

@@ -27,8 +27,7 @@ static int same_as_strtod(const char *s)
     double want = strtod(s, &end);
     double got = 12345.0;
     int n = rt_decimal_read(s, strlen(s), &got);
-    /* and the lexer's rule of what a RAY number is takes the same prefix */
-    if (n != (int)(end - s) || (size_t)n != rt_ray_number_prefix(s) || (n > 0 && bits(got) != bits(want))) {
+    if (n != (int)(end - s) || (n > 0 && bits(got) != bits(want))) {
         fprintf(stderr, "  '%s': strtod %.17g (%d bytes), rt_decimal_read %.17g (%d bytes)\n", s, want,
                 (int)(end - s), got, n);
         return 0;
@@ -87,7 +86,7 @@ int main(void)
     /* hexadecimal, inf and nan are strtod syntaxes but not decimal ones: read
      * as the decimal prefix ("0x10" -> "0"), or not at all */
     double v = 99;
-    CHECK(rt_decimal_read("0x10", strlen("0x10"), &v) == 1 && v == 0 && rt_ray_number_prefix("0x10") == 1);
+    CHECK(rt_decimal_read("0x10", strlen("0x10"), &v) == 1 && v == 0);
     CHECK(rt_decimal_read("-0X1p3", strlen("-0X1p3"), &v) == 2 && v == 0 && signbit(v));
     CHECK(rt_decimal_read("inf", strlen("inf"), &v) == 0);
     CHECK(rt_decimal_read("-infinity", strlen("-infinity"), &v) == 0);
