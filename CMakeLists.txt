@@ -78,3 +78,15 @@ install(TARGETS rt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(TARGETS rt_static rt_shared
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}/rt LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/rt)
 install(DIRECTORY kernels/ DESTINATION share/rt/kernels FILES_MATCHING PATTERN "*.cl" PATTERN "*.h")
+# The generic kernel programs into the installing user's cache, from the installed
+# kernels, so the first render never waits for a compiler (README: Layout).
+install(CODE "
+  if(NOT \"\$ENV{RT_SKIP_WARM_CACHE}\")
+    set(_rt \"\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_BINDIR}/rt\")
+    message(STATUS \"rt --warm-cache\")
+    set(ENV{RT_KERNEL_DIR} \"\${CMAKE_INSTALL_PREFIX}/share/rt/kernels\")
+    execute_process(COMMAND \"\${_rt}\" --warm-cache RESULT_VARIABLE _r)
+    if(NOT _r EQUAL 0)
+      message(WARNING \"rt --warm-cache failed (\${_r}): the first render will build its kernel\")
+    endif()
+  endif()")

@@ -29,7 +29,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import scenes as B  # noqa: E402
 
 RENDER = re.compile(r"stats: render (\S+) s")
-BUILD = re.compile(r"stats: kernel build (\S+) s \((\w+)\), defines: (.*)")
+BUILD = re.compile(r"stats: kernel build (\S+) s \((\w+)\), program .*, defines: (.*)")
 RAYS = re.compile(r"stats: rays cast ([\d.]+)")
 
 

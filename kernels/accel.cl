@@ -8,8 +8,10 @@
  * entry distance is beyond the nearest hit found since is skipped. In any-hit
  * mode (shadow rays) the first blocker ends the traversal.
  *
- * The stack has RT_NODE_STACK entries, a define from the host: the exact
- * worst case of the tree (host/accel/accel.c, tree_shape). If a push would
+ * The stack has RT_NODE_STACK entries, a define from the host: at least the
+ * exact worst case of the tree (host/accel/accel.c, tree_shape); the
+ * generic program has a fixed maximum and the host uses it only for trees
+ * that fit. If a push would
  * overflow it anyway, the overflow is counted (st->overflow) and that child's
  * whole subtree is tested linearly from its reference range (every node has
  * one, see host/accel/build.h): slower, never wrong.
@@ -102,7 +104,23 @@ static RT_INLINE bool any4(int4 m)
 static RT_INLINE bool any8(int8 m) { return any4(m.lo | m.hi); }
 static RT_INLINE bool any16(int16 m) { return any8(m.lo | m.hi); }
 
-#if defined(RT_ACCEL_OCTREE)
+/* Which hierarchy: compiled in (RT_ACCEL_NONE, _BBOX, _OCTREE) or, in a
+ * program built with RT_ACCEL_ANY, the frame's flags. */
+#ifdef RT_ACCEL_ANY
+#define ACCEL_NONE(F) (((F)->flags & RT_FRAME_NO_ACCEL) != 0)
+#define ACCEL_OCTREE(F) (((F)->flags & RT_FRAME_OCTREE) != 0)
+#elif defined(RT_ACCEL_NONE)
+#define ACCEL_NONE(F) true
+#define ACCEL_OCTREE(F) false
+#elif defined(RT_ACCEL_OCTREE)
+#define ACCEL_NONE(F) false
+#define ACCEL_OCTREE(F) true
+#else
+#define ACCEL_NONE(F) false
+#define ACCEL_OCTREE(F) false
+#endif
+
+#if defined(RT_ACCEL_OCTREE) || defined(RT_ACCEL_ANY)
 #if RT_MAILBOX == 16
 typedef int16 mailbox_t;
 #define MAILBOX_ANY any16
@@ -169,10 +187,12 @@ static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o
 {
     for (int j = 0; j < count; j++) {
         __global const rt_ref *r = S->refs + first + j;
-#ifdef RT_ACCEL_OCTREE
-        int i = r->prim;
-        if (MAILBOX_SEEN(*mb, i)) continue;
-        MAILBOX_PUSH(*mb, i);
+#if defined(RT_ACCEL_OCTREE) || defined(RT_ACCEL_ANY)
+        if (ACCEL_OCTREE(S->frame)) {
+            int i = r->prim;
+            if (MAILBOX_SEEN(*mb, i)) continue;
+            MAILBOX_PUSH(*mb, i);
+        }
 #endif
         if (accel_try_ref(S, r, o, d, tmin, tmax0, hit, tests) && any_hit) return true;
     }
@@ -184,12 +204,16 @@ static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t 
                            uint *tests, stats_t *st)
 {
     real tmax0 = hit->t;
-#ifdef RT_ACCEL_NONE
-    int n = S->frame->nprims;
-    for (int i = 0; i < n; i++) {
-        if (accel_try(S, i, o, d, tmin, tmax0, hit, tests) && any) return;
+#if defined(RT_ACCEL_NONE) || defined(RT_ACCEL_ANY)
+    if (ACCEL_NONE(S->frame)) {
+        int n = S->frame->nprims;
+        for (int i = 0; i < n; i++) {
+            if (accel_try(S, i, o, d, tmin, tmax0, hit, tests) && any) return;
+        }
+        return;
     }
-#else
+#endif
+#ifndef RT_ACCEL_NONE
     __global const rt_node *nodes = S->nodes;
     real3 inv = slab_inv(d);
     real tn;

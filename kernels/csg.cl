@@ -39,7 +39,7 @@
  *
  * Loop bound: a ray crosses each convex member at most twice, a torus four
  * times, a triangle once; the host stores that sum plus 2 in each node
- * (rt_csg_node.loop), and RT_CSG_MAX_LOOP (host/pack/features.c) caps it. A
+ * (rt_csg_node.loop), and the frame's csg_loop (host/pack/features.c) caps it. A
  * ray with events left after that many is counted in stats loop_limit
  * (--stats "loop bounds reached") and reports no hit; never a silent loop.
  *
@@ -49,9 +49,6 @@
  * solid, and so are the lights: nothing is "filled in", the scene renders as
  * if A were there with inward normals, and shadows fall as A's would. */
 
-#ifndef RT_CSG_MAX_LOOP
-#define RT_CSG_MAX_LOOP 64
-#endif
 #ifndef RT_CSG_GROUP
 #define RT_CSG_GROUP 4 /* members one event can hold (more coincident ones are classified by their inside tests) */
 #endif
@@ -156,7 +153,7 @@ static bool csg_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real t
     int root = as_int(S->prims[i].d[0]);
     __global const rt_csg_node *R = S->csg_nodes + root;
     int first = R->first_prim, end = R->first_prim + R->nprims, first_node = R->first_node;
-    int bound = min(R->loop, RT_CSG_MAX_LOOP);
+    int bound = min(R->loop, S->frame->csg_loop);
     real dl = length(d);
     if (!(dl > R(0))) return false;
     real3 ao = fabs(o);

@@ -113,7 +113,8 @@ typedef struct rt_frame {
     rt_f32 aperture;
     rt_f32 fisheye;      /* radians; 0 = off */
     rt_f32 eps;          /* ray offset scale: RT_EPS_REL * scene extent (see kernels/ray.cl) */
-    rt_f32 pad0[2];
+    rt_i32 csg_loop;     /* cap on every CSG object's loop bound (csg.cl) */
+    rt_f32 pad0;
     rt_i32 width, height;
     rt_i32 depth;        /* -r */
     rt_i32 seed;
@@ -140,6 +141,13 @@ typedef struct rt_frame {
  * same standard error (host/cl/launch.c). */
 #define RT_OUT_MOMENTS 9
 #define RT_MOMENT_BITS 16
+/* The hierarchy (--accel), for a program built with every kind
+ * (RT_ACCEL_ANY, the generic program); neither flag: a bounding-box tree. */
+#define RT_FRAME_NO_ACCEL 16 /* none: every object tested */
+#define RT_FRAME_OCTREE 32   /* an octree: references repeat, so a mailbox */
+/* Camera rays as packets (RT_PACKET lanes) in a program with RT_PACKET_ANY,
+ * which is built with the packet code and decides per render. */
+#define RT_FRAME_PACKETS 64
 
 /* Maps (extensions.md 4, 8.5). An image: texels[offset .. offset + width *
  * height) of the scene's one texel buffer, 3 floats (RGB) per texel, row 0
@@ -152,7 +160,7 @@ typedef struct rt_dev_texture {
 
 /* A procedural (-p) pattern: the octave sum of 3-D noise at q = scale * p +
  * (offset, offset, offset), p in object coordinates, through summation
- * function `expr` (RT_PF_EXPR_<expr>(x), -1 = identity), looked up in
+ * function `expr` (its first instruction in pf_code, -1 = identity), looked up in
  * gradient keys gradients[first_key .. first_key + nkeys), each (t r g b),
  * sorted by t. */
 typedef struct rt_dev_pattern {
@@ -164,6 +172,36 @@ typedef struct rt_dev_pattern {
     rt_i32 expr;
     rt_i32 pad;
 } rt_dev_pattern; /* 32 bytes */
+
+/* -pf summation functions (pattern.cl pattern_fn), evaluated from a compact
+ * form so that no expression is compiled in: each is a program in postfix
+ * order in the pf_code buffer, one rt_i32[4] an instruction: the op, then
+ * for RT_PF_OP_NUM its constant as float bits and as the two 32-bit halves
+ * (low, high) of its double. A program ends at RT_PF_OP_END and needs at
+ * most RT_PF_STACK values on its stack (host/pack/maps.c checks). The ops
+ * are host/scene/expr.h's rt_expr_op codes. */
+#define RT_PF_OP_END 0
+#define RT_PF_OP_NUM 1
+#define RT_PF_OP_X 2
+#define RT_PF_OP_NEG 3
+#define RT_PF_OP_ADD 4
+#define RT_PF_OP_SUB 5
+#define RT_PF_OP_MUL 6
+#define RT_PF_OP_DIV 7
+#define RT_PF_OP_POW 8
+#define RT_PF_OP_ABS 9
+#define RT_PF_OP_SIN 10
+#define RT_PF_OP_COS 11
+#define RT_PF_OP_TAN 12
+#define RT_PF_OP_SQRT 13
+#define RT_PF_OP_EXP 14
+#define RT_PF_OP_LOG 15
+#define RT_PF_OP_FLOOR 16
+#define RT_PF_OP_FRACT 17
+#define RT_PF_OP_MIN 18
+#define RT_PF_OP_MAX 19
+#define RT_PF_OP_CLAMP 20
+#define RT_PF_STACK 32
 
 /* Acceleration node (octree or bounding-box hierarchy, flattened).
  * Interior: first_child >= 0 and nchildren children stored contiguously

@@ -130,7 +130,7 @@ static bool map_color(const scene_t *S, __global const rt_prim *pr, __global con
     }
 #ifdef RT_PATTERN
     if (mat->pattern >= 0) {
-        *c = pattern_color(S->patterns + mat->pattern, S->gradients, loc->po);
+        *c = pattern_color(S->patterns + mat->pattern, S->gradients, S->pf_code, loc->po);
         return true;
     }
 #endif
@@ -209,12 +209,12 @@ static real3 map_surface(const scene_t *S, __global const rt_prim *pr, __global 
             __global const rt_dev_pattern *pt = S->patterns + mat->pattern;
             real3 g;
             real e = R(0.05);
-            g.x = map_intensity(pattern_color(pt, S->gradients, loc.po + (real3)(e, 0, 0))) -
-                  map_intensity(pattern_color(pt, S->gradients, loc.po - (real3)(e, 0, 0)));
-            g.y = map_intensity(pattern_color(pt, S->gradients, loc.po + (real3)(0, e, 0))) -
-                  map_intensity(pattern_color(pt, S->gradients, loc.po - (real3)(0, e, 0)));
-            g.z = map_intensity(pattern_color(pt, S->gradients, loc.po + (real3)(0, 0, e))) -
-                  map_intensity(pattern_color(pt, S->gradients, loc.po - (real3)(0, 0, e)));
+            g.x = map_intensity(pattern_color(pt, S->gradients, S->pf_code, loc.po + (real3)(e, 0, 0))) -
+                  map_intensity(pattern_color(pt, S->gradients, S->pf_code, loc.po - (real3)(e, 0, 0)));
+            g.y = map_intensity(pattern_color(pt, S->gradients, S->pf_code, loc.po + (real3)(0, e, 0))) -
+                  map_intensity(pattern_color(pt, S->gradients, S->pf_code, loc.po - (real3)(0, e, 0)));
+            g.z = map_intensity(pattern_color(pt, S->gradients, S->pf_code, loc.po + (real3)(0, 0, e))) -
+                  map_intensity(pattern_color(pt, S->gradients, S->pf_code, loc.po - (real3)(0, 0, e)));
             dn = g.x * Rt + g.y * Up + g.z * cross(Up, Rt);
             on = true;
         }

@@ -119,68 +119,56 @@ static real noise4(real x, real y, real z, real w)
     return clamp(R(0.87) * c[0], R(-1), R(1));
 }
 
-/* The summation function of a pattern: -DRT_PF_EXPR_<k>(x)=... from the
- * host (host/pack/features.c, one per distinct -pf expression), identity
- * for k < 0. */
-static RT_INLINE real pattern_fn(int k, real x)
+/* The summation function at instruction k of code (layout.h RT_PF_OP_*;
+ * identity for k < 0): a stack machine over the host's postfix program, so
+ * one program serves every expression. Each op is the one builtin or
+ * operator that the expression names, evaluated in real, unfused. */
+#pragma OPENCL FP_CONTRACT OFF
+static real pattern_fn(__global const int4 *code, int k, real x)
 {
-    switch (k) {
-#ifdef RT_PF_EXPR_0
-    case 0: return RT_PF_EXPR_0(x);
+    if (k < 0) return x;
+    real st[RT_PF_STACK];
+    int sp = 0;
+    for (;; k++) {
+        int4 c = code[k];
+        real a = sp > 0 ? st[sp - 1] : R(0), b = sp > 1 ? st[sp - 2] : R(0);
+        switch (c.x) {
+        case RT_PF_OP_END: return sp > 0 ? st[0] : R(0);
+#ifdef RT_DOUBLE
+        case RT_PF_OP_NUM: st[sp++] = as_double(((ulong)(uint)c.w << 32) | (ulong)(uint)c.z); continue;
+#else
+        case RT_PF_OP_NUM: st[sp++] = as_float(c.y); continue;
 #endif
-#ifdef RT_PF_EXPR_1
-    case 1: return RT_PF_EXPR_1(x);
-#endif
-#ifdef RT_PF_EXPR_2
-    case 2: return RT_PF_EXPR_2(x);
-#endif
-#ifdef RT_PF_EXPR_3
-    case 3: return RT_PF_EXPR_3(x);
-#endif
-#ifdef RT_PF_EXPR_4
-    case 4: return RT_PF_EXPR_4(x);
-#endif
-#ifdef RT_PF_EXPR_5
-    case 5: return RT_PF_EXPR_5(x);
-#endif
-#ifdef RT_PF_EXPR_6
-    case 6: return RT_PF_EXPR_6(x);
-#endif
-#ifdef RT_PF_EXPR_7
-    case 7: return RT_PF_EXPR_7(x);
-#endif
-#ifdef RT_PF_EXPR_8
-    case 8: return RT_PF_EXPR_8(x);
-#endif
-#ifdef RT_PF_EXPR_9
-    case 9: return RT_PF_EXPR_9(x);
-#endif
-#ifdef RT_PF_EXPR_10
-    case 10: return RT_PF_EXPR_10(x);
-#endif
-#ifdef RT_PF_EXPR_11
-    case 11: return RT_PF_EXPR_11(x);
-#endif
-#ifdef RT_PF_EXPR_12
-    case 12: return RT_PF_EXPR_12(x);
-#endif
-#ifdef RT_PF_EXPR_13
-    case 13: return RT_PF_EXPR_13(x);
-#endif
-#ifdef RT_PF_EXPR_14
-    case 14: return RT_PF_EXPR_14(x);
-#endif
-#ifdef RT_PF_EXPR_15
-    case 15: return RT_PF_EXPR_15(x);
-#endif
-    default: return x;
+        case RT_PF_OP_X: st[sp++] = x; continue;
+        case RT_PF_OP_NEG: a = -a; break;
+        case RT_PF_OP_ABS: a = fabs(a); break;
+        case RT_PF_OP_SIN: a = sin(a); break;
+        case RT_PF_OP_COS: a = cos(a); break;
+        case RT_PF_OP_TAN: a = tan(a); break;
+        case RT_PF_OP_SQRT: a = sqrt(a); break;
+        case RT_PF_OP_EXP: a = exp(a); break;
+        case RT_PF_OP_LOG: a = log(a); break;
+        case RT_PF_OP_FLOOR: a = floor(a); break;
+        case RT_PF_OP_FRACT: a = a - floor(a); break;
+        /* two operands: b (below) op a (the top) */
+        case RT_PF_OP_ADD: sp--, a = b + a; break;
+        case RT_PF_OP_SUB: sp--, a = b - a; break;
+        case RT_PF_OP_MUL: sp--, a = b * a; break;
+        case RT_PF_OP_DIV: sp--, a = b / a; break;
+        case RT_PF_OP_POW: sp--, a = pow(b, a); break;
+        case RT_PF_OP_MIN: sp--, a = fmin(b, a); break;
+        case RT_PF_OP_MAX: sp--, a = fmax(b, a); break;
+        case RT_PF_OP_CLAMP: sp -= 2, a = clamp(sp > 0 ? st[sp - 1] : R(0), b, a); break;
+        default: return R(0);
+        }
+        st[sp - 1] = a;
     }
 }
 
 /* The manual's sum at object point p: q = scale * p + offset, for octave i
  * frequency 2^i, amplitude persistence^i, sum of amplitude * f(noise(2^i q))
  * over the sum of amplitudes (0 if that is 0). */
-static real pattern_value(__global const rt_dev_pattern *pt, real3 p)
+static real pattern_value(__global const rt_dev_pattern *pt, __global const int4 *code, real3 p)
 {
     real3 q = (real)pt->scale * p + (real3)((real)pt->offset);
     real sum = R(0), total = R(0), amp = R(1), freq = R(1);
@@ -188,7 +176,7 @@ static real pattern_value(__global const rt_dev_pattern *pt, real3 p)
     int e = pt->expr;
     for (int i = 0; i < pt->octaves; i++) {
         real3 s = freq * q;
-        sum += amp * pattern_fn(e, noise3(s.x, s.y, s.z));
+        sum += amp * pattern_fn(code, e, noise3(s.x, s.y, s.z));
         total += amp;
         amp *= pers;
         freq *= R(2);
@@ -213,7 +201,8 @@ static real3 gradient_lookup(__global const float4 *k, int n, real t)
     return c0 + f * (c1 - c0);
 }
 
-static real3 pattern_color(__global const rt_dev_pattern *pt, __global const float4 *keys, real3 p)
+static real3 pattern_color(__global const rt_dev_pattern *pt, __global const float4 *keys,
+                           __global const int4 *code, real3 p)
 {
-    return gradient_lookup(keys + pt->first_key, pt->nkeys, pattern_value(pt, p));
+    return gradient_lookup(keys + pt->first_key, pt->nkeys, pattern_value(pt, code, p));
 }

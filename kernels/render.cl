@@ -20,14 +20,24 @@
  * outside the image (the edge strips' overhang, the row-major tail) writes
  * zeros.
  *
- * Every feature is switched by a -D define from the host's feature analysis
- * (host/pack/features.c); absent features compile no code. */
+ * Every feature is switched by a -D define from the host's kernel
+ * configuration (host/pack/features.c rt_kernel_config); absent features
+ * compile no code. The generic program has every one, and takes what varies
+ * from scene to scene (hierarchy kind, packets, loop bounds, summation
+ * functions) from the frame and the buffers at run time. */
 
 #include "real.h"
 #include "layout.h"
 
-#ifndef RT_MAX_DEPTH
-#define RT_MAX_DEPTH 0
+/* No contraction of a * b + c into a fused multiply-add anywhere: which
+ * code a program holds must not change how the code it shares computes,
+ * so the generic and every specialised program give the same bits (and
+ * the slab and triangle tests rely on unfused products). */
+#pragma OPENCL FP_CONTRACT OFF
+
+/* Pending rays of the recursion (shade.cl): -r's stack, at most the -r limit */
+#ifndef RT_RAY_STACK
+#define RT_RAY_STACK 0
 #endif
 #ifndef RT_SHADOW_CROSSINGS
 #define RT_SHADOW_CROSSINGS 64 /* colour-shadow surfaces crossed by one shadow ray */
@@ -39,12 +49,19 @@
  * scalar code anyway, so this costs no parallelism; each pixel's samples,
  * shading and results are the same as with one work-item a pixel
  * (RT_PACKET 1). */
-#if !defined(RT_PACKET) || defined(RT_PACKET_OFF) /* RT_PACKET_OFF: a GPU (host/api/session.c) */
-#undef RT_PACKET
+#ifndef RT_PACKET
 #define RT_PACKET 1
 #endif
 #if RT_RUN % RT_PACKET
 #error "RT_PACKET must divide RT_RUN"
+#endif
+/* RT_PACKET_ANY (the generic program): the packet code is there and the
+ * frame says whether this render traces packets (RT_FRAME_PACKETS); without,
+ * a block's lanes are traced one by one, with the same result. */
+#if RT_PACKET > 1 && defined(RT_PACKET_ANY)
+#define USE_PACKETS(F) (((F)->flags & RT_FRAME_PACKETS) != 0)
+#else
+#define USE_PACKETS(F) (RT_PACKET > 1)
 #endif
 
 #include "rng.cl"
@@ -103,7 +120,7 @@ static RT_INLINE long4 fix_from_real(real3 c, real scale, real limit)
         __global const rt_dev_light *lights, __global const rt_node *nodes, __global const rt_ref *refs,        \
         __constant const rt_frame *frame, __global const rt_dev_texture *textures, __global const float *texels, \
         __global const rt_dev_pattern *patterns, __global const float4 *gradients,                             \
-        __global const rt_csg_node *csg_nodes
+        __global const rt_csg_node *csg_nodes, __global const int4 *pf_code
 #define RT_SCENE_MAKE(S)                                                                                        \
     scene_t S;                                                                                                  \
     S.prims = prims;                                                                                            \
@@ -117,7 +134,8 @@ static RT_INLINE long4 fix_from_real(real3 c, real scale, real limit)
     S.texels = texels;                                                                                          \
     S.patterns = patterns;                                                                                      \
     S.gradients = gradients;                                                                                    \
-    S.csg_nodes = csg_nodes /* S.loop_limit: the stats of the lane at work */
+    S.csg_nodes = csg_nodes;                                                                                    \
+    S.pf_code = pf_code /* S.loop_limit: the stats of the lane at work */
 
 /* Work-item gid's block of a launch of launch indices [first, first + n):
  * the indices from a multiple of RT_PACKET (or the launch's first) to the
@@ -212,13 +230,14 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
         block_camera_rays(frame, pix, px, py, s, s % nr, nr, rng, o, d, live); /* jitter sample s % nj of lens sample s / nj */
 #if RT_PACKET > 1
         hit_t first[RT_PACKET];
-        packet_intersect(&S, live, o, d, first, st, true);
+        bool pk = USE_PACKETS(frame);
+        if (pk) packet_intersect(&S, live, o, d, first, st, true);
 #endif
         for (int k = 0; k < RT_PACKET; k++) {
             if (pix[k] < 0) continue;
             S.loop_limit = &st[k].loop_limit;
 #if RT_PACKET > 1
-            real3 c = live[k] ? trace(&S, o[k], d[k], &first[k], &rng[k], &st[k]) : ld3c(frame->background);
+            real3 c = live[k] ? trace(&S, o[k], d[k], pk ? &first[k] : 0, &rng[k], &st[k]) : ld3c(frame->background);
 #else
             real3 c = live[k] ? trace(&S, o[k], d[k], 0, &rng[k], &st[k]) : ld3c(frame->background);
 #endif
@@ -284,15 +303,16 @@ __kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, int order_str
     hit_t h[RT_PACKET];
     for (int k = 0; k < RT_PACKET; k++) st[k] = (stats_t){0, 0, 0, 0, 0, 0, 0, 0};
     block_camera_rays(frame, pix, px, py, 0, 0, max(1, frame->jitter), rng, o, d, live);
+    bool pk = USE_PACKETS(frame);
 #if RT_PACKET > 1
-    packet_intersect(&S, live, o, d, h, st, false);
+    if (pk) packet_intersect(&S, live, o, d, h, st, false);
 #endif
     for (int k = 0; k < nlanes; k++) {
         if (pix[k] < 0) continue;
-#if RT_PACKET == 1
-        S.loop_limit = &st[k].loop_limit;
-        if (live[k]) scene_intersect(&S, o[k], d[k], 0, RT_INF, &h[k], &st[k]);
-#endif
+        if (!pk) {
+            S.loop_limit = &st[k].loop_limit;
+            if (live[k]) scene_intersect(&S, o[k], d[k], 0, RT_INF, &h[k], &st[k]);
+        }
         bool hit = live[k] && h[k].prim >= 0;
         out_prim[pix[k]] = hit ? h[k].prim : -1;
         out_t[pix[k]] = hit ? (float)h[k].t : INFINITY;

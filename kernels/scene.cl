@@ -15,6 +15,7 @@ typedef struct scene_t {
     __global const float4 *gradients;
     uint *loop_limit; /* the ray's stats_t.loop_limit (cut-out loops in prim_hit, CSG loops in csg.cl) */
     __global const rt_csg_node *csg_nodes; /* CSG trees (csg.cl) */
+    __global const int4 *pf_code;          /* -pf summation functions (pattern.cl) */
 } scene_t;
 
 typedef struct stats_t {

@@ -173,13 +173,13 @@ typedef struct pending_t {
 } pending_t;
 
 /* Radiance along a camera ray, following reflected and transmitted rays on
- * an explicit stack (depth-first: at most RT_MAX_DEPTH + 1 entries). first:
+ * an explicit stack (depth-first: at most RT_RAY_STACK + 1 entries). first:
  * the camera ray's nearest hit when it is already known (a packet traced it,
  * render.cl), else 0. */
 static real3 trace(const scene_t *S, real3 o0, real3 d0, const hit_t *first, rng_t *rng, stats_t *st)
 {
     __constant const rt_frame *F = S->frame;
-    pending_t stack[RT_MAX_DEPTH + 1];
+    pending_t stack[RT_RAY_STACK + 1];
     int sp = 0;
     stack[sp].o = o0;
     stack[sp].d = d0;
@@ -221,13 +221,13 @@ static real3 trace(const scene_t *S, real3 o0, real3 d0, const hit_t *first, rng
         }
 #endif
         color += r.w * shade_local(S, &sf, r.d, m, rng, st);
-#if RT_MAX_DEPTH > 0
+#if RT_RAY_STACK > 0
         if (r.depth >= F->depth) continue;
         real limit = (real)F->contribution;
         real3 wr = r.w * sf.CS;
         real mr = max3(wr);
         if (mr > 0 && mr >= limit) {
-            if (sp < RT_MAX_DEPTH + 1) {
+            if (sp < RT_RAY_STACK + 1) {
                 real3 dr = r.d - R(2) * dot(r.d, sf.N) * sf.N;
                 stack[sp].o = sf.p + sf.off * sf.N;
                 stack[sp].d = dr;
@@ -247,7 +247,7 @@ static real3 trace(const scene_t *S, real3 o0, real3 d0, const hit_t *first, rng
             real c1 = -dot(r.d, sf.N);
             real k = R(1) - eta * eta * (R(1) - c1 * c1);
             if (k >= 0) { /* else total internal reflection: no ET */
-                if (sp < RT_MAX_DEPTH + 1) {
+                if (sp < RT_RAY_STACK + 1) {
                     real3 dt = normalize(eta * r.d + (eta * c1 - sqrt(k)) * sf.N);
                     stack[sp].o = sf.p - sf.off * sf.N;
                     stack[sp].d = dt;

@@ -407,12 +407,12 @@ def test_loop_bound_is_counted_never_silent(tmp_path):
     out = tmp_path / "o.pfm"
     r = run_rt("-I", "-Q", "-s", scene, "-d", out, "-z", 40, 30, "--stats")
     assert r.returncode == 0, r.stderr
-    assert "RT_CSG_MAX_LOOP=64" in r.stderr and _stats_loops(r.stderr) == 0
+    assert _stats_loops(r.stderr) == 0
     env = dict(os.environ, RT_TEST_CSG_LOOP="2", POCL_WORK_GROUP_SPECIALIZATION="0")
     r = subprocess.run([str(RT), "-I", "-Q", "-s", str(scene), "-d", str(out), "-z", "40", "30", "--stats"],
                        capture_output=True, text=True, env=env, timeout=300, stdin=subprocess.DEVNULL)
     assert r.returncode == 0, r.stderr
-    assert "RT_CSG_MAX_LOOP=2" in r.stderr and _stats_loops(r.stderr) > 0
+    assert _stats_loops(r.stderr) > 0  # the cap is a frame value: the same program
 
 
 def test_loop_bound_in_the_probe(tmp_path, probe):

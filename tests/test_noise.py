@@ -34,7 +34,7 @@ HOST_NOISE = {1: lib.rt_noise1, 2: lib.rt_noise2, 3: lib.rt_noise3, 4: lib.rt_no
 
 DEV_TOL = 1e-5
 
-# summation functions: host (rt_expr_eval) and device (generated code) must agree
+# summation functions: host (rt_expr_eval) and device (the kernel's stack machine over the packed program) must agree
 EXPRS = [
     "x", "abs(x)", "-x^2", "1-abs(x)^2", "sin(x*8.0)", "cos(3*x)+tan(x/2)", "sqrt(abs(x))", "exp(x)-1",
     "log(abs(x)+1)", "floor(x*4)/4", "fract(x*3)", "min(x,0.2)+max(x,-0.1)", "pow(abs(x),1.5)",
@@ -54,10 +54,10 @@ __kernel void noise_k(int dim, __global const float4 *p, __global float *out)
                                                                     : noise4(q.x, q.y, q.z, q.w);
 }
 
-__kernel void expr_k(int e, __global const float *x, __global float *out)
+__kernel void expr_k(int e, __global const int4 *code, __global const float *x, __global float *out)
 {
     int i = get_global_id(0);
-    out[i] = pattern_fn(e, x[i]);
+    out[i] = pattern_fn(code, e, x[i]);
 }
 
 __kernel void grad_k(__global const float4 *keys, int first, int n, __global const float *t, __global float4 *out)
@@ -67,13 +67,13 @@ __kernel void grad_k(__global const float4 *keys, int first, int n, __global con
     out[i] = (float4)(c, 0);
 }
 
-__kernel void pattern_k(__global const rt_dev_pattern *pats, __global const float4 *keys, int k,
-                        __global const float4 *p, __global float4 *out)
+__kernel void pattern_k(__global const rt_dev_pattern *pats, __global const float4 *keys, __global const int4 *code,
+                        int k, __global const float4 *p, __global float4 *out)
 {
     int i = get_global_id(0);
     float3 q = p[i].xyz;
-    float3 c = pattern_color(pats + k, keys, q);
-    out[i] = (float4)(c, pattern_value(pats + k, q));
+    float3 c = pattern_color(pats + k, keys, code, q);
+    out[i] = (float4)(c, pattern_value(pats + k, code, q));
 }
 """
 
@@ -101,12 +101,15 @@ def expr_session(tmp_path_factory):
     s.close()
 
 
+def _code(session):
+    """The scene's packed -pf programs (kernels/layout.h RT_PF_OP_*), an int32 (n, 4) array."""
+    return np.frombuffer(session.buffer("pf_code"), np.int32).reshape(-1, 4).copy()
+
+
 @pytest.fixture(scope="module")
-def program(cl_context, expr_session):
-    """The test kernels, with the -pf expressions of the expression scene compiled in as rt does it."""
-    defs = [d for d in expr_session.defines.split() if d.startswith("-DRT_PF_EXPR_")]
-    assert len(defs) == len(EXPRS)
-    opts = ["-cl-std=CL1.2", "-I", str(ROOT / "kernels")] + defs
+def program(cl_context):
+    """The test kernels (no expression is compiled in: they are data)."""
+    opts = ["-cl-std=CL1.2", "-I", str(ROOT / "kernels")]
     prg = cl.Program(cl_context, KERNELS).build(options=opts)
 
     class Kernels:  # each kernel retrieved once
@@ -281,9 +284,10 @@ def test_expressions_host_and_device_agree(cl_queue, program, expr_session):
     x = np.concatenate([x, np.float32([0, 1, -1, 0.5, -0.5])])
     pats = np.frombuffer(expr_session.buffer("patterns"), np.int32).reshape(-1, 8)
     ids = pats[:, 6]
-    assert sorted(ids) == list(range(len(EXPRS)))  # all distinct, one function each
+    assert len(set(ids)) == len(EXPRS)  # all distinct, one program each
+    code = _code(expr_session)
     for e, k in zip(EXPRS, ids):
-        dev = _run(cl_queue, program.expr_k, len(x), np.int32(k), x).astype(np.float64)
+        dev = _run(cl_queue, program.expr_k, len(x), np.int32(k), code, x).astype(np.float64)
         host = np.array([lib.rt_expr_eval(e.encode(), float(v)) for v in x])
         assert np.all(np.isfinite(host)), e
         assert np.allclose(dev, host, rtol=1e-5, atol=1e-6), (e, np.abs(dev - host).max())
@@ -297,18 +301,19 @@ def test_identical_expressions_share_code(tmp_path):
     path = tmp_path / "same.ray"
     path.write_text(_scene_text(["abs(x)", "abs(x)", "sin(x)", "abs(x)"]))
     with rtcl.Session(path, "-z", 8, 8) as s:
-        defs = [d for d in s.defines.split() if d.startswith("-DRT_PF_EXPR_")]
+        code = _code(s)
         ids = np.frombuffer(s.buffer("patterns"), np.int32).reshape(-1, 8)[:, 6]
-    assert defs == ["-DRT_PF_EXPR_0(x)=fabs(x)", "-DRT_PF_EXPR_1(x)=sin(x)"]
-    assert list(ids) == [0, 0, 1, 0]
+    # postfix programs: x abs end, x sin end (kernels/layout.h RT_PF_OP_X 2, _ABS 9, _SIN 10, _END 0)
+    assert list(ids) == [0, 0, 3, 0]
+    assert code[:, 0].tolist() == [2, 9, 0, 2, 10, 0]
 
 
 def test_no_pattern_code_unless_used(tmp_path):
     """-p without any shape taking a map from it: no pattern code, no expression in the kernel."""
     path = tmp_path / "unused.ray"
     path.write_text(_scene_text(["abs(x)"]).replace(" -t --", " --"))
-    with rtcl.Session(path, "-z", 8, 8) as s:
-        assert "RT_PATTERN" not in s.defines and "RT_PF_EXPR" not in s.defines and "RT_TEXTURE" not in s.defines
+    with rtcl.Session(path, "-z", 8, 8, "--kernel", "specialised") as s:
+        assert "RT_PATTERN" not in s.defines and "RT_TEXTURE" not in s.defines
 
 
 @pytest.mark.parametrize("expr, why", [
@@ -343,12 +348,11 @@ def test_pattern_value_host_numpy_device(cl_queue, program, tmp_path, expr, octa
     with rtcl.Session(path, "-z", 8, 8) as s:
         pats = np.frombuffer(s.buffer("patterns"), np.int32).reshape(-1, 8).copy()
         keysb = np.frombuffer(s.buffer("gradients"), np.float32).reshape(-1, 4).copy()
-    if expr:  # the one expression of this scene is RT_PF_EXPR_0; find the program's id for the same text
-        pats[0, 6] = EXPRS.index(expr)
+        code = _code(s)
     pts = _points(3, 300, -3, 3, 7)
     p4 = np.zeros((len(pts), 4), np.float32)
     p4[:, :3] = pts
-    dev = _run(cl_queue, program.pattern_k, len(pts), pats, keysb, np.int32(0), p4, out_width=4).astype(np.float64)
+    dev = _run(cl_queue, program.pattern_k, len(pts), pats, keysb, code, np.int32(0), p4, out_width=4).astype(np.float64)
     f = {None: None, "abs(x)": np.abs, "sin(x*8.0)": lambda v: np.sin(v * 8.0)}[expr]
     want = mr.pattern_value(pts, octaves, pers, scale, offset, f)
     host = np.array([lib.rt_pattern_value(octaves, pers, scale, offset, expr.encode() if expr else None,

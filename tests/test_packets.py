@@ -18,7 +18,7 @@ import pytest
 
 from rtcl import Session
 from rtcl._lib import lib
-from rtcl.renderer import cast, packet_of, render
+from rtcl.renderer import cast, render
 from rtutil import ROOT, read_pfm, run_rt
 
 SIZE = ("-z", "48", "36")
@@ -63,8 +63,8 @@ def soup_scene(path, seed=3, angle=25):
 
 def session(path, *opts, packet, monkeypatch):
     monkeypatch.setenv("RT_PACKET", str(packet))
-    s = Session(str(path), *SIZE, *opts)
-    assert packet_of(s.build_options) == (packet if packet > 1 else 1), s.build_options
+    s = Session(str(path), *SIZE, *opts, "--kernel", "specialised")  # a program of each packet width
+    assert s.packet == (packet if packet > 1 else 1), s.build_options
     return s
 
 

@@ -18,6 +18,7 @@ void rt_options_default(rt_options *o)
     o->sampler = RT_SAMPLER_STRATIFIED;
     o->accel = RT_ACCEL_AUTO;
     o->double_precision = RT_PRECISION_AUTO;
+    o->kernel = RT_KERNEL_AUTO;
     o->octree_depth = 20; /* bench/accel_report.md: the sweep that chose both */
     o->octree_leaf = 4;
     o->max_texels = 1 << 24;       /* RT_DEFAULT_MAX_TEXELS (image/image.h): 4096 x 4096 */
@@ -54,7 +55,12 @@ const char *rt_usage(void)
            "                           per scene by a cost model, printed by --stats)\n"
            "      --octree-depth N     octree maximum depth, 0..20 (default 20)\n"
            "      --octree-leaf N      leaf size of the octree and of bbox (default 4)\n"
-           "      --kernel specialised|generic  kernel built for the scene's features, or all\n"
+           "      --kernel auto|generic|specialised  kernel program: the generic one (every\n"
+           "                           feature, built once) or one built for the scene's\n"
+           "                           features; auto (default): generic, unless a cached\n"
+           "                           specialised one exists or the render is long enough\n"
+           "                           to repay building one (--stats says which and why)\n"
+           "      --warm-cache         build the generic kernel programs into the cache and exit\n"
            "      --precision auto|float|double kernel arithmetic (default auto: float, with the\n"
            "                           scene moved so the camera is at the origin where objects\n"
            "                           lie far from it for their size, else double; --stats says)\n"
@@ -74,6 +80,9 @@ const char *rt_usage(void)
            "      --error-image F.pfm  each pixel's estimated standard error\n"
            "      --sample-image F.pfm each pixel's samples\n"
            "  -H, --help               this text\n"
+           "\n"
+           "kernel cache: $RT_CACHE_DIR (default ~/.cache/rt), at most $RT_CACHE_LIMIT_MB\n"
+           "megabytes (default 256; the least recently used programs are dropped)\n"
            "\n"
            "exit status: 0 done; 1 device, render or write error; 2 usage, scene or input error\n";
 }
@@ -272,6 +281,8 @@ int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err
             r = next(&a, x, &o->device);
         else if (is(x, "--list-devices", NULL))
             o->list_devices = 1;
+        else if (is(x, "--warm-cache", NULL))
+            o->warm_cache = 1;
         else if (is(x, "--stats", NULL))
             o->stats = 1;
         else if (is(x, "--sampler", NULL)) {
@@ -289,8 +300,10 @@ int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err
         else if (is(x, "--octree-leaf", NULL))
             r = get_int(&a, x, 1, 1 << 20, &o->octree_leaf);
         else if (is(x, "--kernel", NULL)) {
-            static const char *const n[] = {"specialised", "generic"};
-            r = get_choice(&a, x, n, 2, &o->generic_kernel);
+            static const char *const n[] = {"specialised", "generic", "auto"};
+            int v;
+            r = get_choice(&a, x, n, 3, &v);
+            o->kernel = (rt_kernel_mode)v;
         } else if (is(x, "--precision", NULL)) {
             static const char *const n[] = {"float", "double", "auto"};
             r = get_choice(&a, x, n, 3, &o->double_precision);
@@ -339,6 +352,7 @@ void rt_options_describe(const rt_options *o, char *buf, size_t n)
 {
     static const char *const accel[] = {"none", "bbox", "octree", "auto"};
     static const char *const sampler[] = {"random", "stratified"};
+    static const char *const kernel_mode[] = {"specialised", "generic", "auto"};
     snprintf(buf, n,
              "             source: %s\n"
              "        destination: %s\n"
@@ -354,6 +368,6 @@ void rt_options_describe(const rt_options *o, char *buf, size_t n)
              "             kernel: %s, %s\n",
              o->source ? o->source : "(none)", o->dest ? o->dest : "(none)", o->width, o->height, o->depth,
              o->contribution, o->jitter, o->shadow_rays, o->blur_rays, o->fisheye, sampler[o->sampler],
-             accel[o->accel], o->generic_kernel ? "generic" : "specialised",
+             accel[o->accel], kernel_mode[o->kernel],
              o->double_precision == RT_PRECISION_AUTO ? "auto" : o->double_precision ? "double" : "float");
 }

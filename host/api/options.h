@@ -6,6 +6,11 @@
 
 #include <stddef.h>
 
+/* Which kernel program renders (--kernel): the one specialised to the
+ * scene, the generic one that holds every feature, or as the cost model
+ * decides (host/api/program.c). */
+typedef enum rt_kernel_mode { RT_KERNEL_SPECIALISED = 0, RT_KERNEL_GENERIC, RT_KERNEL_AUTO } rt_kernel_mode;
+
 typedef enum rt_accel { RT_ACCEL_NONE = 0, RT_ACCEL_BBOX, RT_ACCEL_OCTREE, RT_ACCEL_AUTO } rt_accel;
 typedef enum rt_sampler { RT_SAMPLER_RANDOM = 0, RT_SAMPLER_STRATIFIED } rt_sampler;
 
@@ -34,7 +39,8 @@ typedef struct rt_options {
     rt_accel accel;           /* --accel (auto: decided by the session, host/accel/choose.c) */
     int octree_depth;         /* --octree-depth */
     int octree_leaf;          /* --octree-leaf */
-    int generic_kernel;       /* --kernel generic */
+    rt_kernel_mode kernel;    /* --kernel, RT_KERNEL_AUTO */
+    int warm_cache;           /* --warm-cache */
     int double_precision;     /* --precision: 0 float, 1 double, RT_PRECISION_AUTO (decided by the session) */
     int partial;              /* --partial */
     long long max_texels;       /* --max-texels: a map's decoded texels (default RT_DEFAULT_MAX_TEXELS) */

@@ -7,6 +7,7 @@
 #include <signal.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 
 #include "api/options.h"
 
@@ -36,6 +37,13 @@ typedef struct rt_render_stats {
     double error_mean, error_max, samples_mean;
     int samples_max;
     int accel_prims; /* primitives the structure is built over (leaf refs / this: the duplication) */
+    /* the kernel program that rendered (the last, if a specialised one took
+     * over), why (--kernel auto's decision), its defines */
+    char program[512];
+    char program_defines[2048];
+    char program_key[20]; /* its binary cache key ("" without the cache) */
+    int program_generic;
+    int build_running; /* an interrupted render left a specialised build running: leave with _exit */
 } rt_render_stats;
 
 /* Called after each launch: pixels finished (whole tiles; in launch order,
@@ -60,10 +68,21 @@ const char *rt_session_accel_reason(const rt_session *s);
  * reason; "" when given by name. */
 const char *rt_session_precision_reason(const rt_session *s);
 
-/* Kernel -D defines for this scene and options, and the full build options. */
+/* The -D defines of the program specialised to the scene (what it needs);
+ * and of the kernel program for a CPU device that rtcl builds (the generic
+ * one, or the specialised one with --kernel specialised or where the generic
+ * one does not fit the scene), its full build options and the camera rays a
+ * work-item traces (its RT_PACKET). */
 const char *rt_session_defines(const rt_session *s);
 const char *rt_session_build_options(const rt_session *s);
+int rt_session_packet(const rt_session *s);
 const char *rt_session_kernel_dir(void);
+
+/* rt --warm-cache: builds the generic programs of the device (--device;
+ * float, and double where the device has it) into the binary cache and
+ * launches each once, so the driver's first-launch code generation is
+ * cached too. Reports each on log. Returns 0, or 1 with a message. */
+int rt_warm_cache(const char *device, FILE *log, char *err, size_t errlen);
 
 /* Space-separated names of the kernel's buffer arguments, in order; each is
  * available from rt_session_buffer. The kernel's remaining arguments are
@@ -122,6 +141,12 @@ void rt_session_set_tile(rt_session *s, int pixels);
  * rt_launch_pixel the pixel (y * width + x) of launch index q (-1 outside
  * the image). */
 void rt_session_set_row_order(rt_session *s, int on);
+/* Interactive use (the view): the scene is rendered again and again, so
+ * --kernel auto's cost model counts on more renders to come (host/api/
+ * choice.h RT_INTERACTIVE_RENDERS): the generic program renders at once and,
+ * where that pays, the specialised one is built on a thread and takes over
+ * when ready; the next renders find it cached. */
+void rt_session_set_interactive(rt_session *s, int on);
 long rt_launch_stride(long width, long height);
 long rt_launch_count(long width, long height, long stride);
 long rt_launch_pixel(long q, long width, long height, long stride);

@@ -6,6 +6,7 @@
 #include <time.h>
 
 #include "accel/accel.h"
+#include "api/choice.h"
 #include "api/rt.h"
 #include "cl/cl.h"
 #include "cl/launch.h"
@@ -24,10 +25,15 @@ struct rt_session {
     rt_accel_tree accel;
     rt_ref *refs; /* the leaves' references (kernels/layout.h) */
     rt_frame frame;
-    char defines[40960]; /* room for 16 -pf expressions of up to 2 KB of code */
-    char build_options[45056];
+    /* the program rtcl builds (a CPU device; generic or specialised as
+     * --kernel says; rt_session_render decides for its device), its build
+     * options, and the specialised program's defines (what the scene needs) */
+    rt_kernel_config config;
+    char build_options[4096];
+    char defines[2048];
     int tile;
     int row_order; /* launch in row-major order (the interactive view draws rows as they finish) */
+    int interactive; /* renders again and again (the view): --kernel auto specialises in the background */
     double parse_seconds; /* load + pack */
     char accel_reason[256]; /* --accel auto: why this kind (empty: chosen by name) */
     char precision_reason[256]; /* --precision auto: what and why (empty: chosen by name) */
@@ -117,6 +123,22 @@ static int choose_precision(rt_session *s)
     return rebase;
 }
 
+/* The generic and the specialised program for a device, and why the
+ * generic one cannot render the scene (NULL: it can); *use: the one
+ * rtcl builds (--kernel specialised, or a scene the generic cannot render:
+ * the specialised one). */
+static void kernel_configs(const rt_session *s, int is_cpu, rt_kernel_config *use, rt_kernel_config *generic,
+                           rt_kernel_config *special)
+{
+    rt_kernel_config g, p;
+    rt_kernel_config_generic(is_cpu, s->opts.double_precision, &g);
+    rt_kernel_config_specialised(&s->packed, s->scene, &s->opts, s->accel.stack_depth, is_cpu, &p);
+    const char *unfit = rt_kernel_generic_unfit(s->scene, &s->opts, s->accel.stack_depth);
+    if (use) *use = s->opts.kernel == RT_KERNEL_SPECIALISED || unfit ? p : g;
+    if (generic) *generic = g;
+    if (special) *special = p;
+}
+
 int rt_session_open(rt_session **out, int argc, const char *const *argv, char *err, size_t errlen)
 {
     *out = NULL;
@@ -187,11 +209,13 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
         return 2;
     }
     rt_warn_unrendered(&s->packed, s->scene, &s->opts, &s->diag);
-    if (rt_kernel_defines(&s->packed, s->scene, &s->opts, s->accel.stack_depth, s->defines, sizeof s->defines)) {
-        rt_diag_error(&s->diag, NULL, 0, 0, "kernel defines too long");
+    rt_kernel_config special;
+    kernel_configs(s, 1, &s->config, NULL, &special);
+    if (rt_cl_config_defines(&special, s->defines, sizeof s->defines) ||
+        rt_cl_config_options(&s->config, s->build_options, sizeof s->build_options)) {
+        rt_diag_error(&s->diag, NULL, 0, 0, "kernel build options too long");
         return 2;
     }
-    rt_cl_build_options(s->defines, s->build_options, sizeof s->build_options);
     rt_make_frame(s->scene, &s->packed, &s->opts, s->accel.nnodes, &s->frame);
     return 0;
 }
@@ -218,21 +242,16 @@ const char *rt_session_accel_reason(const rt_session *s) { return s->accel_reaso
 const char *rt_session_precision_reason(const rt_session *s) { return s->precision_reason; }
 const char *rt_session_build_options(const rt_session *s) { return s->build_options; }
 const char *rt_session_kernel_dir(void) { return rt_kernel_dir(); }
+int rt_session_packet(const rt_session *s) { return s->config.packet; }
 void rt_session_set_tile(rt_session *s, int pixels) { s->tile = pixels; }
 void rt_session_set_row_order(rt_session *s, int on) { s->row_order = on; }
-
-/* Camera rays a work-item (RT_PACKET in the kernel's defines; 1 without). */
-static int packet_of(const char *defines)
-{
-    const char *p = strstr(defines, "RT_PACKET=");
-    return p ? atoi(p + strlen("RT_PACKET=")) : 1;
-}
+void rt_session_set_interactive(rt_session *s, int on) { s->interactive = on; }
 
 /* The kernel's buffer arguments, in order (kernels/render.cl rt_render);
  * the scalar and output arguments follow them. */
 static const char *const kernel_buffers[] = {"prims",  "xforms",   "materials", "lights",   "nodes",    "leaf_refs",
                                              "frame",  "textures", "texels",    "patterns", "gradients",
-                                             "csg_nodes"};
+                                             "csg_nodes", "pf_code"};
 #define NBUF ((int)(sizeof kernel_buffers / sizeof *kernel_buffers))
 
 const char *rt_session_kernel_buffers(void)
@@ -268,6 +287,8 @@ int rt_session_buffer(const rt_session *s, const char *name, const void **data, 
     B("patterns", p->patterns, p->npatterns, rt_dev_pattern)
     B("gradients", p->gradient_keys, 4 * (size_t)p->ngradient_keys, float)
     B("csg_nodes", p->csg_nodes, p->ncsg_nodes, rt_csg_node)
+    static const rt_i32 no_code[4] = {RT_PF_OP_END, 0, 0, 0}; /* a buffer is never empty */
+    B("pf_code", p->npf_code ? (const void *)p->pf_code : no_code, p->npf_code, rt_i32[4])
     B("bounds", p->bounds, p->nprims, rt_bounds)
 #undef B
     return -1;
@@ -286,6 +307,28 @@ void rt_session_adaptive(const rt_session *s, double *target_error, int *round, 
     *target_error = s->frame.round > 0 ? s->opts.target_error : 0;
     *round = s->frame.round;
     *min_rounds = RT_ADAPTIVE_MIN_ROUNDS;
+}
+
+/* Which program rendered, and why (--stats). */
+static void program_stats(const rt_program_choice *pc, rt_render_stats *st)
+{
+    char defines[2048];
+    if (rt_cl_config_defines(&pc->cur.config, defines, sizeof defines)) defines[0] = 0;
+    snprintf(st->program, sizeof st->program, "%s", pc->why);
+    snprintf(st->program_defines, sizeof st->program_defines, "%s", defines);
+    snprintf(st->program_key, sizeof st->program_key, "%s", pc->cur.key);
+    st->program_generic = pc->generic_now;
+}
+
+/* The launch scheduler's hook (host/cl/launch.c): the cost model decides
+ * once, on the second launch (the first may carry the driver's first-launch
+ * code generation); at any launch boundary after, the specialised program
+ * takes over once built. */
+static rt_cl_program *program_on_launch(void *user, int launches, double remaining)
+{
+    rt_program_choice *pc = user;
+    if (launches == 2) rt_program_consider(pc, remaining);
+    return rt_program_take_over(pc, launches) ? &pc->cur : NULL;
 }
 
 int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *user, volatile sig_atomic_t *stop,
@@ -311,19 +354,18 @@ int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *s
     stats->parse_seconds = s->parse_seconds;
     rt_cl cl;
     if (rt_cl_open(&cl, s->opts.device, err, errlen)) return 1;
-    rt_cl_program prog;
-    /* camera-ray packets (host/pack/features.c) are for CPU devices: on a GPU
-     * the lanes of a work-group already run rays side by side */
-    char defines[sizeof s->defines + 32];
-    snprintf(defines, sizeof defines, "%s%s", s->defines, cl.is_cpu ? "" : " -DRT_PACKET_OFF");
-    if (rt_cl_build(&cl, defines, &prog, err, errlen)) {
+    rt_kernel_config generic, special;
+    kernel_configs(s, cl.is_cpu, NULL, &generic, &special);
+    rt_program_choice pc;
+    if (rt_program_open(&pc, &cl, s->opts.kernel, &generic, &special,
+                        rt_kernel_generic_unfit(s->scene, &s->opts, s->accel.stack_depth), err, errlen)) {
         rt_cl_close(&cl);
         return 1;
     }
-    stats->build_seconds = prog.build_seconds;
-    stats->build_cached = prog.cached;
-    int packet = packet_of(defines);
-    if (strstr(defines, "RT_PACKET_OFF")) packet = 1;
+    pc.eager = s->interactive;
+    pc.device = s->opts.device;
+    stats->build_seconds = pc.cur.build_seconds;
+    stats->build_cached = pc.cur.cached;
 
     rt_launch_buffer bufs[NBUF];
     for (int i = 0; i < NBUF; i++) {
@@ -335,7 +377,8 @@ int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *s
                             .width = s->opts.width,
                             .height = s->opts.height,
                             .nsamples = rt_session_samples(s),
-                            .packet = packet,
+                            .on_launch = program_on_launch,
+                            .choice = &pc,
                             .tile = s->tile,
                             .row_order = s->row_order,
                             .progress = progress,
@@ -348,7 +391,7 @@ int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *s
                             .min_rounds = RT_ADAPTIVE_MIN_ROUNDS,
                             .target_error = s->opts.target_error};
     rt_launch_stats ls;
-    int r = rt_launch_render(&cl, &prog, &cfg, rgb, &ls, err, errlen);
+    int r = rt_launch_render(&cl, &pc.cur, &cfg, rgb, &ls, err, errlen);
     stats->rays = ls.rays;
     stats->shadow_rays = ls.shadow_rays;
     stats->camera_rays = ls.camera_rays;
@@ -369,7 +412,9 @@ int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *s
     stats->error_max = ls.error_max;
     stats->samples_mean = ls.samples_mean;
     stats->samples_max = ls.samples_max;
-    rt_cl_program_release(&prog);
+    program_stats(&pc, stats);
+    stats->build_running = rt_program_close(&pc, !(stop && *stop));
+    snprintf(stats->program, sizeof stats->program, "%s", pc.why); /* with how its build ended */
     rt_cl_close(&cl);
     return r;
 }
@@ -424,4 +469,31 @@ int rt_session_set_camera(rt_session *s, const double eye[3], const double dir[3
     s->scene->camera = c;
     rt_make_frame(s->scene, &s->packed, &s->opts, s->accel.nnodes, &s->frame);
     return 0;
+}
+
+int rt_warm_cache(const char *device, FILE *log, char *err, size_t errlen)
+{
+    rt_cl cl;
+    if (rt_cl_open(&cl, device, err, errlen)) return 1;
+    int r = 0;
+    for (int dbl = 0; dbl < 2 && !r; dbl++) {
+        if (dbl && !cl.has_double) break;
+        rt_kernel_config c;
+        rt_kernel_config_generic(cl.is_cpu, dbl, &c);
+        rt_cl_program p;
+        double t0 = now();
+        if (rt_cl_build(&cl, &c, &p, err, errlen)) {
+            r = 1;
+            break;
+        }
+        if (p.warning[0] && log) fprintf(log, "rt: warning: %s\n", p.warning);
+        double t1 = now();
+        r = rt_launch_warm(&cl, &p, NBUF, err, errlen);
+        if (!r && log)
+            fprintf(log, "rt: generic %s program for %s: %s %.2f s, first launch %.2f s\n", dbl ? "double" : "float",
+                    cl.device_name, p.cached ? "loaded from the cache in" : "built in", t1 - t0, now() - t1);
+        rt_cl_program_release(&p);
+    }
+    rt_cl_close(&cl);
+    return r;
 }

@@ -86,7 +86,8 @@ static void print_stats(const rt_render_stats *st, const rt_session *s)
             "stats: traversal stack overflows %.0f, loop bounds reached %.0f\n"
             "stats: accel %s: %d nodes, depth %d, stack %d, %d leaf refs, %.0f bytes, build %.3f s (parse %.3f s), "
             "%.2f refs per primitive\n"
-            "stats: kernel build %.3f s (%s), defines: %s\n",
+            "stats: kernel build %.3f s (%s), program %s, defines: %s\n"
+            "stats: kernel cache key %s\n",
             st->rays, st->camera_rays, st->shadow_rays, st->rays - st->camera_rays - st->shadow_rays,
             st->render_seconds, st->render_cpu_seconds,
             st->render_seconds > 0 ? st->rays / st->render_seconds / 1e6 : 0, st->launches, st->tiles,
@@ -95,8 +96,8 @@ static void print_stats(const rt_render_stats *st, const rt_session *s)
             st->stack_overflows, st->loop_limits, accel_name[rt_session_options(s)->accel], st->accel_nodes,
             st->accel_depth, st->accel_stack, st->accel_refs, st->accel_bytes, st->accel_build_seconds,
             st->parse_seconds, st->accel_refs / (st->accel_prims > 0 ? (double)st->accel_prims : 1.0),
-            st->build_seconds, st->build_cached ? "cached" : "cold",
-            rt_session_defines(s));
+            st->build_seconds, st->build_cached ? "cached" : "cold", st->program, st->program_defines,
+            st->program_key[0] ? st->program_key : "(no cache)");
     if (rt_session_accel_reason(s)[0])
         fprintf(stderr, "stats: accel auto chose %s: %s\n", accel_name[rt_session_options(s)->accel],
                 rt_session_accel_reason(s));
@@ -137,6 +138,11 @@ int main(int argc, char **argv)
         return 0;
     }
     if (o.list_devices) return rt_cl_list_devices(stdout) ? 1 : 0;
+    if (o.warm_cache) {
+        if (!rt_warm_cache(o.device, o.quiet ? NULL : stderr, err, sizeof err)) return 0;
+        fprintf(stderr, "rt: error: %s\n", err);
+        return 1;
+    }
     if (o.interactive) {
 #ifdef RT_HAVE_VIEW
         return rt_view_main(&o, nargs, args);
@@ -219,5 +225,10 @@ int main(int argc, char **argv)
         fprintf(stderr, "rt: warning: %.0f ray-stack overflows (rays dropped)\n", st.stack_overflows);
     free(rgb), free(errimg), free(sppimg);
     rt_session_close(s);
+    if (st.build_running) { /* a kernel build thread is inside the driver: no exit handlers under it */
+        fflush(stdout);
+        fflush(stderr);
+        _exit(r);
+    }
     return r;
 }

@@ -1,3 +1,4 @@
+#define _POSIX_C_SOURCE 200809L
 #include <stdlib.h>
 #include <string.h>
 
@@ -112,6 +113,12 @@ static int choose(const char *spec, cl_platform_id *ps, cl_uint np, cl_platform_
 int rt_cl_open(rt_cl *cl, const char *spec, char *err, size_t errlen)
 {
     memset(cl, 0, sizeof *cl);
+    /* PoCL compiles a kernel for each work-group size at its first launch
+     * unless told to make one for any size: that takes seconds on each new
+     * program (21 s for the generic double one here) and renders no faster
+     * (bench/first_image.py), so one is made, at build time; the user's
+     * setting wins. Set before the ICD loader starts PoCL. */
+    setenv("POCL_WORK_GROUP_SPECIALIZATION", "0", 0);
     cl_platform_id ps[MAX_PLATFORMS];
     cl_uint np = 0;
     if (platforms(ps, &np, err, errlen)) return 1;
@@ -127,6 +134,9 @@ int rt_cl_open(rt_cl *cl, const char *spec, char *err, size_t errlen)
     /* the packet rule: a device whose type includes GPU gets the scalar path,
      * even one that also says CPU (Oclgrind reports every type at once) */
     cl->is_cpu = (type & CL_DEVICE_TYPE_CPU) && !(type & CL_DEVICE_TYPE_GPU);
+    cl_device_fp_config fp64 = 0;
+    clGetDeviceInfo(cl->device, CL_DEVICE_DOUBLE_FP_CONFIG, sizeof fp64, &fp64, NULL);
+    cl->has_double = fp64 != 0;
     /* test hooks (tests/test_hardening.py): a device with less memory */
     const char *t = getenv("RT_TEST_MAX_ALLOC");
     if (t && *t) cl->max_alloc = strtoull(t, NULL, 10);

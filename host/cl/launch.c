@@ -155,6 +155,7 @@ typedef struct launch_state {
 typedef struct launch_job {
     long first, n;
     int sf, k;
+    int packet; /* of the program that ran it */
     double enqueued;
 } launch_job;
 
@@ -211,6 +212,18 @@ static cl_int launch_fault(void)
     return f && strcmp(f, "launch") == 0 ? CL_OUT_OF_RESOURCES : CL_SUCCESS;
 }
 
+/* The kernel arguments that stay for a render: the scene buffers, the launch
+ * order and the active pixels (NULL: all). */
+static cl_int set_fixed_args(const rt_cl_program *p, const launch_state *L, int nbufs, cl_int stride)
+{
+    cl_int e = CL_SUCCESS;
+    for (int i = 0; i < nbufs && e == CL_SUCCESS; i++)
+        e = clSetKernelArg(p->kernel, (cl_uint)i, sizeof(cl_mem), &L->bufs[i]);
+    if (e == CL_SUCCESS) e = clSetKernelArg(p->kernel, (cl_uint)nbufs + 4, sizeof stride, &stride);
+    return e != CL_SUCCESS ? e
+                           : clSetKernelArg(p->kernel, (cl_uint)nbufs + 7, sizeof(cl_mem), L->active ? &L->active : NULL);
+}
+
 #define CL_CHECK(call, what)                                                                                     \
     do {                                                                                                         \
         cl_int e_ = (call);                                                                                      \
@@ -248,6 +261,8 @@ typedef struct render_run {
     float *rgb;
     long W, H, total, stride, nq, cap;
     int packet, nbuf, ch; /* ch: int64 a launch index, 3 or RT_OUT_MOMENTS */
+    int take_over;        /* cfg->on_launch put another program in *prog: from the next launch */
+    double ps_done;       /* pixel-samples traced (the cost model's estimate) */
     int fixed;
     double budget, budget_cap, t0, last_done;
     long pixels_done;
@@ -371,6 +386,13 @@ static int trace_pass(render_run *R, int s_lo, int s_hi, long progress_done, cha
                 if (issue_n > nq - issue_first) issue_n = nq - issue_first;
             }
             launch_job *jb = &job[(slot + pending) % 2];
+            if (R->take_over) { /* a launch boundary: the same image either way */
+                R->take_over = 0;
+                CL_CHECK(set_fixed_args(R->prog, L, NBUF, (cl_int)R->stride), "clSetKernelArg");
+                kernel = R->prog->kernel;
+                packet = R->packet = R->prog->config.packet;
+            }
+            jb->packet = packet;
             double act = (double)active_in(R, issue_first, issue_n);
             int k = s_hi - issue_sf;
             if (!R->fixed && R->budget / act < k) {
@@ -396,7 +418,7 @@ static int trace_pass(render_run *R, int s_lo, int s_hi, long progress_done, cha
             cl_int fault = launch_fault();
             CL_CHECK(fault ? fault : clEnqueueNDRangeKernel(queue, kernel, 1, NULL, &global, &local, 0, NULL, NULL),
                      "clEnqueueNDRangeKernel (rt_render)");
-            CL_CHECK(map_results(L, queue, b, jb->first, jb->n, packet, ch), "clEnqueueMapBuffer (results)");
+            CL_CHECK(map_results(L, queue, b, jb->first, jb->n, jb->packet, ch), "clEnqueueMapBuffer (results)");
             CL_CHECK(clFlush(queue), "clFlush");
             jb->enqueued = now();
             pending++;
@@ -422,7 +444,7 @@ static int trace_pass(render_run *R, int s_lo, int s_hi, long progress_done, cha
         uint64_t sum[RT_STATS_PER_ROW] = {0};
         cl_uint most[RT_STATS_PER_ROW] = {0};
         const cl_uint *r = L->host_stats[slot];
-        long rows = rt_stats_rows(jb->first, n, packet);
+        long rows = rt_stats_rows(jb->first, n, jb->packet);
         for (long i = 0; i < rows; i++, r += RT_STATS_PER_ROW)
             for (int c = 0; c < RT_STATS_PER_ROW; c++) {
                 sum[c] += r[c];
@@ -440,6 +462,11 @@ static int trace_pass(render_run *R, int s_lo, int s_hi, long progress_done, cha
         if (dt > stats->max_launch_seconds) stats->max_launch_seconds = dt;
         double traced = (double)active_in(R, jb->first, n) * jb->k;
         if (traced > stats->max_launch_samples) stats->max_launch_samples = traced;
+        R->ps_done += traced;
+        if (cfg->on_launch && traced > 0) {
+            double left = (double)R->nq * cfg->nsamples - R->ps_done;
+            if (cfg->on_launch(cfg->choice, stats->launches, left > 0 ? left * dt / traced : 0)) R->take_over = 1;
+        }
         if (!R->fixed && dt > 0 && traced > 0) { /* later launches: at the target, the budget growing at most 2x */
             double want = traced * RT_TARGET_LAUNCH_S / dt;
             R->budget = want > 2 * R->budget ? 2 * R->budget : want;
@@ -512,7 +539,7 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
     memset(R, 0, sizeof *R);
     launch_state *L = &R->L;
     R->cl = clp, R->prog = progp, R->cfg = cfg, R->stats = stats, R->rgb = rgb;
-    R->packet = cfg->packet, R->nbuf = cfg->nbufs;
+    R->packet = progp->config.packet, R->nbuf = cfg->nbufs;
     int NBUF = cfg->nbufs;
     cl_kernel kernel = progp->kernel;
     long W = cfg->width, H = cfg->height, total = W * H;
@@ -547,8 +574,9 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
         cl_mem_flags f = CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR;
         L->out[i] = clCreateBuffer(clp->ctx, f, sizeof(cl_long) * (size_t)R->ch * (size_t)cap, NULL, &e);
         CL_CHECK(e, "clCreateBuffer (image)");
-        /* a tile of cap indices from any first spans at most cap / packet + 2 blocks */
-        size_t rows = (size_t)cap / (size_t)packet + 2;
+        /* a tile of cap indices from any first spans at most cap / packet + 2
+         * blocks (packet 1: another program may take over) */
+        size_t rows = (size_t)cap + 2;
         L->stats[i] = clCreateBuffer(clp->ctx, f, sizeof(cl_uint) * RT_STATS_PER_ROW * rows, NULL, &e);
         CL_CHECK(e, "clCreateBuffer (stats)");
     }
@@ -568,14 +596,11 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
         snprintf(err, errlen, "out of memory");
         goto fail;
     }
-    for (int i = 0; i < NBUF; i++) CL_CHECK(clSetKernelArg(kernel, (cl_uint)i, sizeof(cl_mem), &L->bufs[i]), "clSetKernelArg");
-    CL_CHECK(clSetKernelArg(kernel, NBUF + 7, sizeof(cl_mem), L->active ? &L->active : NULL), "clSetKernelArg");
 
     R->t0 = now(), R->last_done = R->t0;
     double c0 = cpu_now();
     memset(rgb, 0, sizeof(float) * 3 * (size_t)total); /* a pixel stays black until its tile is done */
-    cl_int cl_stride = (cl_int)R->stride;
-    CL_CHECK(clSetKernelArg(kernel, NBUF + 4, sizeof cl_stride, &cl_stride), "clSetKernelArg");
+    CL_CHECK(set_fixed_args(progp, L, NBUF, (cl_int)R->stride), "clSetKernelArg");
     R->fixed = cfg->tile > 0; /* a set tile: one launch a tile, every sample of a pass (tests) */
     /* RT_TEST_LAUNCH_SAMPLES (a test hook) caps the pixel-samples of a launch */
     const char *hook = getenv("RT_TEST_LAUNCH_SAMPLES");
@@ -614,5 +639,38 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
 fail:
     release(L, clp->queue);
     free(R->img), free(R->count), free(R->act), free(R->act_before);
+    return 1;
+}
+
+int rt_launch_warm(rt_cl *cl, const rt_cl_program *p, int nbufs, char *err, size_t errlen)
+{
+    launch_state L;
+    memset(&L, 0, sizeof L);
+    cl_int e;
+    cl_long zero[32] = {0};
+    if (nbufs > RT_LAUNCH_MAX_BUFS) {
+        snprintf(err, errlen, "too many kernel buffers");
+        return 1;
+    }
+    for (int i = 0; i < nbufs; i++) {
+        L.bufs[i] = clCreateBuffer(cl->ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, sizeof zero, zero, &e);
+        CL_CHECK(e, "clCreateBuffer");
+    }
+    cl_int none = 0, one = 1;
+    CL_CHECK(set_fixed_args(p, &L, nbufs, one), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(p->kernel, (cl_uint)nbufs, sizeof none, &none), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(p->kernel, (cl_uint)nbufs + 1, sizeof none, &none), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(p->kernel, (cl_uint)nbufs + 2, sizeof none, &none), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(p->kernel, (cl_uint)nbufs + 3, sizeof one, &one), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(p->kernel, (cl_uint)nbufs + 5, sizeof(cl_mem), &L.bufs[0]), "clSetKernelArg");
+    CL_CHECK(clSetKernelArg(p->kernel, (cl_uint)nbufs + 6, sizeof(cl_mem), &L.bufs[1]), "clSetKernelArg");
+    size_t local = RT_LOCAL_SIZE / (size_t)p->config.packet, global = local;
+    CL_CHECK(clEnqueueNDRangeKernel(cl->queue, p->kernel, 1, NULL, &global, &local, 0, NULL, NULL),
+             "clEnqueueNDRangeKernel (rt_render)");
+    CL_CHECK(clFinish(cl->queue), "clFinish");
+    release(&L, NULL);
+    return 0;
+fail:
+    release(&L, NULL);
     return 1;
 }

@@ -24,7 +24,6 @@ typedef struct rt_launch_config {
     int nbufs;
     long width, height;
     int nsamples;  /* camera samples a pixel */
-    int packet;    /* launch indices a work-item (the kernel's RT_PACKET) */
     int tile;      /* > 0: one launch a tile of this many indices, every sample */
     int row_order; /* launch in row-major order */
     rt_launch_progress_fn progress;
@@ -39,6 +38,12 @@ typedef struct rt_launch_config {
      * error (rt_pixel_error) is at most target_error */
     int round, min_rounds;
     double target_error;
+    /* After each finished launch (launches so far, the seconds the rest of
+     * the render would take at that launch's rate): may hand back another
+     * program, rendering the same image, to launch from then on (--kernel
+     * auto, host/api/choice.c); NULL keeps the one there is. */
+    rt_cl_program *(*on_launch)(void *choice, int launches, double remaining);
+    void *choice;
 } rt_launch_config;
 
 typedef struct rt_launch_stats {
@@ -55,7 +60,8 @@ typedef struct rt_launch_stats {
 } rt_launch_stats;
 
 /* Renders into rgb (width * height * 3 floats; a pixel stays black until
- * its tile is done). Returns 0, or 1 with a message. */
+ * its tile is done) with prog (a work-item traces prog->config.packet
+ * launch indices). Returns 0, or 1 with a message. */
 int rt_launch_render(rt_cl *cl, rt_cl_program *prog, const rt_launch_config *cfg, float *rgb, rt_launch_stats *st,
                      char *err, size_t errlen);
 
@@ -63,6 +69,12 @@ int rt_launch_render(rt_cl *cl, rt_cl_program *prog, const rt_launch_config *cfg
  * over n samples: the largest channel's, in units of radiance clamped to
  * [0,1]; +inf when n < 2. */
 double rt_pixel_error(const int64_t *moments, long n);
+
+/* One launch of no pixels with the render's work-group size and nbufs
+ * dummy buffer arguments: the kernel returns at once, but the driver
+ * generates its code (PoCL does at a program's first launch; rt
+ * --warm-cache). Returns 0, or 1 with a message. */
+int rt_launch_warm(rt_cl *cl, const rt_cl_program *prog, int nbufs, char *err, size_t errlen);
 
 /* The launch order (kernels/render.cl; declared for users in api/rt.h). */
 long rt_launch_stride(long width, long height);

@@ -7,6 +7,7 @@
 #include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
+#include <utime.h>
 
 #include "cl/cl.h"
 
@@ -19,10 +20,50 @@ const char *rt_kernel_dir(void)
     return RT_KERNEL_INSTALL_DIR;
 }
 
-void rt_cl_build_options(const char *defines, char *buf, size_t n)
+/* Define names of the RT_KF_* bits, in bit order. */
+static const char *const feature_define[RT_KF_COUNT] = {
+    "RT_HAS_SPHERE", "RT_HAS_TRIANGLE", "RT_HAS_BOX",     "RT_HAS_CYLINDER", "RT_HAS_CONE",
+    "RT_HAS_TORUS",  "RT_HAS_CSG",      "RT_HAS_XFORM",   "RT_HAS_SPOT_LIGHT", "RT_HAS_TRANSMIT",
+    "RT_JITTER",     "RT_SOFT_SHADOWS", "RT_DOF",         "RT_FISHEYE",      "RT_COLOR_SHADOWS",
+    "RT_TEXTURE",    "RT_BUMP",         "RT_ALPHA",       "RT_CUTOUT",       "RT_PATTERN"};
+
+static int add(char *buf, size_t n, size_t *len, const char *fmt, int v)
 {
+    char d[64];
+    snprintf(d, sizeof d, fmt, v);
+    int w = snprintf(buf + *len, n - *len, "%s-D%s", *len ? " " : "", d);
+    if (w < 0 || (size_t)w >= n - *len) return -1;
+    *len += (size_t)w;
+    return 0;
+}
+
+int rt_cl_config_defines(const rt_kernel_config *c, char *buf, size_t n)
+{
+    static const char *const accel[] = {"RT_ACCEL_NONE", "RT_ACCEL_BBOX", "RT_ACCEL_OCTREE"};
+    size_t len = 0;
+    int r = 0;
+    buf[0] = 0;
+    for (int k = 0; k < RT_KF_COUNT; k++)
+        if (c->features & (1u << k)) r |= add(buf, n, &len, feature_define[k], 0);
+    if (c->ray_stack > 0) r |= add(buf, n, &len, "RT_RAY_STACK=%d", c->ray_stack);
+    if (c->accel < 0)
+        r |= add(buf, n, &len, "RT_ACCEL_ANY", 0);
+    else if (c->accel <= 2)
+        r |= add(buf, n, &len, accel[c->accel], 0);
+    if (c->node_stack > 0) r |= add(buf, n, &len, "RT_NODE_STACK=%d", c->node_stack);
+    if (c->packet > 1) r |= add(buf, n, &len, "RT_PACKET=%d", c->packet);
+    if (c->packet > 1 && c->generic) r |= add(buf, n, &len, "RT_PACKET_ANY", 0);
+    if (c->double_precision) r |= add(buf, n, &len, "RT_DOUBLE", 0);
+    return r;
+}
+
+int rt_cl_config_options(const rt_kernel_config *c, char *buf, size_t n)
+{
+    char defines[2048];
+    if (rt_cl_config_defines(c, defines, sizeof defines)) return -1;
     /* -cl-std pinned so every front end sees the same language */
-    snprintf(buf, n, "-cl-std=CL1.2 -I %s %s", rt_kernel_dir(), defines);
+    int w = snprintf(buf, n, "-cl-std=CL1.2 -I %s %s", rt_kernel_dir(), defines);
+    return w < 0 || (size_t)w >= n ? -1 : 0;
 }
 
 static double now(void)
@@ -88,6 +129,18 @@ static int cache_dir(char *buf, size_t n)
     return 0;
 }
 
+static int use_cache(char *dir, size_t n)
+{
+    const char *nc = getenv("RT_NO_CACHE");
+    return !(nc && *nc && strcmp(nc, "0")) && cache_dir(dir, n) == 0;
+}
+
+int rt_cl_cache_enabled(void)
+{
+    char dir[1024];
+    return use_cache(dir, sizeof dir);
+}
+
 static void mkdirs(const char *path)
 {
     char tmp[1024];
@@ -101,37 +154,221 @@ static void mkdirs(const char *path)
     mkdir(tmp, 0755);
 }
 
-static unsigned char *read_file(const char *path, size_t *len)
+/* A cache file: this header, then the program binary. The checksum finds
+ * a file that was cut short or overwritten, which is then rebuilt, and
+ * never handed to the driver. */
+#define CACHE_MAGIC "rtkcache1"
+typedef struct cache_header {
+    char magic[16];
+    uint64_t length;   /* of the binary */
+    uint64_t checksum; /* fnv of the binary */
+} cache_header;
+
+#define FNV_START 1469598103934665603ULL
+
+/* The binary in a cache file, or NULL: *damaged says whether a file was
+ * there but not whole. */
+static unsigned char *read_cache(const char *path, size_t *len, int *damaged)
 {
+    *damaged = 0;
     FILE *f = fopen(path, "rb");
     if (!f) return NULL;
+    cache_header h;
     unsigned char *data = NULL;
-    if (fseek(f, 0, SEEK_END) == 0) {
-        long n = ftell(f);
-        if (n > 0 && fseek(f, 0, SEEK_SET) == 0 && (data = malloc((size_t)n)) &&
-            fread(data, 1, (size_t)n, f) != (size_t)n) {
+    *damaged = 1;
+    if (fread(&h, sizeof h, 1, f) == 1 && memcmp(h.magic, CACHE_MAGIC, sizeof CACHE_MAGIC) == 0 && h.length > 0 &&
+        h.length < ((uint64_t)1 << 32) && (data = malloc((size_t)h.length))) {
+        if (fread(data, 1, (size_t)h.length, f) == h.length && fgetc(f) == EOF &&
+            fnv(FNV_START, data, (size_t)h.length) == h.checksum) {
+            *damaged = 0;
+            *len = (size_t)h.length;
+        } else {
             free(data);
             data = NULL;
         }
-        *len = n > 0 ? (size_t)n : 0;
     }
     fclose(f);
     return data;
 }
 
-static void write_cache(const char *dir, const char *path, const unsigned char *bin, size_t len)
+static int write_file(const char *path, const void *head, size_t hlen, const void *data, size_t len)
 {
-    mkdirs(dir);
     char tmp[1200];
     snprintf(tmp, sizeof tmp, "%s.%ld.tmp", path, (long)getpid());
     FILE *f = fopen(tmp, "wb");
-    if (!f) return;
-    int ok = fwrite(bin, 1, len, f) == len;
+    if (!f) return -1;
+    int ok = (!hlen || fwrite(head, 1, hlen, f) == hlen) && fwrite(data, 1, len, f) == len;
     ok &= fclose(f) == 0;
-    if (ok)
-        rename(tmp, path);
-    else
-        unlink(tmp);
+    if (ok && rename(tmp, path) == 0) return 0;
+    unlink(tmp);
+    return -1;
+}
+
+/* The cache's size bound: RT_CACHE_LIMIT_MB, default RT_CACHE_DEFAULT_MB. */
+#define RT_CACHE_DEFAULT_MB 256
+static double cache_limit_bytes(void)
+{
+    const char *e = getenv("RT_CACHE_LIMIT_MB");
+    double mb = e && *e && atof(e) > 0 ? atof(e) : RT_CACHE_DEFAULT_MB;
+    return mb * 1024 * 1024;
+}
+
+typedef struct cache_entry {
+    char name[64];
+    double mtime;
+    off_t size;
+} cache_entry;
+
+static int older(const void *a, const void *b)
+{
+    double x = ((const cache_entry *)a)->mtime, y = ((const cache_entry *)b)->mtime;
+    return x < y ? -1 : x > y;
+}
+
+/* Drops the least recently used programs (a hit touches its file) until
+ * the cache is within its bound; keep (the one just written) stays. */
+static void evict(const char *dir, const char *keep)
+{
+    DIR *d = opendir(dir);
+    if (!d) return;
+    cache_entry *e = NULL;
+    int n = 0, cap = 0;
+    double total = 0;
+    struct dirent *de;
+    while ((de = readdir(d))) {
+        size_t l = strlen(de->d_name);
+        if (l < 5 || l >= sizeof e->name || strcmp(de->d_name + l - 4, ".bin")) continue;
+        char path[1200];
+        struct stat st;
+        snprintf(path, sizeof path, "%s/%s", dir, de->d_name);
+        if (stat(path, &st) || !S_ISREG(st.st_mode)) continue;
+        if (n == cap) {
+            cache_entry *m = realloc(e, sizeof *e * (size_t)(cap = cap ? 2 * cap : 64));
+            if (!m) break;
+            e = m;
+        }
+        snprintf(e[n].name, sizeof e[n].name, "%s", de->d_name);
+        e[n].mtime = (double)st.st_mtim.tv_sec + 1e-9 * (double)st.st_mtim.tv_nsec;
+        e[n].size = st.st_size;
+        total += (double)st.st_size;
+        n++;
+    }
+    closedir(d);
+    double limit = cache_limit_bytes();
+    if (total > limit) qsort(e, (size_t)n, sizeof *e, older);
+    for (int i = 0; i < n && total > limit; i++) {
+        if (strcmp(e[i].name, keep) == 0) continue;
+        char path[1200];
+        snprintf(path, sizeof path, "%s/%s", dir, e[i].name);
+        if (unlink(path) == 0) total -= (double)e[i].size;
+    }
+    free(e);
+}
+
+static void write_cache(const char *dir, const char *name, const unsigned char *bin, size_t len)
+{
+    mkdirs(dir);
+    char path[1200];
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    cache_header h;
+    memset(&h, 0, sizeof h);
+    memcpy(h.magic, CACHE_MAGIC, sizeof CACHE_MAGIC);
+    h.length = len;
+    h.checksum = fnv(FNV_START, bin, len);
+    if (write_file(path, &h, sizeof h, bin, len) == 0) evict(dir, name);
+}
+
+/* The device's identity in cache keys: a driver update rebuilds. */
+static uint64_t hash_device(const rt_cl *cl)
+{
+    uint64_t h = FNV_START;
+    h = fnv(h, cl->platform_name, strlen(cl->platform_name) + 1);
+    h = fnv(h, cl->device_name, strlen(cl->device_name) + 1);
+    h = fnv(h, cl->device_version, strlen(cl->device_version) + 1);
+    return fnv(h, cl->driver_version, strlen(cl->driver_version) + 1);
+}
+
+/* The cache key of a program: the kernel sources' contents, the defines
+ * and the device, nothing of the host binary or where the sources lie
+ * (the -I path), so a rebuilt rt or another checkout shares the cache. */
+static void cache_name(const rt_cl *cl, const char *defines, char *name, size_t n)
+{
+    uint64_t h = hash_sources(rt_kernel_dir(), FNV_START);
+    h = fnv(h, defines, strlen(defines) + 1);
+    uint64_t dev = hash_device(cl);
+    h = fnv(h, &dev, sizeof dev);
+    snprintf(name, n, "%016llx.bin", (unsigned long long)h);
+}
+
+int rt_cl_cached(const rt_cl *cl, const rt_kernel_config *c)
+{
+    char dir[1024], defines[2048], name[64], path[1200];
+    if (!use_cache(dir, sizeof dir) || rt_cl_config_defines(c, defines, sizeof defines)) return 0;
+    cache_name(cl, defines, name, sizeof name);
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    size_t len;
+    int damaged;
+    unsigned char *bin = read_cache(path, &len, &damaged);
+    free(bin);
+    return bin != NULL;
+}
+
+int rt_cl_note_use(const rt_cl *cl, const rt_kernel_config *c)
+{
+    char dir[1024], defines[2048], name[64], path[1200];
+    if (!use_cache(dir, sizeof dir) || rt_cl_config_defines(c, defines, sizeof defines)) return 0;
+    cache_name(cl, defines, name, sizeof name);
+    snprintf(path, sizeof path, "%s/uses-%.16s.txt", dir, name);
+    int n = 0;
+    FILE *f = fopen(path, "r");
+    if (f) {
+        if (fscanf(f, "%d", &n) != 1 || n < 0) n = 0;
+        fclose(f);
+    }
+    char text[32];
+    int len = snprintf(text, sizeof text, "%d\n", n + 1);
+    mkdirs(dir);
+    write_file(path, NULL, 0, text, (size_t)len);
+    return n;
+}
+
+/* Measured seconds of a build from source on this device, kept beside the
+ * cache (one file per device: the generic and the latest specialised build). */
+static void seconds_path(const rt_cl *cl, const char *dir, char *path, size_t n)
+{
+    snprintf(path, n, "%s/build-seconds-%016llx.txt", dir, (unsigned long long)hash_device(cl));
+}
+
+static void read_seconds(const rt_cl *cl, double s[2])
+{
+    s[0] = s[1] = -1;
+    char dir[1024], path[1200];
+    if (!use_cache(dir, sizeof dir)) return;
+    seconds_path(cl, dir, path, sizeof path);
+    FILE *f = fopen(path, "r");
+    if (!f) return;
+    if (fscanf(f, "generic %lf specialised %lf", &s[0], &s[1]) != 2) s[0] = s[1] = -1;
+    fclose(f);
+}
+
+static void record_seconds(const rt_cl *cl, int generic, double seconds)
+{
+    char dir[1024], path[1200], text[128];
+    if (!use_cache(dir, sizeof dir)) return;
+    double s[2];
+    read_seconds(cl, s);
+    s[generic ? 0 : 1] = seconds;
+    seconds_path(cl, dir, path, sizeof path);
+    int n = snprintf(text, sizeof text, "generic %.3f specialised %.3f\n", s[0], s[1]);
+    mkdirs(dir);
+    write_file(path, NULL, 0, text, (size_t)n);
+}
+
+double rt_cl_build_seconds(const rt_cl *cl, int generic)
+{
+    double s[2];
+    read_seconds(cl, s);
+    return s[generic ? 0 : 1];
 }
 
 static int finish_build(rt_cl *cl, cl_program prog, const char *opts, char *err, size_t errlen)
@@ -152,40 +389,41 @@ static int finish_build(rt_cl *cl, cl_program prog, const char *opts, char *err,
     return 1;
 }
 
-int rt_cl_build(rt_cl *cl, const char *defines, rt_cl_program *out, char *err, size_t errlen)
+int rt_cl_build(rt_cl *cl, const rt_kernel_config *c, rt_cl_program *out, char *err, size_t errlen)
 {
     memset(out, 0, sizeof *out);
     double t0 = now();
-    char opts[4096];
-    rt_cl_build_options(defines, opts, sizeof opts);
+    char defines[2048], opts[4096];
+    if (rt_cl_config_defines(c, defines, sizeof defines) || rt_cl_config_options(c, opts, sizeof opts)) {
+        snprintf(err, errlen, "kernel build options too long");
+        return 1;
+    }
     const char *src = "#include \"render.cl\"\n";
-
-    uint64_t h = 1469598103934665603ULL;
-    h = hash_sources(rt_kernel_dir(), h);
-    h = fnv(h, opts, strlen(opts) + 1);
-    h = fnv(h, cl->platform_name, strlen(cl->platform_name) + 1);
-    h = fnv(h, cl->device_name, strlen(cl->device_name) + 1);
-    h = fnv(h, cl->device_version, strlen(cl->device_version) + 1);
-    h = fnv(h, cl->driver_version, strlen(cl->driver_version) + 1);
-    char dir[1024], path[1100];
-    const char *nc = getenv("RT_NO_CACHE");
-    int use_cache = !(nc && *nc && strcmp(nc, "0")) && cache_dir(dir, sizeof dir) == 0;
-    if (use_cache) snprintf(path, sizeof path, "%s/%016llx.bin", dir, (unsigned long long)h);
+    char dir[1024], name[64], path[1200];
+    int cache = use_cache(dir, sizeof dir);
+    if (cache) {
+        cache_name(cl, defines, name, sizeof name);
+        snprintf(path, sizeof path, "%s/%s", dir, name);
+    }
 
     cl_int e;
     cl_program prog = NULL;
-    if (use_cache) {
+    if (cache) {
         size_t len = 0;
-        unsigned char *bin = read_file(path, &len);
-        if (bin && len) {
+        int damaged;
+        unsigned char *bin = read_cache(path, &len, &damaged);
+        if (damaged)
+            snprintf(out->warning, sizeof out->warning, "kernel cache file %s is damaged; rebuilding it", path);
+        if (bin) {
             const unsigned char *bins[1] = {bin};
             cl_int status;
             prog = clCreateProgramWithBinary(cl->ctx, 1, &cl->device, &len, bins, &status, &e);
             if (e != CL_SUCCESS || status != CL_SUCCESS || clBuildProgram(prog, 1, &cl->device, opts, NULL, NULL)) {
                 if (prog) clReleaseProgram(prog);
-                prog = NULL; /* stale or foreign: rebuild from source */
+                prog = NULL; /* from another driver: rebuild from source */
             } else {
                 out->cached = 1;
+                utime(path, NULL); /* recently used: the last to be evicted */
             }
         }
         free(bin);
@@ -200,16 +438,18 @@ int rt_cl_build(rt_cl *cl, const char *defines, rt_cl_program *out, char *err, s
             clReleaseProgram(prog);
             return 1;
         }
-        if (use_cache) {
+        if (cache) {
             size_t len = 0;
             if (clGetProgramInfo(prog, CL_PROGRAM_BINARY_SIZES, sizeof len, &len, NULL) == CL_SUCCESS && len) {
                 unsigned char *bin = malloc(len);
                 unsigned char *bins[1] = {bin};
                 if (bin && clGetProgramInfo(prog, CL_PROGRAM_BINARIES, sizeof bins, bins, NULL) == CL_SUCCESS)
-                    write_cache(dir, path, bin, len);
+                    write_cache(dir, name, bin, len);
                 free(bin);
             }
         }
+        /* the binary's code generation included (PoCL does it on the query) */
+        record_seconds(cl, c->generic, now() - t0);
     }
     out->program = prog;
     out->kernel = clCreateKernel(prog, "rt_render", &e);
@@ -218,6 +458,8 @@ int rt_cl_build(rt_cl *cl, const char *defines, rt_cl_program *out, char *err, s
         rt_cl_program_release(out);
         return 1;
     }
+    out->config = *c;
+    if (cache) snprintf(out->key, sizeof out->key, "%.16s", name);
     out->build_seconds = now() - t0;
     return 0;
 }

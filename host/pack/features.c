@@ -7,56 +7,37 @@
 #include <stdlib.h>
 #include <string.h>
 
-static const char *const prim_define[RT_PRIM_TYPES] = {"RT_HAS_SPHERE", "RT_HAS_TRIANGLE", "RT_HAS_BOX",
-                                                       "RT_HAS_CYLINDER", "RT_HAS_CONE", "RT_HAS_TORUS",
-                                                       "RT_HAS_CSG"};
-
-static int add(char *buf, size_t n, size_t *len, const char *def)
+/* The cap on CSG loop bounds (rt_frame.csg_loop): each object stops at its
+ * own bound, rt_csg_node.loop, so no cap; RT_TEST_CSG_LOOP=N (a test hook)
+ * sets it to N, so a test can make rays reach the bound and see them
+ * counted. */
+static int csg_loop_cap(void)
 {
-    int w = snprintf(buf + *len, n - *len, "%s-D%s", *len ? " " : "", def);
-    if (w < 0 || (size_t)w >= n - *len) return -1;
-    *len += (size_t)w;
-    return 0;
-}
-
-/* RT_CSG_MAX_LOOP: the largest loop bound of the scene's CSG objects (each
- * object stops at its own, rt_csg_node.loop, or at this, whichever is less),
- * rounded up to a power of two (at least 32) so that scenes of similar trees
- * share a cached kernel. RT_TEST_CSG_LOOP=N (a test hook) sets it to N, so a
- * test can make rays reach the bound and see them counted. 0: no CSG. */
-static int csg_max_loop(const rt_packed *p)
-{
-    int m = 0;
-    for (int i = 0; i < p->nobjects; i++)
-        if (p->prims[i].type == RT_PRIM_CSG) {
-            int root;
-            memcpy(&root, &p->prims[i].d[0], sizeof root);
-            if (p->csg_nodes[root].loop > m) m = p->csg_nodes[root].loop;
-        }
-    if (m == 0) return 0;
     const char *t = getenv("RT_TEST_CSG_LOOP");
-    if (t && atoi(t) > 0) return atoi(t);
-    int b = 32;
-    while (b < m && b < (1 << 30)) b *= 2;
-    return b;
+    return t && atoi(t) > 0 ? atoi(t) : 1 << 30;
 }
 
-/* RT_PACKET: camera rays traced RT_PACKET at a time as a packet
- * (kernels/packet.cl), 1 = one ray a work-item. Packets need a hierarchy
- * (octree or bbox) and are float only; they are left out with a lens (depth
- * of field): lens samples scatter the origins of neighbouring rays, so the
- * packets lose the coherence they live on. Images are identical either way.
- * 16: a 4 x 4 tile of the launch order (kernels/layout.h RT_STRIP_W), 1.2-1.3x
- * the camera-ray rate of 8 in a row (bench/embree_bench.py). RT_PACKET=N in
- * the environment (1, 4, 8 or 16) overrides it, to compare. */
-#define RT_PACKET_LANES 16
+/* Camera rays traced RT_PACKET at a time as a packet (kernels/packet.cl), 1
+ * = one ray a work-item. Packets need a hierarchy (octree or bbox) and are
+ * float only; they are left out with a lens (depth of field): lens samples
+ * scatter the origins of neighbouring rays, so the packets lose the
+ * coherence they live on. Images are identical either way. 16: a 4 x 4
+ * tile of the launch order (kernels/layout.h RT_STRIP_W), 1.2-1.3x the
+ * camera-ray rate of 8 in a row (bench/embree_bench.py). RT_PACKET=N in the
+ * environment (1, 4, 8 or 16) overrides it, to compare. Camera-ray packets
+ * are for CPU devices: on a GPU the lanes of a work-group already run rays
+ * side by side. */
+static int packet_env(void)
+{
+    const char *e = getenv("RT_PACKET");
+    int n = e ? atoi(e) : 0;
+    return n == 1 || n == 4 || n == 8 || n == 16 ? n : 0; /* it must divide RT_RUN and RT_LOCAL_SIZE */
+}
 
 static int packet_lanes(const rt_scene *scene, const rt_options *o)
 {
     if (o->accel == RT_ACCEL_NONE || o->double_precision) return 1;
-    const char *e = getenv("RT_PACKET");
-    int n = e ? atoi(e) : 0;
-    if (n == 1 || n == 4 || n == 8 || n == 16) return n; /* it must divide RT_RUN and RT_LOCAL_SIZE */
+    if (packet_env()) return packet_env();
     if (scene->has_focal_blur && scene->aperture > 0) return 1;
     return RT_PACKET_LANES;
 }
@@ -68,74 +49,64 @@ static int soft_lights(const rt_packed *p)
     return 0;
 }
 
-int rt_kernel_defines(const rt_packed *p, const rt_scene *scene, const rt_options *o, int node_stack, char *buf,
-                      size_t n)
+void rt_kernel_config_generic(int device_is_cpu, int double_precision, rt_kernel_config *c)
+{
+    memset(c, 0, sizeof *c);
+    c->generic = 1;
+    c->features = RT_KF_ALL;
+    c->ray_stack = RT_MAX_DEPTH;
+    c->node_stack = RT_GENERIC_NODE_STACK;
+    c->accel = -1;
+    c->packet = device_is_cpu && !double_precision ? RT_PACKET_LANES : 1;
+    c->double_precision = double_precision;
+}
+
+void rt_kernel_config_specialised(const rt_packed *p, const rt_scene *scene, const rt_options *o, int node_stack,
+                                  int device_is_cpu, rt_kernel_config *c)
 {
     const rt_features *f = &p->features;
-    int all = o->generic_kernel;
-    size_t len = 0;
-    buf[0] = 0;
-    int r = 0;
+    memset(c, 0, sizeof *c);
+    unsigned k = 0;
     for (int t = 0; t < RT_PRIM_TYPES; t++)
-        if (all || f->prim_types[t]) r |= add(buf, n, &len, prim_define[t]);
-    int csg_loop = csg_max_loop(p);
-    if (csg_loop > 0) {
-        char d[40];
-        snprintf(d, sizeof d, "RT_CSG_MAX_LOOP=%d", csg_loop);
-        r |= add(buf, n, &len, d);
-    }
-    if (all || f->any_xform) r |= add(buf, n, &len, "RT_HAS_XFORM");
-    if (all || f->light_types[RT_DEV_LIGHT_SPOT]) r |= add(buf, n, &len, "RT_HAS_SPOT_LIGHT");
+        if (f->prim_types[t]) k |= RT_KF_SPHERE << t;
+    if (f->any_xform) k |= RT_KF_XFORM;
+    if (f->light_types[RT_DEV_LIGHT_SPOT]) k |= RT_KF_SPOT_LIGHT;
     /* a transparency map can make an opaque material transparent */
     int transmit = f->any_transmit || f->any_alpha;
-    /* recursion: the stack is sized by the define; the depth itself is a run-time value */
-    int depth = all ? RT_MAX_DEPTH : (f->any_reflect || transmit) ? o->depth : 0;
-    if (depth > 0) {
-        char d[32];
-        snprintf(d, sizeof d, "RT_MAX_DEPTH=%d", depth);
-        r |= add(buf, n, &len, d);
-        if (all || transmit) r |= add(buf, n, &len, "RT_HAS_TRANSMIT");
-    }
-    if (all || o->jitter >= 2) r |= add(buf, n, &len, "RT_JITTER");
-    if (all || (o->shadow_rays >= 2 && soft_lights(p))) r |= add(buf, n, &len, "RT_SOFT_SHADOWS");
-    if (all || (scene->has_focal_blur && scene->aperture > 0)) r |= add(buf, n, &len, "RT_DOF");
-    if (all || o->fisheye > 0) r |= add(buf, n, &len, "RT_FISHEYE");
-    if (all || (o->color_shadows && transmit)) r |= add(buf, n, &len, "RT_COLOR_SHADOWS");
+    /* recursion: the stack holds the depth; the depth itself is a run-time value */
+    c->ray_stack = (f->any_reflect || transmit) ? o->depth : 0;
+    if (c->ray_stack > 0 && transmit) k |= RT_KF_TRANSMIT;
+    if (o->jitter >= 2) k |= RT_KF_JITTER;
+    if (o->shadow_rays >= 2 && soft_lights(p)) k |= RT_KF_SOFT_SHADOWS;
+    if (scene->has_focal_blur && scene->aperture > 0) k |= RT_KF_DOF;
+    if (o->fisheye > 0) k |= RT_KF_FISHEYE;
+    if (o->color_shadows && transmit) k |= RT_KF_COLOR_SHADOWS;
     /* maps (extensions.md 4): bump maps only with -b, as the original */
     int bump = f->any_bump && o->bump;
-    if (all || f->any_texture) r |= add(buf, n, &len, "RT_TEXTURE");
-    if (all || bump) r |= add(buf, n, &len, "RT_BUMP");
-    if (all || f->any_alpha) r |= add(buf, n, &len, "RT_ALPHA");
-    if (all || f->any_cutout) r |= add(buf, n, &len, "RT_CUTOUT");
-    int pmaps = f->pattern_maps & ~(bump ? 0 : RT_MAP_BUMP);
-    if (all || pmaps) {
-        r |= add(buf, n, &len, "RT_PATTERN");
-        /* each distinct summation function as code: -DRT_PF_EXPR_<k>(x)=... */
-        for (int k = 0; k < p->nexprs; k++) {
-            char d[RT_MAX_PF_CODE + 32];
-            snprintf(d, sizeof d, "RT_PF_EXPR_%d(x)=%s", k, p->exprs[k]);
-            r |= add(buf, n, &len, d);
-        }
-    }
-    static const char *const accel[] = {"RT_ACCEL_NONE", "RT_ACCEL_BBOX", "RT_ACCEL_OCTREE"};
-    r |= add(buf, n, &len, accel[o->accel]);
+    if (f->any_texture) k |= RT_KF_TEXTURE;
+    if (bump) k |= RT_KF_BUMP;
+    if (f->any_alpha) k |= RT_KF_ALPHA;
+    if (f->any_cutout) k |= RT_KF_CUTOUT;
+    if (f->pattern_maps & ~(bump ? 0 : RT_MAP_BUMP)) k |= RT_KF_PATTERN;
+    c->features = k;
+    c->accel = o->accel;
     if (o->accel != RT_ACCEL_NONE) {
         /* rounded up to a power of two (at least 8) so that scenes of similar
-         * trees share a cached kernel; at most twice the entries needed */
-        int stack = 8;
-        while (stack < node_stack) stack *= 2;
-        char d[32];
-        snprintf(d, sizeof d, "RT_NODE_STACK=%d", stack);
-        r |= add(buf, n, &len, d);
+         * trees share a cached program; at most twice the entries needed */
+        c->node_stack = 8;
+        while (c->node_stack < node_stack) c->node_stack *= 2;
     }
-    int lanes = packet_lanes(scene, o);
-    if (lanes > 1) {
-        char d[32];
-        snprintf(d, sizeof d, "RT_PACKET=%d", lanes);
-        r |= add(buf, n, &len, d);
-    }
-    if (o->double_precision) r |= add(buf, n, &len, "RT_DOUBLE");
-    return r ? -1 : 0;
+    c->packet = device_is_cpu ? packet_lanes(scene, o) : 1;
+    c->double_precision = o->double_precision;
+}
+
+const char *rt_kernel_generic_unfit(const rt_scene *scene, const rt_options *o, int node_stack)
+{
+    if (o->accel != RT_ACCEL_NONE && node_stack > RT_GENERIC_NODE_STACK)
+        return "the hierarchy needs a deeper traversal stack than the generic program's";
+    int n = packet_lanes(scene, o);
+    if (n > 1 && n != RT_PACKET_LANES) return "RT_PACKET sets another packet width";
+    return NULL;
 }
 
 static void v4(float d[4], const double s[3])
@@ -188,6 +159,9 @@ void rt_make_frame(const rt_scene *s, const rt_packed *p, const rt_options *o, i
         f->jitter = cap / f->round * f->round;
         f->blur_rays = 1;
     }
+    f->flags |= (o->accel == RT_ACCEL_NONE ? RT_FRAME_NO_ACCEL : 0) | (o->accel == RT_ACCEL_OCTREE ? RT_FRAME_OCTREE : 0) |
+                (packet_lanes(s, o) > 1 ? RT_FRAME_PACKETS : 0);
+    f->csg_loop = csg_loop_cap();
 }
 
 void rt_warn_unrendered(const rt_packed *p, const rt_scene *s, const rt_options *o, rt_diag *d)

@@ -2,6 +2,7 @@
 #include "pack/maps.h"
 
 #include <limits.h>
+#include <stdint.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -51,20 +52,44 @@ static int add_keys(rt_packed *p, const rt_grad_key *k, int n)
     return first;
 }
 
-/* Id of the expression's code among p's (appended the first time); -1 out
- * of memory, -2 code too long, -3 too many distinct expressions. */
+_Static_assert(RT_EXPR_END == RT_PF_OP_END && RT_EXPR_NUM == RT_PF_OP_NUM && RT_EXPR_NEG == RT_PF_OP_NEG &&
+                   RT_EXPR_POW == RT_PF_OP_POW && RT_EXPR_FRACT == RT_PF_OP_FRACT && RT_EXPR_CLAMP == RT_PF_OP_CLAMP,
+               "host/scene/expr.h's op codes are kernels/layout.h's");
+
+/* First instruction in p->pf_code of the expression's program (appended
+ * the first time; the same program is shared); -1 out of memory, -2 too
+ * long, -3 too deep a stack. */
 static int expr_index(rt_packed *p, const char *expr)
 {
-    char code[RT_MAX_PF_CODE];
-    if (rt_expr_to_c(expr, code, sizeof code)) return -2;
-    for (int i = 0; i < p->nexprs; i++)
-        if (strcmp(p->exprs[i], code) == 0) return i;
-    if (p->nexprs >= RT_MAX_PF_EXPRS) return -3;
-    char **e = realloc(p->exprs, sizeof *e * (size_t)(p->nexprs + 1));
-    if (!e) return -1;
-    p->exprs = e;
-    if (!(e[p->nexprs] = strdup(code))) return -1;
-    return p->nexprs++;
+    rt_expr_op ops[RT_MAX_PF_OPS];
+    int n, depth;
+    if (rt_expr_to_postfix(expr, ops, RT_MAX_PF_OPS, &n, &depth)) return -2;
+    if (depth > RT_PF_STACK) return -3;
+    rt_i32 code[RT_MAX_PF_OPS][4];
+    memset(code, 0, sizeof code);
+    for (int i = 0; i < n; i++) {
+        code[i][0] = (rt_i32)ops[i].op;
+        if (ops[i].op != RT_EXPR_NUM) continue;
+        float f = (float)ops[i].num; /* what R(c) gives the float kernel: the nearest float */
+        uint64_t bits;
+        memcpy(&code[i][1], &f, sizeof f);
+        memcpy(&bits, &ops[i].num, sizeof bits);
+        code[i][2] = (rt_i32)(uint32_t)bits, code[i][3] = (rt_i32)(uint32_t)(bits >> 32);
+    }
+    for (int e = 0; e < p->nexprs; e++) {
+        int at = p->expr_first[e];
+        if (at + n <= p->npf_code && memcmp(p->pf_code[at], code, sizeof code[0] * (size_t)n) == 0) return at;
+    }
+    rt_i32(*c)[4] = realloc(p->pf_code, sizeof *c * (size_t)(p->npf_code + n));
+    if (!c) return -1;
+    p->pf_code = c;
+    int *f = realloc(p->expr_first, sizeof *f * (size_t)(p->nexprs + 1));
+    if (!f) return -1;
+    p->expr_first = f;
+    memcpy(c[p->npf_code], code, sizeof code[0] * (size_t)n);
+    f[p->nexprs++] = p->npf_code;
+    p->npf_code += n;
+    return f[p->nexprs - 1];
 }
 
 int rt_pack_material_maps(rt_packed *p, const rt_scene *s, const rt_material *m, rt_dev_material *d, rt_diag *diag)
@@ -122,12 +147,13 @@ int rt_pack_material_maps(rt_packed *p, const rt_scene *s, const rt_material *m,
             if (pt.expr == -2)
                 rt_diag_error(diag, l->file, l->line, l->col,
                               "material '%s': the -pf expression is too long for the kernel (more than %d "
-                              "bytes of OpenCL C)",
-                              m->name, RT_MAX_PF_CODE - 1);
+                              "operations)",
+                              m->name, RT_MAX_PF_OPS - 1);
             else if (pt.expr == -3)
                 rt_diag_error(diag, l->file, l->line, l->col,
-                              "material '%s': more than %d distinct -pf expressions in one scene", m->name,
-                              RT_MAX_PF_EXPRS);
+                              "material '%s': the -pf expression nests too deeply for the kernel (more than %d "
+                              "values pending at once)",
+                              m->name, RT_PF_STACK);
             else
                 rt_diag_error(diag, l->file, l->line, l->col, "out of memory packing material '%s'", m->name);
             return 2;
@@ -161,7 +187,7 @@ void rt_pack_maps_free(rt_packed *p)
     free(p->texels);
     free(p->patterns);
     free(p->gradient_keys);
-    for (int i = 0; i < p->nexprs; i++) free(p->exprs[i]);
-    free(p->exprs);
+    free(p->pf_code);
+    free(p->expr_first);
     free(p->texture_images);
 }

@@ -5,10 +5,8 @@
 
 #include "pack/pack.h"
 
-/* Most distinct -pf expressions one scene may use (kernels/pattern.cl). */
-#define RT_MAX_PF_EXPRS 16
-/* Most bytes of OpenCL C of one -pf expression. */
-#define RT_MAX_PF_CODE 2048
+/* Most instructions of one -pf expression's program (kernels/pattern.cl). */
+#define RT_MAX_PF_OPS 512
 /* Octaves beyond this add nothing a float can show (frequency 2^64). */
 #define RT_MAX_OCTAVES 64
 

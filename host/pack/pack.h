@@ -47,12 +47,14 @@ typedef struct rt_packed {
     rt_dev_light *lights;    int nlights;
     /* map sources (host/pack/maps.c): images (each once) with their texels
      * (RGB, 3 floats each), -p patterns with their gradient keys (t r g b),
-     * and the OpenCL C of each distinct -pf expression (RT_PF_EXPR_<k>) */
+     * and each distinct -pf expression as a program of pf_code
+     * instructions (layout.h RT_PF_OP_*) from expr_first[k] */
     rt_dev_texture *textures; int ntextures;
     float *texels;           size_t ntexels;
     rt_dev_pattern *patterns; int npatterns;
     float *gradient_keys;    int ngradient_keys;
-    char **exprs;            int nexprs;
+    rt_i32 (*pf_code)[4];    int npf_code;
+    int *expr_first;         int nexprs;
     const rt_image **texture_images; /* source of each texture (borrowed from the scene) */
     rt_bounds scene_bounds; /* union of the top-level objects' bounds (empty scene: the origin) */
     double origin[3];       /* the world point at 0 of the packed coordinates (rebase; else 0) */

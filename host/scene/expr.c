@@ -406,3 +406,65 @@ int rt_expr_to_c(const char *s, char *out, size_t n)
     free(tree.nodes);
     return rc;
 }
+
+typedef struct postfix {
+    rt_expr_op *ops;
+    int n, max, sp, depth;
+} postfix;
+
+static void push_op(postfix *w, rt_expr_opcode op, double num, int pops)
+{
+    if (w->n < w->max) w->ops[w->n] = (rt_expr_op){op, num};
+    w->n++;
+    w->sp += 1 - pops;
+    if (w->sp > w->depth) w->depth = w->sp;
+}
+
+static void postfix_emit(postfix *w, const expr_tree *t, int i)
+{
+    static const rt_expr_opcode bin[] = {[N_ADD] = RT_EXPR_ADD, [N_SUB] = RT_EXPR_SUB, [N_MUL] = RT_EXPR_MUL,
+                                         [N_DIV] = RT_EXPR_DIV, [N_POW] = RT_EXPR_POW};
+    static const rt_expr_opcode fn[F_COUNT] = {
+        [F_ABS] = RT_EXPR_ABS, [F_SIN] = RT_EXPR_SIN, [F_COS] = RT_EXPR_COS, [F_TAN] = RT_EXPR_TAN,
+        [F_SQRT] = RT_EXPR_SQRT, [F_EXP] = RT_EXPR_EXP, [F_LOG] = RT_EXPR_LOG, [F_FLOOR] = RT_EXPR_FLOOR,
+        [F_FRACT] = RT_EXPR_FRACT, [F_MIN] = RT_EXPR_MIN, [F_MAX] = RT_EXPR_MAX, [F_POW] = RT_EXPR_POW,
+        [F_CLAMP] = RT_EXPR_CLAMP};
+    const node *n = &t->nodes[i];
+    switch (n->kind) {
+    case N_NUM: push_op(w, RT_EXPR_NUM, n->num, 0); return;
+    case N_X: push_op(w, RT_EXPR_X, 0, 0); return;
+    case N_NEG:
+        postfix_emit(w, t, n->arg[0]);
+        push_op(w, RT_EXPR_NEG, 0, 1);
+        return;
+    case N_ADD: case N_SUB: case N_MUL: case N_DIV: case N_POW:
+        postfix_emit(w, t, n->arg[0]);
+        postfix_emit(w, t, n->arg[1]);
+        push_op(w, bin[n->kind], 0, 2);
+        return;
+    case N_CALL: break;
+    }
+    int k = funcs[n->fn].arity;
+    for (int a = 0; a < k; a++) postfix_emit(w, t, n->arg[a]);
+    push_op(w, fn[n->fn], 0, k);
+}
+
+int rt_expr_to_postfix(const char *s, rt_expr_op *ops, int max, int *nops, int *depth)
+{
+    expr_tree tree;
+    expr_parser p;
+    int rc = -1;
+    *nops = *depth = 0;
+    if (parse_all(s, &tree, &p) == 0) {
+        postfix w = {ops, 0, max, 0, 0};
+        postfix_emit(&w, &tree, tree.root);
+        push_op(&w, RT_EXPR_END, 0, 1);
+        if (w.n <= max) {
+            *nops = w.n;
+            *depth = w.depth;
+            rc = 0;
+        }
+    }
+    free(tree.nodes);
+    return rc;
+}

@@ -49,6 +49,7 @@ static void *run(void *arg)
             fputs(block, stderr);
         }
         rt_session_set_row_order(s, 1); /* the window draws the finished rows over the preview */
+        rt_session_set_interactive(s, 1); /* the generic program at once, the specialised one when built */
         wk->rc = rt_session_render(s, wk->rgb, on_progress, wk, &wk->stop, &wk->stats, wk->err, sizeof wk->err);
     } else if (!wk->err[0] && s) {
         snprintf(wk->err, sizeof wk->err, "the scene could not be loaded");

@@ -4,7 +4,13 @@ kernels run through pyopencl.
     import rtcl
     img = rtcl.render_scene("scenes/showcase.ray", "-z", 320, 240, "-r", 3)
 """
-from .session import RenderError, SceneError, Session  # noqa: F401
+import os as _os
+
+# as librt does (host/cl/device.c): PoCL makes one kernel for any work-group size at
+# build time rather than one per size at each first launch (seconds each); before PoCL starts
+_os.environ.setdefault("POCL_WORK_GROUP_SPECIALIZATION", "0")
+
+from .session import RenderError, SceneError, Session  # noqa: E402, F401
 
 
 def render_scene(scene, *options, ctx=None, queue=None):

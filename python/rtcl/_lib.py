@@ -49,6 +49,11 @@ class RenderStats(ctypes.Structure):
         ("samples_mean", ctypes.c_double),
         ("samples_max", ctypes.c_int),
         ("accel_prims", ctypes.c_int),
+        ("program", ctypes.c_char * 512),
+        ("program_defines", ctypes.c_char * 2048),
+        ("program_key", ctypes.c_char * 20),
+        ("program_generic", ctypes.c_int),
+        ("build_running", ctypes.c_int),
     ]
 
 
@@ -62,6 +67,7 @@ def _load():
         "rt_session_diag": (S, [P, I]),
         "rt_session_defines": (S, [P]),
         "rt_session_build_options": (S, [P]),
+        "rt_session_packet": (I, [P]),
         "rt_session_kernel_dir": (S, []),
         "rt_session_kernel_buffers": (S, []),
         "rt_session_buffer": (I, [P, S, ctypes.POINTER(P), ctypes.POINTER(ctypes.c_size_t)]),

@@ -6,8 +6,6 @@ device (tests/test_roundtrip.py checks it).
 The kernel returns fixed-point sample sums (int64, 2^-32 units) for a range
 of samples; sums of disjoint ranges add up exactly, so tiles and sample
 passes can be rendered anywhere (rtcl.farm) and assembled bit-identically."""
-import re
-
 import numpy as np
 import pyopencl as cl
 
@@ -78,12 +76,6 @@ def launch_pixels(width, height, first, count, stride):
     return np.array([lib.rt_launch_pixel(q, width, height, stride) for q in range(first, first + count)], np.int64)
 
 
-def packet_of(build_options):
-    """Camera rays a work-item of a kernel built with these options (its RT_PACKET)."""
-    m = re.search(r"-DRT_PACKET=(\d+)", build_options)
-    return int(m.group(1)) if m else 1
-
-
 def scene_buffers(session: Session, ctx):
     """The scene's device buffers, in the kernels' argument order."""
     mf = cl.mem_flags
@@ -109,7 +101,7 @@ def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sampl
     mf = cl.mem_flags
     bufs = scene_buffers(session, ctx)
     cap = min(npixels, tile)
-    packet = packet_of(session.build_options)
+    packet = session.packet
     if local_size is None:
         local_size = max(1, LOCAL_SIZE // packet)
     ch = MOMENTS if session.adaptive[3] else 3
@@ -204,7 +196,7 @@ def cast(session: Session, ctx, queue, bufs=None, tile=None, local_size=None):
     default one launch for the image (it keeps every core busy to its end)."""
     w, h = session.width, session.height
     prg = build(ctx, session.build_options)
-    packet = packet_of(session.build_options)
+    packet = session.packet
     if local_size is None:
         local_size = max(1, LOCAL_SIZE // packet)
     if bufs is None:

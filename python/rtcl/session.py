@@ -57,11 +57,19 @@ class Session:
 
     @property
     def defines(self):
+        """-D defines of the program specialised to the scene: the features it needs."""
         return lib.rt_session_defines(self._h).decode()
 
     @property
     def build_options(self):
+        """Build options of the program rtcl.renderer builds: the generic one (every feature;
+        one program for any scene), or the specialised one with --kernel specialised."""
         return lib.rt_session_build_options(self._h).decode()
+
+    @property
+    def packet(self):
+        """Camera rays a work-item of the program built with build_options (its RT_PACKET)."""
+        return lib.rt_session_packet(self._h)
 
     @staticmethod
     def kernel_dir():

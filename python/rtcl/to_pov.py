@@ -59,10 +59,10 @@ LIGHT = np.dtype([("type", "<i4"), ("pad0", "<i4", 3), ("color", "<f4", 4), ("po
                   ("atten", "<f4", 4), ("spot", "<f4", 4)])
 FRAME = np.dtype([("eye", "<f4", 4), ("dir", "<f4", 4), ("right", "<f4", 4), ("up", "<f4", 4),
                   ("background", "<f4", 4), ("ambient", "<f4", 4), ("dist", "<f4"), ("contribution", "<f4"),
-                  ("focus", "<f4"), ("aperture", "<f4"), ("fisheye", "<f4"), ("eps", "<f4"), ("pad0", "<f4", 2),
+                  ("focus", "<f4"), ("aperture", "<f4"), ("fisheye", "<f4"), ("eps", "<f4"), ("csg_loop", "<i4"), ("pad0", "<f4"),
                   ("width", "<i4"), ("height", "<i4"), ("depth", "<i4"), ("seed", "<i4"), ("jitter", "<i4"),
                   ("shadow_rays", "<i4"), ("blur_rays", "<i4"), ("nprims", "<i4"), ("nlights", "<i4"),
-                  ("nnodes", "<i4"), ("flags", "<i4"), ("pad1", "<i4")])
+                  ("nnodes", "<i4"), ("flags", "<i4"), ("round", "<i4")])
 assert PRIM.itemsize == 96 and XFORM.itemsize == 64 and MATERIAL.itemsize == 96 and LIGHT.itemsize == 96
 assert FRAME.itemsize == 176
 SPHERE, TRIANGLE, BOX, CYLINDER, CONE, TORUS = range(6)

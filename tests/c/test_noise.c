@@ -133,7 +133,9 @@ static void test_pack(void)
     CHECK(p.materials[0].pattern == 0 && p.materials[1].pattern == 1 && p.materials[2].pattern == 2);
     const rt_dev_pattern *a = &p.patterns[0];
     CHECK(a->octaves == 4 && a->persistence == 0.25f && a->scale == 2.0f && a->offset == 0.5f && a->expr == 0);
-    CHECK(p.patterns[1].expr == 0 && p.patterns[2].expr == 1);
+    /* programs in pf_code: abs(x) = x abs end from 0, sin(x) from 3 */
+    CHECK(p.patterns[1].expr == 0 && p.patterns[2].expr == 3 && p.npf_code == 6);
+    CHECK(p.pf_code[1][0] == RT_PF_OP_ABS && p.pf_code[4][0] == RT_PF_OP_SIN && p.pf_code[5][0] == RT_PF_OP_END);
     /* keys sorted by t */
     CHECK(a->nkeys == 3);
     const float *k = p.gradient_keys + 4 * a->first_key;

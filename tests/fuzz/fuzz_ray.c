@@ -34,6 +34,7 @@
 #include "accel/accel.h"
 #include "api/options.h"
 #include "image/image.h"
+#include "cl/cl.h"
 #include "pack/features.h"
 #include "pack/pack.h"
 #include "scene/expr.h"
@@ -108,7 +109,9 @@ static void exercise_packed(const rt_scene *s, rt_diag *d)
         if (rt_accel_build(pk.bounds, pk.nprims, &pk.scene_bounds, o.accel, 8, 4, &t) != 0) continue;
         char defines[2048];
         rt_warn_unrendered(&pk, s, &o, d);
-        if (rt_kernel_defines(&pk, s, &o, t.stack_depth, defines, sizeof defines) != 0) {
+        rt_kernel_config kc;
+        rt_kernel_config_specialised(&pk, s, &o, t.stack_depth, 1, &kc);
+        if (rt_cl_config_defines(&kc, defines, sizeof defines) != 0) {
             fprintf(stderr, "fuzz_ray: kernel defines do not fit\n");
             abort();
         }

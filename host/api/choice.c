@@ -1,0 +1,189 @@
+#define _POSIX_C_SOURCE 200809L
+#include "api/choice.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+static int build(rt_cl *cl, const rt_kernel_config *c, rt_cl_program *p, char *err, size_t errlen)
+{
+    if (rt_cl_build(cl, c, p, err, errlen)) return 1;
+    if (p->warning[0]) fprintf(stderr, "rt: warning: %s\n", p->warning);
+    return 0;
+}
+
+static int same_program(const rt_kernel_config *a, const rt_kernel_config *b)
+{
+    char x[2048], y[2048];
+    return !rt_cl_config_defines(a, x, sizeof x) && !rt_cl_config_defines(b, y, sizeof y) && !strcmp(x, y);
+}
+
+int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_kernel_mode mode, const rt_kernel_config *generic,
+                    const rt_kernel_config *special, const char *unfit, char *err, size_t errlen)
+{
+    memset(pc, 0, sizeof *pc);
+    pc->cl = cl;
+    pc->special = *special;
+    const rt_kernel_config *c = generic;
+    if (mode == RT_KERNEL_SPECIALISED) {
+        c = special;
+        snprintf(pc->why, sizeof pc->why, "specialised (--kernel specialised)");
+    } else if (unfit) {
+        c = special;
+        snprintf(pc->why, sizeof pc->why, "specialised (%s)", unfit);
+    } else if (mode == RT_KERNEL_GENERIC) {
+        snprintf(pc->why, sizeof pc->why, "generic (--kernel generic)");
+    } else if (same_program(generic, special)) {
+        snprintf(pc->why, sizeof pc->why, "generic (auto: the scene needs all of it)");
+    } else if (rt_cl_cached(cl, special)) {
+        c = special;
+        snprintf(pc->why, sizeof pc->why, "specialised (auto: cached)");
+    } else {
+        pc->pending = 1;
+        pc->past = rt_cl_note_use(cl, special);
+        snprintf(pc->why, sizeof pc->why, "generic (auto: the render ended before the model decided)");
+    }
+    pc->generic_now = c == generic;
+    return build(cl, c, &pc->cur, err, errlen);
+}
+
+struct rt_program_build {
+    rt_kernel_config config;
+    char device[256];
+    int has_device;
+    atomic_int state; /* 0 building, 1 in the cache, 2 failed */
+    atomic_int refs;  /* the thread and the choice: the last one frees it */
+    char err[512];
+};
+
+static void build_unref(rt_program_build *b)
+{
+    if (atomic_fetch_sub(&b->refs, 1) == 1) free(b);
+}
+
+static void *build_thread(void *arg)
+{
+    rt_program_build *b = arg;
+    rt_cl cl;
+    rt_cl_program p;
+    int r = rt_cl_open(&cl, b->has_device ? b->device : NULL, b->err, sizeof b->err);
+    if (!r) {
+        r = rt_cl_build(&cl, &b->config, &p, b->err, sizeof b->err);
+        if (!r) rt_cl_program_release(&p);
+        rt_cl_close(&cl);
+    }
+    atomic_store(&b->state, r ? 2 : 1);
+    build_unref(b);
+    return NULL;
+}
+
+/* Starts the specialised build; 0, or -1 with nothing started. */
+static int start_build(rt_program_choice *pc)
+{
+    rt_program_build *b = calloc(1, sizeof *b);
+    if (!b) return -1;
+    b->config = pc->special;
+    if (pc->device) {
+        snprintf(b->device, sizeof b->device, "%s", pc->device);
+        b->has_device = 1;
+    }
+    atomic_init(&b->state, 0);
+    atomic_init(&b->refs, 2);
+    pthread_attr_t at;
+    pthread_t t;
+    int ok = pthread_attr_init(&at) == 0;
+    ok = ok && pthread_attr_setdetachstate(&at, PTHREAD_CREATE_DETACHED) == 0 &&
+         pthread_create(&t, &at, build_thread, b) == 0;
+    pthread_attr_destroy(&at);
+    if (!ok) {
+        free(b);
+        return -1;
+    }
+    pc->build = b;
+    return 0;
+}
+
+/* A number from the environment (a test hook), else def. */
+static double env_number(const char *name, double def)
+{
+    const char *e = getenv(name);
+    return e && *e ? atof(e) : def;
+}
+
+void rt_program_consider(rt_program_choice *pc, double remaining)
+{
+    if (!pc->pending) return;
+    pc->pending = 0;
+    double gain = env_number("RT_TEST_GAIN", RT_SPECIALISED_GAIN);
+    double measured = rt_cl_build_seconds(pc->cl, 0);
+    double cost = env_number("RT_TEST_BUILD_SECONDS", measured >= 0 ? measured : RT_DEFAULT_BUILD_SECONDS);
+    /* this render's rest, and as many whole renders to come as came before
+     * (interactive: RT_INTERACTIVE_RENDERS more) */
+    int future = pc->past + (pc->eager ? RT_INTERACTIVE_RENDERS : 0);
+    double saved = gain > 1 ? remaining * (1 - 1 / gain) * (1 + future) : 0;
+    if (saved <= cost) {
+        snprintf(pc->why, sizeof pc->why,
+                 "generic (auto: %.3g s left, %d renders to come, would save %.3g s at %.2fx, less than a %.3g s build)",
+                 remaining, future, saved, gain, cost);
+        return;
+    }
+    if (!rt_cl_cache_enabled()) {
+        snprintf(pc->why, sizeof pc->why, "generic (auto: specialising pays, but there is no cache to build into)");
+        return;
+    }
+    if (start_build(pc)) {
+        snprintf(pc->why, sizeof pc->why, "generic (auto: specialising pays, but no thread to build it)");
+        return;
+    }
+    snprintf(pc->why, sizeof pc->why,
+             "generic, then specialised (auto: %.3g s left, %d renders to come, saves %.3g s at %.2fx, more than a "
+             "%.3g s build)",
+             remaining, future, saved, gain, cost);
+}
+
+int rt_program_take_over(rt_program_choice *pc, int launch)
+{
+    rt_program_build *b = pc->build;
+    if (!b || atomic_load(&b->state) == 0) return 0;
+    pc->build = NULL;
+    size_t n = strlen(pc->why);
+    int failed = atomic_load(&b->state) == 2;
+    if (failed) snprintf(pc->why + n, sizeof pc->why - n, "; its build failed: %.200s", b->err);
+    build_unref(b);
+    if (failed) return 0;
+    rt_cl_program next;
+    char err[512];
+    if (rt_cl_build(pc->cl, &pc->special, &next, err, sizeof err)) { /* a load from the cache */
+        snprintf(pc->why + n, sizeof pc->why - n, "; its load failed: %.200s", err);
+        return 0;
+    }
+    if (next.warning[0]) fprintf(stderr, "rt: warning: %s\n", next.warning);
+    rt_cl_program_release(&pc->cur);
+    pc->cur = next;
+    pc->generic_now = 0;
+    snprintf(pc->why + n, sizeof pc->why - n, "; specialised from launch %d", launch + 1);
+    return 1;
+}
+
+int rt_program_close(rt_program_choice *pc, int wait)
+{
+    int running = 0;
+    if (pc->build) {
+        size_t n = strlen(pc->why);
+        struct timespec t0, t1, nap = {0, 10 * 1000 * 1000};
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+        while (wait && atomic_load(&pc->build->state) == 0) nanosleep(&nap, NULL);
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        running = atomic_load(&pc->build->state) == 0;
+        if (running)
+            snprintf(pc->why + n, sizeof pc->why - n, "; interrupted, the build goes on");
+        else
+            snprintf(pc->why + n, sizeof pc->why - n, "; waited %.2f s for its build after the render (cached now)",
+                     (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec));
+        build_unref(pc->build);
+        pc->build = NULL;
+    }
+    rt_cl_program_release(&pc->cur);
+    return running;
+}

@@ -1,0 +1,75 @@
+/* Which kernel program renders a session (--kernel auto|generic|specialised).
+ *
+ * The generic program holds every feature and is built once per device and
+ * precision (rt --warm-cache, ./setup.sh), so a scene never waits for a
+ * compiler. A specialised program, the least code for the scene, renders
+ * the same bits a little faster (bench/REPORT.md: 1.04x median), after a
+ * build of seconds. Auto: a cached specialised program is free, so it is
+ * used; else the generic program starts, and after its first launches the
+ * cost model weighs the render time left times the gain, for this render
+ * and as many more as there were before it (renders of the same feature
+ * set are counted beside the cache: a scene rendered again and again
+ * will be again), against this device's measured build time; if it pays, the specialised
+ * program is built on a thread while the generic one renders, and takes
+ * over at a launch boundary (images are identical, so the switch is not
+ * seen). */
+#ifndef RT_API_CHOICE_H
+#define RT_API_CHOICE_H
+
+#include <pthread.h>
+#include <stdatomic.h>
+
+#include "api/options.h"
+#include "cl/cl.h"
+
+/* Render-time gain of a specialised program over the generic one assumed
+ * by the cost model (bench/first_image.py measures it; RT_TEST_GAIN sets it). */
+#define RT_SPECIALISED_GAIN 1.04
+/* Renders of the same scene to come that an interactive session (the view)
+ * counts on */
+#define RT_INTERACTIVE_RENDERS 10
+/* Build seconds assumed before a specialised build was measured on the device */
+#define RT_DEFAULT_BUILD_SECONDS 10.0
+
+/* A build on its own thread, in its own context, into the binary cache:
+ * the render loads it from there when done, and a render that ends first
+ * (or is interrupted) leaves the thread to finish on its own, never waits. */
+typedef struct rt_program_build rt_program_build;
+
+typedef struct rt_program_choice {
+    rt_cl *cl;
+    const char *device;       /* --device: the build thread opens its own context */
+    rt_cl_program cur;        /* renders the next launch */
+    rt_kernel_config special; /* the scene's specialised configuration */
+    int pending;              /* auto: the model decides after a launch (rt_program_consider) */
+    int eager;                /* interactive: the scene renders again and again */
+    int past;                 /* earlier renders that could have used the specialised program */
+    rt_program_build *build; /* the specialised build, while it runs */
+    int generic_now;          /* cur is the generic program */
+    char why[512];            /* for --stats: which program and why */
+} rt_program_choice;
+
+/* Builds (or loads) the program that renders first. generic and special
+ * are the device's configurations; unfit: why the generic program cannot
+ * render the scene (rt_kernel_generic_unfit), or NULL. Returns 0, or 1 with
+ * a message. */
+int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_kernel_mode mode, const rt_kernel_config *generic,
+                    const rt_kernel_config *special, const char *unfit, char *err, size_t errlen);
+
+/* Auto mode, after a launch: remaining, the estimated seconds the generic
+ * program needs for the rest of the render; decides once whether the
+ * specialised program is worth building (and starts building it). */
+void rt_program_consider(rt_program_choice *pc, double remaining);
+
+/* At a launch boundary: 1 if the specialised program is ready and now in
+ * pc->cur (its kernel's arguments must be set again), else 0. */
+int rt_program_take_over(rt_program_choice *pc, int launch);
+
+/* Releases the program. A specialised build still running: waited for
+ * (the model started it for the renders to come, which find it cached),
+ * or with wait 0 (an interrupted render) left running on its own; returns
+ * 1 then (the process should leave with _exit: the thread is inside the
+ * driver), else 0. */
+int rt_program_close(rt_program_choice *pc, int wait);
+
+#endif

@@ -1,0 +1,153 @@
+"""The first image without a compiler (host/api/choice.c, host/cl/program.c): one generic
+kernel program renders any scene, so a new feature set or -pf expression needs no build;
+--kernel auto's cost model builds the specialised program only when the render is long
+enough to repay it; the binary cache is bounded and survives damaged files.
+
+Every image comparison here is exact (bit for bit): the generic and the specialised
+programs run the same code on the same values (kernels/render.cl: no contraction, the
+summation functions read from the same postfix programs), so there is no tolerance."""
+import os
+import random
+import re
+import shutil
+
+import numpy as np
+
+from rtutil import read_pfm, run_rt
+
+PROGRAM = re.compile(r"stats: kernel build (\S+) s \((\w+)\), program (.*), defines: (.*)")
+KEY = re.compile(r"stats: kernel cache key (\w+)")
+
+
+def _scene(tmp_path, expr):
+    """Many features at once: a -pf pattern, a transform, a spot light, a soft light, CSG,
+    reflection and transparency."""
+    text = f"""#version HMCCS155FALL2005
+#camera 0 1.5 9   0 -0.1 -1   0 1 0   25
+#background 0.1 0.1 0.15
+#ambient 0.2 0.2 0.2
+#light_point -n key -r 0.3 -- 1 1 1   3 6 5   1 0 0
+#light_spot -n spot -- 0.5 0.5 0.8   -3 5 3   0.5 -1 -0.5   1 0 0   25 0.5
+#grad_begin -n g -- 0 0.9 0.8 0.6  1 0.2 0.1 0.05 #grad_end
+#material -n pat -p -po 3 -pp 0.5 -pg g -pf {expr} -ps 1.3 -- 1 1 1  0.8 0.8 0.8  0.2 0.2 0.2  0 0 0  0.5 0 1
+#material -n glass -- 0.05 0.05 0.05  0.2 0.3 0.3  0.5 0.5 0.5  0 0 0  0.9 0.6 1.4
+#material -n red -- 0.2 0 0  0.8 0.1 0.1  0.3 0.3 0.3  0 0 0  0.5 0 1
+#box -m red -- 0 -0.6 0   10 0.2 10
+#sphere -m pat -t -- -1.2 0.5 0   0.9
+#group_begin -- #translate 1.3 0.4 0.5 #rotate 30 0 1 0
+#box -m glass -- 0 0 0   1 1 1
+#group_end
+#csg_begin -o difference --
+#sphere -m red -- 0.3 0.4 -2   0.6
+#sphere -m red -- 0.7 0.4 -2   0.6
+#csg_end
+#rayfile_end
+"""
+    path = tmp_path / "scene.ray"
+    path.write_text(text)
+    return path
+
+
+def _render(path, out, *opts, env=None, timeout=300):
+    r = run_rt("-I", "-Q", "-s", path, "-d", out, "--stats", *opts, extra_env=env, timeout=timeout)
+    assert r.returncode == 0, r.stderr
+    m = PROGRAM.search(r.stderr)
+    assert m, r.stderr
+    return read_pfm(out), m, r.stderr
+
+
+# an option set no other test uses: soft shadows, jitter, fisheye, colour shadows, recursion 3
+OPTS = ("-z", 40, 30, "-r", 3, "-j", 3, "-h", 3, "-e", 70, "-k", "--seed", 7)
+
+
+def test_new_feature_set_renders_with_no_build(tmp_path):
+    """A -pf expression and an option set that no cache has seen: --kernel auto renders with
+    the cached generic program (no build), and the image is the specialised program's, bit
+    for bit."""
+    c = random.Random().uniform(2, 9)  # a fresh constant each run: code no cache can hold
+    expr = f"abs(sin(x*{c:.6f}))^1.5+0.1*x"
+    path = _scene(tmp_path, expr)
+    cache, _ = _tmp_cache_with_generic(tmp_path)  # what an install leaves: the generic program only
+    env = {"RT_CACHE_DIR": str(cache)}
+    img, m, err = _render(path, tmp_path / "auto.pfm", *OPTS, env=env)
+    assert m.group(2) == "cached" and m.group(3).startswith("generic (auto:"), m.group(0)
+    assert "RT_PF" not in m.group(4)  # the expression is data, not code
+    spec, ms, _ = _render(path, tmp_path / "spec.pfm", *OPTS, "--kernel", "specialised", env=env)
+    assert ms.group(3).startswith("specialised")
+    assert "RT_ACCEL_ANY" in m.group(4) and "RT_ACCEL_OCTREE" in ms.group(4)
+    assert img.std() > 0.01  # a real picture: the pattern, shadows and glass make it vary
+    assert np.array_equal(img.view(np.uint32), spec.view(np.uint32))
+
+
+def _tmp_cache_with_generic(tmp_path):
+    """A cache folder holding just the generic float program (copied from the suite's cache),
+    so auto mode finds the generic program and no specialised one."""
+    (tmp_path / "probe").mkdir()
+    probe = _scene(tmp_path / "probe", "x")
+    # the first test of a cold cache compiles the generic program here: minutes on a loaded machine
+    _, _, err = _render(probe, tmp_path / "probe" / "p.pfm", "-z", 4, 4, "--kernel", "generic", timeout=1800)
+    key = KEY.search(err).group(1)
+    src = os.environ.get("RT_CACHE_DIR") or os.path.join(os.environ.get("XDG_CACHE_HOME") or
+                                                         os.path.expanduser("~/.cache"), "rt")
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    shutil.copy(os.path.join(src, key + ".bin"), cache / (key + ".bin"))
+    return cache, key
+
+
+def test_cost_model_long_render_specialises_short_stays_generic(tmp_path):
+    """The model's decision, read from --stats (not from timing): with the build measured
+    (RT_TEST_BUILD_SECONDS, the model's hook) at 1e9 s nothing is worth building; at 1e-6 s
+    a render of several launches is, and the specialised program, built on a thread, takes
+    over: the image is still the generic program's, bit for bit. The cache limit evicts the
+    oldest entries when the new program is written, and keeps what was just used."""
+    cache, key = _tmp_cache_with_generic(tmp_path)
+    path = _scene(tmp_path, "x*x")
+    opts = ("-z", 96, 72, "-j", 4, "-r", 2)
+    env = {"RT_CACHE_DIR": str(cache), "RT_TEST_BUILD_SECONDS": "1e9"}
+    gen, m, _ = _render(path, tmp_path / "g.pfm", *opts, env=env)
+    assert m.group(3).startswith("generic (auto:") and "less than a 1e+09 s build" in m.group(3), m.group(0)
+    assert "0 renders to come" in m.group(3)
+
+    # old entries (400 KB each, old times) and a 1 MB limit: writing the new program evicts them
+    for i in range(4):
+        old = cache / f"{i:016x}.bin"
+        old.write_bytes(b"\0" * 400_000)
+        os.utime(old, (1_000_000 + i, 1_000_000 + i))
+    env.update(RT_TEST_BUILD_SECONDS="1e-6", RT_CACHE_LIMIT_MB="1")
+    img, m, _ = _render(path, tmp_path / "a.pfm", *opts, env=env)
+    assert m.group(3).startswith("generic, then specialised (auto:") and "1 renders to come" in m.group(3), m.group(0)
+    assert np.array_equal(img.view(np.uint32), gen.view(np.uint32))
+    left = sorted(p.name for p in cache.glob("*.bin"))
+    assert key + ".bin" in left and len(left) == 2, left  # the generic one and the new one
+    # now cached: auto picks it at once
+    img2, m, _ = _render(path, tmp_path / "b.pfm", *opts, env=env)
+    assert m.group(3) == "specialised (auto: cached)" and m.group(2) == "cached", m.group(0)
+    assert np.array_equal(img2.view(np.uint32), gen.view(np.uint32))
+
+
+def test_short_render_decides_generic_without_a_second_launch(tmp_path):
+    """A render done in its first launches never reaches the model: generic, saying so."""
+    path = _scene(tmp_path, "x")
+    _, m, _ = _render(path, tmp_path / "s.pfm", "-z", 8, 8)
+    assert m.group(3).startswith("generic (auto: the render ended"), m.group(0)
+
+
+def test_damaged_cache_file_is_rebuilt_with_a_warning(tmp_path):
+    """A cache file cut short, or overwritten with other bytes: a warning naming it, a rebuild
+    (never handed to the driver), the same image, and a whole file again afterwards."""
+    cache, key = _tmp_cache_with_generic(tmp_path)
+    path = _scene(tmp_path, "x")
+    env = {"RT_CACHE_DIR": str(cache)}
+    good, _, _ = _render(path, tmp_path / "g.pfm", "-z", 16, 12, env=env)
+    f = cache / (key + ".bin")
+    whole = f.read_bytes()
+    for damage in (whole[: len(whole) // 2], whole[:64] + bytes(len(whole) - 64), b"junk"):
+        f.write_bytes(damage)
+        img, m, err = _render(path, tmp_path / "d.pfm", "-z", 16, 12, env=env)
+        assert f"rt: warning: kernel cache file {f} is damaged; rebuilding it" in err, err
+        assert m.group(2) == "cold"
+        assert np.array_equal(img.view(np.uint32), good.view(np.uint32))
+        assert f.read_bytes() != damage and len(f.read_bytes()) > 1000
+        _, m, err = _render(path, tmp_path / "d.pfm", "-z", 16, 12, env=env)
+        assert m.group(2) == "cached" and "warning" not in err
