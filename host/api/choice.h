@@ -24,7 +24,7 @@
 
 /* Render-time gain of a specialised program over the generic one assumed
  * by the cost model: the median of bench/first_image.py (bench/REPORT.md
- * section 7, 1.02x to 1.34x); RT_TEST_GAIN sets it. */
+ * section 9, 1.02x to 1.34x); RT_TEST_GAIN sets it. */
 #define RT_SPECIALISED_GAIN 1.17
 /* Renders of the same scene to come that an interactive session (the view)
  * counts on */

@@ -541,7 +541,6 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
     R->cl = clp, R->prog = progp, R->cfg = cfg, R->stats = stats, R->rgb = rgb;
     R->packet = progp->config.packet, R->nbuf = cfg->nbufs;
     int NBUF = cfg->nbufs;
-    cl_kernel kernel = progp->kernel;
     long W = cfg->width, H = cfg->height, total = W * H;
     R->W = W, R->H = H, R->total = total;
     R->stride = cfg->row_order ? 0 : rt_launch_stride(W, H);
@@ -550,7 +549,6 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
     int moments = cfg->moments || cfg->round > 0;
     R->ch = moments ? RT_OUT_MOMENTS : 3;
     long cap = R->cap;
-    int packet = R->packet;
     cl_int e;
     size_t total_bytes = 0;
     for (int i = 0; i < NBUF; i++) {
