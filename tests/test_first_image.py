@@ -74,7 +74,7 @@ def test_new_feature_set_renders_with_no_build(tmp_path):
     assert "RT_PF" not in m.group(4)  # the expression is data, not code
     spec, ms, _ = _render(path, tmp_path / "spec.pfm", *OPTS, "--kernel", "specialised", env=env)
     assert ms.group(3).startswith("specialised")
-    assert "RT_ACCEL_ANY" in m.group(4) and "RT_ACCEL_OCTREE" in ms.group(4)
+    assert "RT_ACCEL_ANY" in m.group(4) and "RT_ACCEL_ANY" not in ms.group(4)  # every kind, or one
     assert img.std() > 0.01  # a real picture: the pattern, shadows and glass make it vary
     assert np.array_equal(img.view(np.uint32), spec.view(np.uint32))
 
