@@ -63,7 +63,8 @@ def soup_scene(path, seed=3, angle=25):
 
 def session(path, *opts, packet, monkeypatch):
     monkeypatch.setenv("RT_PACKET", str(packet))
-    s = Session(str(path), *SIZE, *opts, "--kernel", "specialised")  # a program of each packet width
+    accel = () if "--accel" in opts else ("--accel", "octree")  # packets need a hierarchy (auto may pick none)
+    s = Session(str(path), *SIZE, *opts, *accel, "--kernel", "specialised")  # a program of each packet width
     assert s.packet == (packet if packet > 1 else 1), s.build_options
     return s
 
