@@ -54,8 +54,8 @@ export POCL_WORK_GROUP_SPECIALIZATION=0
 
 echo "== sanitize: C unit tests (ASan+UBSan)"
 t1=$(date +%s)
-# timing bounds in the C tests are for Release builds: a second try absorbs a slow moment
-ctest --test-dir "$B" --output-on-failure --repeat until-pass:2 || { check_reports ctest; exit 1; }
+# no retry: the C tests assert no times, so a failure under the sanitizers is a failure
+ctest --test-dir "$B" --output-on-failure || { check_reports ctest; exit 1; }
 check_reports ctest
 echo "sanitize: ctest $(( $(date +%s) - t1 )) s"
 

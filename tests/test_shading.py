@@ -11,7 +11,11 @@ compares:
   signature in the reference (same primitive hit by every ray of the tree,
   same shadow / spot-cone / front-behind / TIR decisions). Elsewhere a
   float32 hit or shadow test may legitimately flip. The excluded edge pixels
-  are counted and bounded per case (max_edge), and rt may differ there by
+  are counted and bounded per case (max_edge: the share measured, rounded
+  up, plus 0.02; the edge set is a function of the scene and the float64
+  reference alone, not of rt, so the margin only absorbs the reference's own
+  rounding elsewhere; the default 0.31 is the largest default case's 0.29
+  plus that margin), and rt may differ there by
   more than 1 level on at most EDGE_FLIPS of them (a flip needs the pixel
   centre within float32 noise of an edge, which is rare).
 * float radiance on interior pixels: |E_rt - E_ref| <= rtol |E_ref| + ATOL,
@@ -158,7 +162,7 @@ class Result:
 def check(tmp_path, cl_context, cl_queue):
     counter = [0]
 
-    def run(sc, W=32, H=32, depth=0, contribution=0.0, max_edge=0.35, min_interior=0.5, min_colors=3,
+    def run(sc, W=32, H=32, depth=0, contribution=0.0, max_edge=0.31, min_interior=0.5, min_colors=3,
             mutants=(), min_mutant=8, warnings=0, options=(), precision="float", color_shadows=False):
         """Renders sc with rt and the reference and compares them (see the module doc).
 
@@ -245,7 +249,7 @@ def test_ambient_and_emissive_terms(check):
             "emi": mat(emissive=(0.3, 0.2, 0.9), diffuse=(1, 1, 1))}
     sc = scene([sphere("amb", (-1.1, 0, 0), 0.9), sphere("emi", (1.1, 0, 0), 0.9)], [], mats,
                ambient=(0.3, 0.5, 0.7))
-    res = check(sc, max_edge=0.4, min_interior=0.4)
+    res = check(sc, max_edge=0.22, min_interior=0.4)
     R = res.ref
     a = res.interior & (R.hit == 0)
     e = res.interior & (R.hit == 1)
@@ -393,9 +397,9 @@ def corridor(cs=0.8):
 @pytest.mark.parametrize("depth", [0, 1, 2])
 def test_mirror_depth(check, depth):
     sc = corridor()
-    res = check(sc, W=40, H=32, depth=depth, max_edge=0.55, min_interior=0.45)
+    res = check(sc, W=80, H=64, depth=depth, max_edge=0.32, min_interior=0.45)
     # rt at depth d must differ visibly from the reference at the other depths
-    others = [ref.render(sc, 40, 32, d) for d in (0, 1, 2) if d != depth]
+    others = [ref.render(sc, 80, 64, d) for d in (0, 1, 2) if d != depth]
     for o in others:
         diff = (np.abs(ref.to_8bit(o.E) - res.t8).max(axis=2) > TOL_8BIT) & res.interior & o.interior()
         assert diff.sum() >= 20, diff.sum()
@@ -408,7 +412,7 @@ def test_contribution_limit(check, limit, levels):
     decides: -c 0.5 keeps the first reflection (0.6; the mean would be 0.45)
     and cuts the second (0.36); -c 0.6 keeps it too (>=); -c 0.7 cuts all."""
     sc = corridor(cs=(0.6, 0.45, 0.3))
-    res = check(sc, W=40, H=32, depth=3, contribution=limit, max_edge=0.4, min_interior=0.6)
+    res = check(sc, W=40, H=32, depth=3, contribution=limit, max_edge=0.39, min_interior=0.6)
     assert res.ref.maxdepth.max() == levels
     for d, c in ((3, 0.0), (levels + 1, 0.0)):
         o = ref.render(sc, 40, 32, d, c)
@@ -436,7 +440,7 @@ def glass_scene(refind=1.5):
 
 def test_glass_sphere_refraction(check):
     """Camera ray -> enters (eta 1/1.5) -> leaves (eta 1.5) -> the wall: depth 3."""
-    res = check(glass_scene(), W=32, H=32, depth=3, max_edge=0.45, min_interior=0.5, min_colors=6,
+    res = check(glass_scene(), W=32, H=32, depth=3, max_edge=0.39, min_interior=0.5, min_colors=6,
                 mutants=[("refind 1", glass_scene(1.0), ())], min_mutant=40)
     R = res.ref
     assert (res.interior & (R.hit == 2) & (R.maxdepth == 2)).sum() > 150  # through the sphere to the wall
@@ -473,7 +477,7 @@ def test_refraction_back_facing_triangle(check):
     """d.Ng > 0 on a back-facing triangle means leaving (8.3): eta = refind,
     so beyond asin(1/1.5) = 41.8 deg of incidence (the right part of the
     picture) total internal reflection, ET = 0; on the left the wall shows."""
-    res = check(pane_scene(), depth=3, max_edge=0.2, min_interior=0.7,
+    res = check(pane_scene(), depth=3, max_edge=0.14, min_interior=0.7,
                 mutants=[("the same pane facing the camera (entering)", pane_scene(True), ())], min_mutant=100)
     assert (res.interior & res.ref.tir).sum() > 200 and (res.interior & ~res.ref.tir).sum() > 200
 
@@ -504,7 +508,7 @@ def glass_mesh_scene(mirrored):
 
 
 def test_glass_triangle_mesh(check):
-    res = check(glass_mesh_scene(False), depth=3, max_edge=0.45, min_interior=0.45, min_colors=6)
+    res = check(glass_mesh_scene(False), depth=3, max_edge=0.39, min_interior=0.45, min_colors=6)
     assert res.ref.maxdepth.max() >= 2
 
 
@@ -514,7 +518,7 @@ def test_glass_triangle_mesh_mirrored(check):
     plain = ref.render(glass_mesh_scene(False), 32, 32, 3)
     mirrored = glass_mesh_scene(True)
     np.testing.assert_allclose(ref.render(mirrored, 32, 32, 3).E, plain.E, atol=1e-9)  # the reference agrees
-    check(mirrored, depth=3, max_edge=0.45, min_interior=0.45, min_colors=6)
+    check(mirrored, depth=3, max_edge=0.39, min_interior=0.45, min_colors=6)
 
 
 def tir_scene(tir_bg=(0.2, 0.5, 0.8)):
@@ -531,7 +535,7 @@ def tir_scene(tir_bg=(0.2, 0.5, 0.8)):
 def test_total_internal_reflection(check):
     """TIR at the side face: no transmitted ray, ET = 0 (a bright background
     would show through if the ray escaped)."""
-    res = check(tir_scene(), W=32, H=32, depth=3, max_edge=0.4, min_interior=0.3,
+    res = check(tir_scene(), W=32, H=32, depth=3, max_edge=0.25, min_interior=0.3,
                 mutants=[("TIR transmits along the face", None, ("tir_grazing",))], min_mutant=20)
     assert (res.interior & res.ref.tir).sum() > 50
 
@@ -581,7 +585,7 @@ def prim_scene(name, version):
 @pytest.mark.parametrize("name", list(PRIMS))
 def test_primitive_silhouette_transformed(check, name, version):
     sc = prim_scene(name, version)
-    res = check(sc, W=32, H=32, max_edge=0.35, min_interior=0.5, min_colors=4,
+    res = check(sc, W=32, H=32, max_edge=0.34, min_interior=0.5, min_colors=4,
                 mutants=[("no transform", dict(sc, objects=[sc["objects"][0]["children"][0]]), ())])
     # the hit mask: every hit pixel is at least the emissive 0.12, the background 0
     R = res.ref
@@ -631,7 +635,7 @@ def cluttered_scene():
                                      ("--accel", "octree", "--octree-leaf", 1, "--octree-depth", 6)],
                          ids=["bbox", "octree", "octree-leaf1"])
 def test_cluttered_scene_accelerators(check, options):
-    res = check(cluttered_scene(), W=48, H=48, options=options, max_edge=0.5, min_interior=0.5, min_colors=10)
+    res = check(cluttered_scene(), W=48, H=48, options=options, max_edge=0.40, min_interior=0.5, min_colors=10)
     seen = set(res.ref.hit[res.interior].ravel())
     assert len(seen) >= 9, seen  # the floor and most of the nine objects have compared pixels
 
@@ -640,7 +644,7 @@ def test_cluttered_scene_accelerators(check, options):
 def test_double_precision(check, case):
     """With --precision double the float32 noise is gone: a much tighter float check."""
     if case == "corridor":
-        check(corridor(), W=40, H=32, depth=2, max_edge=0.55, min_interior=0.45, precision="double")
+        check(corridor(), W=80, H=64, depth=2, max_edge=0.32, min_interior=0.45, precision="double")
     else:
-        check(glass_scene(), W=32, H=32, depth=3, max_edge=0.45, min_interior=0.5, precision="double")
-        check(tir_scene(), W=32, H=32, depth=3, max_edge=0.4, min_interior=0.3, precision="double")
+        check(glass_scene(), W=32, H=32, depth=3, max_edge=0.39, min_interior=0.5, precision="double")
+        check(tir_scene(), W=32, H=32, depth=3, max_edge=0.25, min_interior=0.3, precision="double")
