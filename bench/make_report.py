@@ -122,7 +122,10 @@ def spec_section():
           f"generic / specialised {statistics.median([r['cold_total_ratio'] for r in rows]):.2f}x in the median; "
           f"clBuildProgram alone {statistics.median(cb):.2f}x. With a warm cache both builds take milliseconds "
           "(loading the cached binary), so specialisation costs nothing once a scene's kernel is cached, "
-          "and a new feature set costs one cold build (about 1-3 s here).", ""]
+          "and a new feature set costs one cold build ("
+          f"{min(r['specialised_cold'] + r['specialised_cold_render'] for r in rows):.1f} to "
+          f"{max(r['specialised_cold'] + r['specialised_cold_render'] for r in rows):.1f} s here, build and "
+          "first render).", ""]
     return L
 
 
@@ -168,12 +171,26 @@ def pov_section():
                   + (f" ({', '.join(r['scene'] for r in fast)})" if fast else "") + "; `--accel bbox` renders "
                   f"these scenes {min(r['rt_render_s'] / r['rt_bbox_render_s'] for r in rows):.2f}x to "
                   f"{max(r['rt_render_s'] / r['rt_bbox_render_s'] for r in rows):.2f}x as fast as the octree: "
-                  "the octree keeps a scene of a few large primitives in one leaf (glass: every ray tests all "
-                  "seven) or copies them into many cells, where the hierarchy's fitted boxes let a ray skip "
+                  "the octree keeps a scene of a few large primitives in one leaf (every ray tests all of "
+                  "them) or copies them into many cells, where the hierarchy's fitted boxes let a ray skip "
                   "them; the octree stays the default, as extensions.md has it.")
-    L += ["", "FLIP is small where the models agree; the larger values are glass (POV-Ray's filtered "
-          "shadows and refraction differ from rt's in the details listed in to_pov.py).", ""]
+    L += ["", flip_sentence(d["rows"]), ""]
     return L
+
+
+def flip_sentence(rows):
+    """Which scenes differ most from POV-Ray's image, from the FLIP values measured."""
+    rows = sorted((r for r in rows if r.get("flip") is not None), key=lambda r: -r["flip"])
+    if not rows:
+        return "(no FLIP values measured)"
+    import statistics
+
+    med = statistics.median(r["flip"] for r in rows)
+    top = [r for r in rows if r["flip"] > 2 * med][:3] or rows[:1]
+    return (f"FLIP (rt's image against POV-Ray's) is {med:.3f} in the median over the {len(rows)} scenes; "
+            "the largest: " + ", ".join(f"{r['scene']} ({r['flip']:.3f})" for r in top)
+            + " (where the models differ: the details are listed in python/rtcl/to_pov.py and in each "
+            "scene's notes above).")
 
 
 def embree_section():
@@ -194,8 +211,7 @@ def embree_section():
           f"Embree's best mode is {best:.2f}x to {worst:.2f}x rt's rate on {d['threads']} threads with rt's "
           f"faster structure (the default octree: {min(r['ratio_all'] for r in d['rows']):.2f}x to "
           f"{max(r['ratio_all'] for r in d['rows']):.2f}x)"
-          + ("" if ok else f", so rt misses by {worst / 2:.2f}x at worst") + ". The hit counts agree "
-          "(to a pixel).", ""]
+          + ("" if ok else f", so rt misses by {worst / 2:.2f}x at worst") + ". " + hits_sentence(d["rows"]), ""]
     rows = [r for r in d["rows"] if "rt_all_scalar" in r and "rt_all_bbox" in r]
     if rows:
         def span(f):
@@ -248,6 +264,17 @@ def embree_section():
     return L
 
 
+def hits_sentence(rows):
+    """How far rt's and Embree's hit counts are apart, from the data."""
+    diffs = [abs(r["rt_hits"] - r["embree_all"]["single"]["hits"]) for r in rows if "rt_hits" in r]
+    if not diffs:
+        return ""
+    worst = max(diffs)
+    return ("The hit counts are equal on every scene." if worst == 0 else
+            f"The hit counts differ by at most {worst} ray{'s' if worst > 1 else ''} a scene (rays through shared edges or grazing "
+            "a silhouette, decided by float rounding either way).")
+
+
 def stability_section():
     L = ["## 5. Stability and precision (`bench/stability/stability.py`)", "",
          "The full tables are in [stability/REPORT.md](stability/REPORT.md): scene scales 1e-4 to 1e6, "
@@ -268,6 +295,29 @@ def stability_section():
               f"{sum(r['hole_float'] + r['extra_float'] for r in res['torus'])}, TIR NaN "
               f"{sum(r['nonfinite'] for r in res['tir'])}.", ""]
     return L
+
+
+def gpu_section():
+    L = ["## 9. On a GPU (`bench/gpu.sh`)", ""]
+    d = load(R / "gpu.json")
+    rows = [r for r in (d or {}).get("rows", []) if "camera" in r and "full_render_s" in r]
+    if not d or "[GPU" not in d.get("device_line", "") or d.get("size", [0])[0] < 256 or not rows:
+        ran = f" (the last gpu.json is from {d.get('device_line') or 'no device'})" if d else ""
+        return L + ["No GPU figure exists yet: no GPU has run these kernels (none was available where this "
+                    f"report was made){ran}. `bench/gpu.sh` sets up an NVIDIA GPU's OpenCL, runs the kernel "
+                    "tests on it and measures the camera-ray rate and the full render of the benchmark "
+                    "scenes into bench/results/gpu.json, which this section then shows.", ""]
+    w = d["what"]
+    L += [f"Device {d['device_line']}; {d['size'][0]} x {d['size'][1]}; {w['statistic']}. Kernel tests on the "
+          f"device: {d['tests']['summary']} ({d['tests']['selection'].split()[0]} ...).", "",
+          f"- camera rays: {w['camera.mrays']}", f"- primary render: {w['primary_render_s']}",
+          f"- full render: {w['full_whole_process_s']}; render: {w['full_render_s']}", "",
+          "| scene | camera rays Mrays/s | primary render s | full render s (render only) | full render s "
+          "(whole process) |", "|---|---:|---:|---:|---:|"]
+    for r in rows:
+        L.append(f"| {r['scene']} | {r['camera']['mrays']:.1f} | {r['primary_render_s']:.4f} | "
+                 f"{r['full_render_s']:.4f} | {r['full_whole_process_s']:.3f} |")
+    return L + [""]
 
 
 def others_section():
@@ -350,7 +400,7 @@ def main():
          f"Regenerated by `bench/run_all.sh` ({datetime.date.today().isoformat()}). Machine:", ""]
     L += machine() + [""]
     for sec in (tradeoff_section, spec_section, pov_section, embree_section, stability_section, others_section,
-                speed_section, choices_section, steps_section):
+                speed_section, choices_section, gpu_section, steps_section):
         try:
             L += sec()
         except Exception as e:  # a missing or partial result must not lose the rest of the report
