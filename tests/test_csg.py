@@ -11,8 +11,10 @@ Tolerances:
   answer (miss, or the same member with t and normal nearly equal) does not change when
   the direction is turned by DELTA = 1e-4 rad (1/100 of the ray spacing of the 48 x 48
   views here) four ways. The others lie within that of a silhouette, an edge or a seam,
-  where float rounding may decide either way. Their share is bounded (< 15 %; measured
-  under 1 %), and a test fails if the object hardly shows (under 5 % of the rays).
+  where float rounding may decide either way. Their share is bounded (MAX_UNCERTAIN:
+  1 %; measured at most 0.69 %, small_1e-3, the others 0.09-0.39 %: the share depends on
+  the scene and the reference only, so the margin is for the reference's rounding
+  elsewhere), and a test fails if the object hardly shows (under 5 % of the rays).
   Crossings within GROUP = 4e-6 of the length scale are one event, in rt and in the
   reference (a sliver of solid thinner than that along the ray is not seen); "certain"
   also asks that halving or doubling GROUP changes nothing. Where another member crosses
@@ -43,7 +45,7 @@ from rtutil import ROOT, RT, run_rt
 EPS32 = float(np.finfo(np.float32).eps)
 K_T = 16
 DELTA = 1e-4
-MAX_UNCERTAIN = 0.15
+MAX_UNCERTAIN = 0.01
 W = H = 24
 GENERIC = ("--kernel", "generic")  # one kernel for every scene here (the loop-bound define aside)
 
@@ -247,7 +249,7 @@ T3 = [("translate", 0.2, 0, 0.8), ("rotate", -40, 0.1, 0.2, 1)]  # shows the cut
 def test_coincident_faces(tmp_path, probe, name):
     """No film where faces coincide and nothing remains, no hole where a coincident face remains."""
     s, tree, unc, _ = check_scene(tmp_path, probe, [group(T3, COINCIDENT[name])], label=name)
-    assert unc < 0.02
+    assert unc < MAX_UNCERTAIN
 
 
 def _tangent_rays(eye, c, r, n):
@@ -344,7 +346,7 @@ def test_rays_starting_on_a_surface(tmp_path, probe):
         with np.errstate(invalid="ignore"):
             certain &= (id1 == id0) & ((np.isinf(t0) & np.isinf(t1)) | (np.abs(t1 - t0) < 1e-3))
     unc, _ = compare(tree, out, O, D, certain=certain & ~selfhit, skip=1e-5, label="on-surface")
-    assert unc < 0.05
+    assert unc < MAX_UNCERTAIN  # measured 0.61 %
     assert np.isfinite(out[:, 0]).mean() > 0.3  # many of them do hit something
 
 

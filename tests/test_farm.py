@@ -4,9 +4,9 @@ tasks ship; a worker killed mid-render loses nothing; a scene error is raised on
 client before any task is sent. One cluster for the module, tiny images."""
 import os
 import shutil
+import socket
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -232,15 +232,23 @@ def _farm_cli(*args, timeout=120):
 
 
 def test_cli_scene_error_reported_once_without_contacting_the_scheduler(tmp_path):
+    """The scheduler address is a socket of this test's that listens and never
+    accepts: a connection attempt would sit in its backlog, so an empty backlog
+    after the CLI exits shows that none was made."""
     bad = tmp_path / "bad.ray"
     bad.write_text(BAD)
-    t = time.monotonic()
-    r = _farm_cli(bad, "-d", tmp_path / "o.png", "--scheduler", "tcp://127.0.0.1:9", "-z", "8", "8")
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as srv:
+        srv.bind(("127.0.0.1", 0))
+        srv.listen(8)
+        port = srv.getsockname()[1]
+        r = _farm_cli(bad, "-d", tmp_path / "o.png", "--scheduler", f"tcp://127.0.0.1:{port}", "-z", "8", "8")
+        srv.setblocking(False)
+        with pytest.raises(BlockingIOError):
+            srv.accept()[0].close()  # a connection: the CLI contacted the scheduler
     assert r.returncode == 2, r.stderr
     assert len([ln for ln in r.stderr.splitlines() if ": error: " in ln]) == 1, r.stderr
     assert "bad.ray:3:" in r.stderr
     assert not (tmp_path / "o.png").exists()
-    assert time.monotonic() - t < 20  # no connection attempt (nothing listens on port 9)
     r = _farm_cli(bad, "-d", tmp_path / "o.gif")
     assert r.returncode == 2 and "unsupported image type" in r.stderr
 

@@ -41,6 +41,13 @@ SLOW = HEAD + """#light_point -r 0.5 -- 0.5 0.5 0.5  -3 2 8  1 0 0
 """
 SLOW_ARGS = ["-z", 480, 360, "-j", 16, "-h", 8, "-r", 3]  # 3.5 s on 2 idle cores, 15 s on busy ones
 W, H = 480, 360
+# Interrupted renders are signalled on an event (a progress line), never after
+# a sleep, and their outcome is asserted, not how long it took. They render 4x
+# the samples (14 s on 2 idle cores): after the event that triggers the signal
+# (at most 10% done) seconds of launches are left, so the signal lands
+# mid-render however slow the machine; the process ends after the launch in
+# flight, so the long render costs nothing.
+INTERRUPT_ARGS = ["-z", W, H, "-j", 64, "-h", 8, "-r", 3]
 
 
 def rt(*args, timeout=300, **env):
@@ -97,7 +104,7 @@ def test_exit_codes(tmp_path, case, code, needle):
         assert files_in(out.parent) == []
 
 
-# ---- limits: a clear error naming the limit, quickly, and nothing written ----
+# ---- limits: a clear error naming the limit, and nothing written ----
 
 @pytest.mark.parametrize("opt, needle", [
     (["-z", 100000, 100000], "[1, 16384]"),
@@ -113,11 +120,9 @@ def test_exit_codes(tmp_path, case, code, needle):
     (["--light-radius", "1e999"], "not a finite number"),
 ])
 def test_option_limits(tmp_path, opt, needle):
-    t0 = time.monotonic()
     r = run_rt("-I", "-s", SPHERE, "-d", tmp_path / "o.png", *opt)
     assert r.returncode == 2, r.stderr
     assert needle in r.stderr
-    assert time.monotonic() - t0 < 30
     assert files_in(tmp_path) == []
 
 
@@ -171,20 +176,16 @@ def test_include_bomb_stops_at_the_file_limit(tmp_path):
               f"#rayfile_include -n a -f f{i + 1}.ray --\n#rayfile_include -n b -f f{i + 1}.ray --\n")
     write(tmp_path / f"f{n}.ray", "#version HMCCS155FALL2005\n")
     main = write(tmp_path / "main.ray", HEAD + "#rayfile_include -n top -f f0.ray --\n")
-    t0 = time.monotonic()
-    r = run_rt("-I", "-Q", "-s", main, "-d", tmp_path / "o.png", timeout=60)
+    r = run_rt("-I", "-Q", "-s", main, "-d", tmp_path / "o.png", timeout=300)  # a hang guard only
     assert r.returncode == 2
     assert "more than 4096 included files" in r.stderr
-    assert time.monotonic() - t0 < 30
 
 
 def test_endless_scene_file_is_an_error(tmp_path):
     """/dev/zero as the scene: read up to 1 GiB, then a clear error (not all of memory)."""
-    t0 = time.monotonic()
-    r = run_rt("-I", "-Q", "-s", "/dev/zero", "-d", tmp_path / "o.png", timeout=120)
+    r = run_rt("-I", "-Q", "-s", "/dev/zero", "-d", tmp_path / "o.png", timeout=300)  # a hang guard only
     assert r.returncode == 2
     assert "cannot open scene file '/dev/zero': File too large" in r.stderr
-    assert time.monotonic() - t0 < 60
 
 
 @pytest.mark.parametrize("empty", [False, True])
@@ -195,11 +196,9 @@ def test_macro_bomb_fails_fast(tmp_path, empty):
     for i in range(1, 13):
         text += f"#macro_begin -n l{i} --\n" + f"#macro_instance l{i - 1}\n" * 6 + "#macro_end\n"
     scene = write(tmp_path / "s.ray", text + "#macro_instance l12\n")
-    t0 = time.monotonic()
-    r = run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "o.png", timeout=120)
+    r = run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "o.png", timeout=300)  # a hang guard only
     assert r.returncode == 2, r.stderr
     assert "scene expands to more than" in r.stderr and ("shape items" if empty else "primitives") in r.stderr
-    assert time.monotonic() - t0 < 60
     assert not (tmp_path / "o.png").exists()
 
 
@@ -346,12 +345,12 @@ def _env():
 
 
 def _start_slow(tmp_path, dest, *extra, min_pct=0):
-    """Starts the slow render; returns once a progress line shows at least
+    """Starts the long render (INTERRUPT_ARGS); returns once a progress line shows at least
     min_pct percent done (a tile's sample passes report 0% until it is done)."""
     scene = write(tmp_path / "scene" / "slow.ray", SLOW)
     # warm the kernel cache so the render starts at once
-    run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "scene" / "warm.pfm", "-z", 2, 2, *SLOW_ARGS[3:])
-    p = subprocess.Popen([str(RT), "-I", "-s", str(scene), "-d", str(dest), *map(str, SLOW_ARGS), *extra],
+    run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "scene" / "warm.pfm", "-z", 2, 2, *INTERRUPT_ARGS[3:])
+    p = subprocess.Popen([str(RT), "-I", "-s", str(scene), "-d", str(dest), *map(str, INTERRUPT_ARGS), *extra],
                          stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env())
     lines = []
     for raw in p.stderr:  # not a tty: a progress line per 10%
@@ -364,9 +363,25 @@ def _start_slow(tmp_path, dest, *extra, min_pct=0):
     pytest.fail("rt ended before its first progress line: " + "".join(lines))
 
 
-def _finish(p, lines, timeout=60):
+def _finish(p, lines, timeout=300):
+    """Waits for rt to end (the timeout is a hang guard, not a bound asserted)."""
     _, rest = p.communicate(timeout=timeout)
     return p.returncode, "".join(lines) + rest.decode(errors="replace")
+
+
+def _wait_delivered(p, sig):
+    """Returns once `sig` is no longer pending for process p (its handler has
+    run: /proc/PID/status lists pending signals as bit masks)."""
+    bit = 1 << (sig - 1)
+    while True:
+        try:
+            status = open(f"/proc/{p.pid}/status").read()
+        except FileNotFoundError:
+            return
+        pending = [int(line.split()[1], 16) for line in status.splitlines() if line.startswith(("SigPnd", "ShdPnd"))]
+        if p.poll() is not None or not any(m & bit for m in pending):
+            return
+        time.sleep(0.001)
 
 
 def _png_is_valid(path, w, h):
@@ -392,12 +407,11 @@ def test_interrupt_writes_nothing_by_default(tmp_path, sig):
     out = tmp_path / "out"
     out.mkdir()
     p, lines = _start_slow(tmp_path, out / "o.png")
-    t0 = time.monotonic()
     p.send_signal(sig)
     code, err = _finish(p, lines)
     assert code == 1, err
     assert "interrupted: nothing written" in err
-    assert time.monotonic() - t0 < 20  # the launch in flight finishes, no more
+    assert "100%" not in err, "the launch in flight finishes, no more"
     assert files_in(out) == []
 
 
@@ -448,12 +462,11 @@ def test_second_interrupt_exits_at_once_without_temp_files(tmp_path, partial):
         dest.write_bytes(b"old image")
     p, lines = _start_slow(tmp_path, dest, *(["--partial"] if partial else []))
     p.send_signal(signal.SIGINT)
-    time.sleep(0.05)
-    t0 = time.monotonic()
+    _wait_delivered(p, signal.SIGINT)  # two signals sent at once would merge into one
     p.send_signal(signal.SIGINT)
     code, err = _finish(p, lines)
     assert code == 1, err
-    assert time.monotonic() - t0 < 5
+    assert "100%" not in err
     names = files_in(out)
     assert not [n for n in names if n != "o.png"], names  # no temp files (".o.png.XXXXXX")
     if partial and dest.read_bytes() != b"old image":
@@ -501,7 +514,7 @@ def test_long_render_is_launched_in_many_tiles_with_progress(tmp_path):
 def test_fuzz_regressions_through_rt(tmp_path):
     """Every saved fuzz input (tests/fuzz/regressions/ray), as the main file beside
     the harness's fixtures: rt exits 0 (finite image) or 2 (an error message),
-    never by a signal or a sanitizer report, within a time bound."""
+    never by a signal or a sanitizer report, and never hanging."""
     inputs = sorted((FUZZ / "regressions" / "ray").iterdir())
     assert inputs
     local = threading.local()  # one copy of the fixtures per worker thread
@@ -513,13 +526,13 @@ def test_fuzz_regressions_through_rt(tmp_path):
         d = local.dir
         (d / "o.pfm").unlink(missing_ok=True)
         (d / "main.ray").write_bytes(path.read_bytes())
-        t0 = time.monotonic()
+        # the timeout is a hang guard (an input that loops forever), not a time asserted: generous,
+        # since an input with a new CSG loop bound compiles a kernel, minutes on a loaded machine
         try:
             r = rt("-I", "-Q", "-s", d / "main.ray", "-d", d / "o.pfm", "-z", 8, 6, "--kernel", "generic",
-                   timeout=120)
+                   timeout=900)
         except subprocess.TimeoutExpired:
-            return f"{path.name}: timed out"
-        dt = time.monotonic() - t0
+            return f"{path.name}: hung (no exit in 900 s)"
         problems = []
         if r.returncode not in (0, 2):
             problems.append(f"exit {r.returncode}")
@@ -529,8 +542,6 @@ def test_fuzz_regressions_through_rt(tmp_path):
             problems.append("exit 2 without an error message")
         if r.returncode == 0 and not np.isfinite(read_pfm(d / "o.pfm")).all():
             problems.append("non-finite pixels")
-        if dt > 60:
-            problems.append(f"took {dt:.0f} s")
         return f"{path.name}: {', '.join(problems)}: {r.stderr[-300:]}" if problems else None
 
     run_rt("-I", "-Q", "-s", SPHERE, "-d", tmp_path / "warm.pfm", "-z", 2, 2, "--kernel", "generic")

@@ -2,10 +2,12 @@
 bench/stability/REPORT.md): scene scales, offsets, watertight meshes, tori, total internal
 reflection. Small images (48x36 .. 64x48) so the whole file runs in about 15 s.
 
-Tolerances: a failing pixel is one 0.1 of linear radiance (26 8-bit levels) from the trusted
-image (cases.TOL): a pixel thrown wholly into or out of shadow, or off the object. Correct
-renders at another scale differ by ulps (< 1e-5 RMS, measured), so the tolerance is far
-from both, and a correct render has 0 failing pixels: the tests ask for exactly 0.
+Tolerances: a failing pixel is one 0.01 of linear radiance (2.55 8-bit levels) from the
+trusted image off its edges (cases.TOL; edges, at most cases.MAX_EDGE_SHARE of the image,
+are not compared): a pixel thrown wholly into or out of shadow, or off the object, is far
+beyond that. Correct renders at another scale or offset differ by at most 3.3e-4 there
+(measured), so the tolerance is far from both, and a correct render has 0 failing pixels:
+the tests ask for exactly 0.
 """
 import pathlib
 import sys

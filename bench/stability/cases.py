@@ -11,9 +11,16 @@ own OpenCL path) and counts failures against a trusted image:
   speck   isolated black pixels (rtcl.tradeoff.speckles): acne dots, and NaN samples,
           which the kernel writes as 0 (kernels/render.cl fix1)
 
-TOL = 0.1 of linear radiance (26 levels of 8 bits): a failure of the offset rule or of the
-intersection shows as a pixel that is completely in or out of shadow (or of the object),
-far beyond the last-ulp differences of a correct render at another scale.
+TOL = 0.01 of linear radiance (2.55 levels of 8 bits): a failure of the offset rule or of
+the intersection shows as a pixel that is completely in or out of shadow (or of the
+object), far beyond that; correct renders at another scale or offset differ by at most
+3.3e-4 off the edges (measured on tests/test_stability.py's cases: the sphere 1e2 from the
+origin in float; the others 1e-7 to 2e-5), so TOL is 30x that. Pixels on an edge of the
+trusted image (its 3x3 neighbourhood spans more than EDGE_SPAN = 0.1: a silhouette or a
+shadow boundary, which a last-ulp change moves across the pixel centre) are not compared;
+they are at most MAX_EDGE_SHARE = 25% of an image (measured at most 23.3%, the sphere at
+48 x 36; 14% at 96 x 72), and edge pixels beyond that count as failures (bad()), so that a
+case cannot pass by excluding its image.
 
 A naive method is shown failing next to rt where that costs little: a float32 numpy
 tracer of the same sphere-on-floor scene with no ray offset or a fixed absolute one, a
@@ -34,7 +41,9 @@ sys.path.insert(0, str(ROOT / "python"))
 from rtcl import Session, to_8bit  # noqa: E402
 from rtcl.tradeoff import speckles  # noqa: E402
 
-TOL = 0.1
+TOL = 0.01
+EDGE_SPAN = 0.1
+MAX_EDGE_SHARE = 0.25
 HEADER = "#version HMCCS155FALL2005\n"
 BG = (0.0, 0.25, 0.5)  # a background no lit surface of these scenes has
 
@@ -62,7 +71,7 @@ def render(text, *options, name="case"):
     return img, st
 
 
-def edges(img, tol=TOL):
+def edges(img, tol=EDGE_SPAN):
     """Pixels on an edge of `img`: their 3x3 neighbourhood spans more than tol in a channel (a
     silhouette or shadow boundary through the pixel; a last-ulp change of the geometry moves
     such a boundary across the pixel centre, which is not a failure)."""
@@ -86,11 +95,14 @@ def compare(test, trusted, bg=BG):
     n = t.shape[0] * t.shape[1]
     return {"acne": int(acne.sum()), "leak": int(leak.sum()), "hole": int(hole.sum()),
             "speck": speckles(to_8bit(test), trusted), "nonfinite": int((~np.isfinite(test)).any(axis=-1).sum()),
-            "pixels": n, "edge_pixels": int((~off).sum()), "rmse": float(np.sqrt(np.mean(d * d)))}
+            "pixels": n, "edge_pixels": int((~off).sum()), "rmse": float(np.sqrt(np.mean(d * d))),
+            "max_diff": float(np.abs(d)[off & ~hole].max(initial=0))}
 
 
 def bad(c):
-    return c["acne"] + c["leak"] + c["hole"] + c["speck"] + c["nonfinite"]
+    """Failing pixels, and the edge pixels beyond MAX_EDGE_SHARE of the image."""
+    excess = max(0, c["edge_pixels"] - int(MAX_EDGE_SHARE * c["pixels"]))
+    return c["acne"] + c["leak"] + c["hole"] + c["speck"] + c["nonfinite"] + excess
 
 
 # ---------------------------------------------------------------------------

@@ -76,8 +76,9 @@ def report(res):
          "`PYTHONPATH=python .venv/bin/python bench/stability/stability.py` (or `bench/run_all.sh`). "
          "The fast cases are tests: `tests/test_stability.py`.",
          "",
-         "Counts are pixels. A failure is a pixel far from the trusted image (0.1 of linear radiance, "
-         "26 levels of 8 bits: a pixel thrown wholly into or out of shadow, or off the object): "
+         f"Counts are pixels. A failure is a pixel far from the trusted image ({C.TOL:g} of linear radiance, "
+         f"{C.TOL * 255:.3g} levels of 8 bits; a pixel thrown wholly into or out of shadow, or off the object, "
+         "is far beyond that): "
          "**acne** darker (false self-shadowing), **leak** brighter (light reaching a shadowed point), "
          "**hole** background where a surface belongs, **speck** isolated black pixels (acne dots, and "
          "NaN samples, which the kernel writes as 0). The trusted image is rt in double precision at "
@@ -128,8 +129,9 @@ def report(res):
           "and rt's offset, relative to the magnitudes, grows with it (about 3e-5 x |p|: 0.3 units at "
           "1e4, 15% of the object), so contact shadows leak; a smaller offset would bring acne back. "
           "Pixels on an edge of the trusted image (a silhouette or shadow boundary within the 3x3 "
-          "neighbourhood) are not counted: a last-ulp move of the geometry shifts such a boundary "
-          "across a pixel centre; the rmse column includes them.",
+          f"neighbourhood: a span over {C.EDGE_SPAN:g}) are not counted: a last-ulp move of the geometry "
+          "shifts such a boundary across a pixel centre; the rmse column includes them. They are at most "
+          f"{C.MAX_EDGE_SHARE:.0%} of an image: edge pixels beyond that count as failures.",
           ""]
     rows = []
     for p in C.PRIMS:
