@@ -6,8 +6,8 @@
 #   2. builds rt (./setup.sh --no-render first when .venv or a compiler is
 #      missing: Debian packages and the pinned Python packages);
 #   3. runs the pytest suite's kernel tests on that device (RT_CL_DEVICE);
-#   4. measures, for each benchmark scene, the camera-ray rate (rays of
-#      rtcl.renderer.cast, camera rays only, over the median time of the
+#   4. measures, for each scene of bench/suite_scenes.py, the camera-ray
+#      rate (rays of rtcl.renderer.cast, camera rays only, over the median time of the
 #      launches and their read-back: render only) and the full render with the
 #      rt binary (warm kernel cache): whole process (wall time of rt, parse,
 #      build and write included) and render only (the kernel launches, as
@@ -129,25 +129,20 @@ cat >"$tmp/bench.py" <<'EOF'
 import json, os, re, statistics, subprocess, sys, tempfile, time
 sys.path.insert(0, os.path.join(os.environ["ROOT"], "bench"))
 sys.path.insert(0, os.path.join(os.environ["ROOT"], "python"))
-import scenes as B
-import gen_scenes
+import suite_scenes
 
 env = os.environ
 W, H, runs, tiny = int(env["W"]), int(env["H"]), int(env["RUNS"]), env["TINY"] == "1"
 deadline = time.time() + float(env["LEFT"])
 rt, device = env["RT"], env["DEVICE"]
 tmp = tempfile.mkdtemp()
-# the benchmark scenes (bench/scenes.py) at this size, and 100k spheres and
-# 100k triangles (bench/gen_scenes.py) for scenes of many primitives
-todo = [(n, str(p), [o for o in opts[3:]]) for n, p, opts in B.available()]
-n = 1000 if tiny else 100000
-for kind in ("spheres", "soup"):
-    p = os.path.join(tmp, f"{kind}.ray")
-    sys.argv = ["gen_scenes.py", kind, str(n), p]
-    gen_scenes.main()
-    todo.append((f"{kind}-{n // 1000}k", p, []))
+# the realistic-scene suite (bench/suite_scenes.py: five scenes of 300 to
+# 100k primitives with shadows and reflection or refraction), its depths, at
+# this size; --tiny: the two smallest
+suite_scenes.write_all(tmp)
+todo = [(n, os.path.join(tmp, f"{n}.ray"), list(opts[3:])) for n, opts in suite_scenes.SUITE.items()]
 if tiny:
-    todo = [todo[0], todo[-2]]
+    todo = [t for t in todo if t[0] in ("showcase", "spheres2k")]
 RENDER = re.compile(r"stats: render ([\d.]+) s")
 
 
