@@ -22,9 +22,10 @@
 #   bench/gpu.sh --tiny              16 x 12 images, one run, two scenes, one
 #                                    test (a check on Oclgrind: OCL_ICD_VENDORS=DIR
 #                                    holding oclgrind.icd; Oclgrind 21.10 cannot
-#                                    create rt_cast, "undefined external function
-#                                    llvm.assume", so the camera-ray figure is an
-#                                    error there, the rest is measured)
+#                                    create the showcase's rt_cast, "undefined
+#                                    external function llvm.assume", so that
+#                                    camera-ray figure is an error there, the
+#                                    rest is measured)
 # Options: --size W H (default 1280 960), --runs N (3), --out FILE,
 # --tests "PYTEST ARGS" (default: the kernel test files), --no-tests.
 # Exit status: 0 when every step ran and the tests passed; 1 otherwise
