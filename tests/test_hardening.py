@@ -182,10 +182,11 @@ def test_include_bomb_stops_at_the_file_limit(tmp_path):
 
 
 def test_endless_scene_file_is_an_error(tmp_path):
-    """/dev/zero as the scene: read up to 1 GiB, then a clear error (not all of memory)."""
+    """/dev/zero as the scene: refused before anything is read (not a regular file), a clear error."""
     r = run_rt("-I", "-Q", "-s", "/dev/zero", "-d", tmp_path / "o.png", timeout=300)  # a hang guard only
     assert r.returncode == 2
-    assert "cannot open scene file '/dev/zero': File too large" in r.stderr
+    assert "cannot open scene file '/dev/zero'" in r.stderr and "only regular files" in r.stderr, r.stderr
+    assert not (tmp_path / "o.png").exists()
 
 
 @pytest.mark.parametrize("empty", [False, True])
@@ -350,8 +351,10 @@ def _start_slow(tmp_path, dest, *extra, min_pct=0):
     scene = write(tmp_path / "scene" / "slow.ray", SLOW)
     # warm the kernel cache so the render starts at once
     run_rt("-I", "-Q", "-s", scene, "-d", tmp_path / "scene" / "warm.pfm", "-z", 2, 2, *INTERRUPT_ARGS[3:])
+    # SIGINT as an interactive shell leaves it: a background job (CI, `cmd &`) has it ignored, which rt keeps
     p = subprocess.Popen([str(RT), "-I", "-s", str(scene), "-d", str(dest), *map(str, INTERRUPT_ARGS), *extra],
-                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env())
+                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env(),
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     lines = []
     for raw in p.stderr:  # not a tty: a progress line per 10%
         line = raw.decode(errors="replace")
