@@ -298,7 +298,7 @@ def stability_section():
 
 
 def gpu_section():
-    L = ["## 9. On a GPU (`bench/gpu.sh`)", ""]
+    L = ["## 10. On a GPU (`bench/gpu.sh`)", ""]
     d = load(R / "gpu.json")
     rows = [r for r in (d or {}).get("rows", []) if "camera" in r and "full_render_s" in r]
     if not d or "[GPU" not in d.get("device_line", "") or d.get("size", [0])[0] < 256 or not rows:
