@@ -8,6 +8,8 @@
 #include <string.h>
 #include <unistd.h>
 
+size_t rt_options_size(void) { return sizeof(rt_options); }
+
 void rt_options_default(rt_options *o)
 {
     memset(o, 0, sizeof *o);

@@ -60,6 +60,9 @@ typedef struct rt_options {
 
 void rt_options_default(rt_options *o);
 
+/* sizeof(rt_options), for callers that hold one as opaque bytes (Python). */
+size_t rt_options_size(void);
+
 /* Parses argv[0..argc) (argv[0] is the first option, not the program name).
  * Returns 0, or 2 with a message in err (usage error). `-I` / `--noninteractive`
  * count only as the first argument, as in the original. Checks value ranges

@@ -36,18 +36,42 @@ typedef struct rt_render_stats {
     double error_mean, error_max, samples_mean;
     int samples_max;
     int accel_prims; /* primitives the structure is built over (leaf refs / this: the duplication) */
+    /* the session's scene parses and program builds so far, this render's included */
+    int scene_loads, program_builds;
 } rt_render_stats;
 
 /* Called after each launch: pixels finished (whole tiles; in launch order,
  * row-major with rt_session_set_row_order) of total, elapsed seconds, rays so far. */
 typedef void (*rt_progress_fn)(void *user, long done, long total, double elapsed, double rays);
 
-/* Parses the options (argv without the program name), loads and links the
- * scene, packs it and builds the acceleration structure. No OpenCL yet.
- * Returns 0, or 2 (usage or scene error) with the session holding the
+/* Where a scene comes from: a file (path), or text of len bytes whose
+ * relative includes and maps resolve in base_dir (NULL: the current
+ * directory); its messages name "BASE_DIR/<string>". */
+typedef struct rt_source {
+    const char *path;
+    const char *text;
+    size_t len;
+    const char *base_dir;
+} rt_source;
+
+/* Loads and links the scene (src, or opts->source when src is NULL), packs
+ * it and builds the acceleration structure; the options are copied. No
+ * OpenCL yet. Returns 0, or 2 (scene error) with the session holding the
  * diagnostics when *out is non-NULL, or a message in err. */
-int rt_session_open(rt_session **out, int argc, const char *const *argv, char *err, size_t errlen);
+int rt_session_open(rt_session **out, const rt_options *opts, const rt_source *src, char *err, size_t errlen);
 void rt_session_close(rt_session *s);
+
+/* Replaces the render options (size, depth, jitter, ...) keeping the parsed
+ * scene, and the hierarchy unless --light-radius or the --accel / --octree
+ * options changed; the program is rebuilt at the next render only if the
+ * kernel defines changed, the device reopened only if --device did. The
+ * camera set by rt_session_set_camera stays. Returns 0, or 2 with a message. */
+int rt_session_set_options(rt_session *s, const rt_options *opts, char *err, size_t errlen);
+
+/* Every file the scene read: the scene file (not a text source), its
+ * includes and the maps that loaded, as the parser opened them. */
+int rt_session_nfiles(const rt_session *s);
+const char *rt_session_file(const rt_session *s, int i);
 
 const rt_options *rt_session_options(const rt_session *s);
 int rt_session_ndiag(const rt_session *s);
@@ -93,10 +117,6 @@ void rt_session_adaptive(const rt_session *s, double *target_error, int *round, 
 /* rt_pixel_error (host/cl/launch.h): a pixel's error from its moments. */
 double rt_pixel_error(const int64_t *moments, long n);
 
-/* Renders and writes the destination (-d); convenience for Python. Returns 2,
- * writing nothing, when `path` names a file the scene read. */
-int rt_session_render_to_file(rt_session *s, const char *path, char *err, size_t errlen);
-
 void rt_session_image_size(const rt_session *s, int *w, int *h);
 
 /* Camera samples per pixel: max(1,j) * max(1,f) (f only with #focal_blur). */
@@ -130,7 +150,11 @@ long rt_launch_pixel(long q, long width, long height, long stride);
  * indices (the kernel's RT_PACKET: first / packet is row 0). */
 long rt_stats_rows(long first, long n, int packet);
 
-/* Replaces the scene's camera (interactive mode): eye, viewing direction, up
+/* The camera renders use (the scene's, or the one set): eye, direction, up
+ * as given and the half-height angle in degrees. */
+void rt_session_camera(const rt_session *s, double eye[3], double dir[3], double up[3], double *half_angle);
+
+/* Replaces the scene's camera (interactive mode, Python): eye, viewing direction, up
  * and half-height angle in degrees, made orthonormal as the parser does for
  * #camera. Returns 0, or -1 if dir or up is zero or they are parallel. */
 int rt_session_set_camera(rt_session *s, const double eye[3], const double dir[3], const double up[3],

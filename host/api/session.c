@@ -3,7 +3,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "accel/accel.h"
 #include "api/rt.h"
@@ -13,11 +12,12 @@
 #include "pack/features.h"
 #include "pack/pack.h"
 #include "scene/scene.h"
+#include "util/basis.h"
+#include "util/clock.h"
 
 struct rt_session {
-    char **argv;
-    int argc;
-    rt_options opts;
+    rt_options opts; /* its strings are the session's own copies */
+    char *source, *dest, *device;
     rt_diag diag;
     rt_scene *scene;
     rt_packed packed;
@@ -31,14 +31,17 @@ struct rt_session {
     double parse_seconds; /* load + pack */
     char accel_reason[256]; /* --accel auto: why this kind (empty: chosen by name) */
     char precision_reason[256]; /* --precision auto: what and why (empty: chosen by name) */
+    rt_options req; /* the options as given: opts has --accel and --precision auto resolved */
+    /* the device and the program, kept across renders: opened at the first
+     * render, the program rebuilt only when its defines change */
+    rt_cl cl;
+    int cl_open;
+    rt_cl_program prog;
+    char *prog_defines; /* what prog was built from; NULL: none built */
+    int scene_loads, program_builds;
 };
 
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
+static double now(void) { return rt_now(); }
 
 /* An image written over a file the scene read would destroy an input: the
  * destination (if it exists) is compared by device and inode with each. */
@@ -117,45 +120,40 @@ static int choose_precision(rt_session *s)
     return rebase;
 }
 
-int rt_session_open(rt_session **out, int argc, const char *const *argv, char *err, size_t errlen)
+static char *dup_or_null(const char *t) { return t ? strdup(t) : NULL; }
+
+/* Copies o into the session, with its own copies of the strings. */
+static int take_options(rt_session *s, const rt_options *o)
 {
-    *out = NULL;
-    err[0] = 0;
-    rt_session *s = calloc(1, sizeof *s);
-    if (!s) {
-        snprintf(err, errlen, "out of memory");
-        return 2;
+    char *src = dup_or_null(o->source), *dest = dup_or_null(o->dest), *dev = dup_or_null(o->device);
+    if ((o->source && !src) || (o->dest && !dest) || (o->device && !dev)) {
+        free(src), free(dest), free(dev);
+        return -1;
     }
-    rt_diag_init(&s->diag);
-    s->argv = calloc((size_t)argc + 1, sizeof *s->argv);
-    for (int i = 0; i < argc && s->argv; i++) s->argv[i] = strdup(argv[i]);
-    s->argc = argc;
-    rt_options_default(&s->opts);
-    if (!s->argv || rt_options_parse(&s->opts, argc, (const char *const *)s->argv, err, errlen)) {
-        rt_session_close(s);
-        return 2;
-    }
-    if (!s->opts.source) {
-        snprintf(err, errlen, "no scene given (-s SOURCE)");
-        rt_session_close(s);
-        return 2;
-    }
-    *out = s;
+    free(s->source), free(s->dest), free(s->device);
+    s->opts = *o;
+    s->opts.source = s->source = src;
+    s->opts.dest = s->dest = dest;
+    s->opts.device = s->device = dev;
     if (s->opts.target_error > 0 && s->opts.jitter == 0) s->opts.jitter = RT_ADAPTIVE_DEFAULT_CAP;
-    double t_load = now();
-    rt_load_opts lo = {.max_include_depth = 32,
-                       .max_texels = (unsigned long long)s->opts.max_texels,
-                       .max_scene_texels = (unsigned long long)s->opts.max_scene_texels,
-                       .max_memory = rt_memory_budget(&s->opts)};
-    if (rt_scene_load(s->opts.source, &lo, &s->diag, &s->scene)) return 2;
-    char why[2400];
-    const char *outs[3] = {s->opts.dest, s->opts.error_image, s->opts.sample_image};
-    for (int i = 0; i < 3; i++)
-        if (dest_is_input(s, outs[i], why, sizeof why)) {
-            rt_diag_error(&s->diag, NULL, 0, 0, "%s", why);
-            return 2;
-        }
-    rt_pack_opts po = {.light_radius = s->opts.light_radius, .max_memory = lo.max_memory};
+    s->req = s->opts;
+    return 0;
+}
+
+/* Packs the loaded scene and builds its hierarchy (again, when options
+ * that shape them changed). */
+static int pack_and_build(rt_session *s)
+{
+    double t = now();
+    rt_packed_free(&s->packed);
+    rt_accel_free(&s->accel);
+    free(s->refs);
+    s->refs = NULL;
+    memset(&s->packed, 0, sizeof s->packed);
+    memset(&s->accel, 0, sizeof s->accel);
+    s->opts.accel = s->req.accel, s->opts.double_precision = s->req.double_precision;
+    s->accel_reason[0] = s->precision_reason[0] = 0;
+    rt_pack_opts po = {.light_radius = s->opts.light_radius, .max_memory = rt_memory_budget(&s->opts)};
     if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
     if (s->opts.double_precision == RT_PRECISION_AUTO) {
         int rebase = choose_precision(s);
@@ -166,7 +164,7 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
             if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
         }
     }
-    s->parse_seconds = now() - t_load;
+    s->parse_seconds += now() - t;
     if (s->opts.accel == RT_ACCEL_AUTO) {
         /* rays: camera samples, and a shadow ray per light per sample for a start */
         double rays = (double)s->opts.width * s->opts.height * (s->opts.jitter > 1 ? s->opts.jitter : 1) *
@@ -186,7 +184,12 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
         rt_diag_error(&s->diag, NULL, 0, 0, "out of memory building the acceleration structure");
         return 2;
     }
-    rt_warn_unrendered(&s->packed, s->scene, &s->opts, &s->diag);
+    return 0;
+}
+
+/* The kernel's defines and the frame, from the scene, the hierarchy and the options. */
+static int configure(rt_session *s)
+{
     if (rt_kernel_defines(&s->packed, s->scene, &s->opts, s->accel.stack_depth, s->defines, sizeof s->defines)) {
         rt_diag_error(&s->diag, NULL, 0, 0, "kernel defines too long");
         return 2;
@@ -196,26 +199,115 @@ int rt_session_open(rt_session **out, int argc, const char *const *argv, char *e
     return 0;
 }
 
+int rt_session_open(rt_session **out, const rt_options *opts, const rt_source *src, char *err, size_t errlen)
+{
+    *out = NULL;
+    err[0] = 0;
+    rt_session *s = calloc(1, sizeof *s);
+    if (!s || take_options(s, opts)) {
+        free(s);
+        snprintf(err, errlen, "out of memory");
+        return 2;
+    }
+    rt_diag_init(&s->diag);
+    rt_source from_options = {.path = s->opts.source};
+    if (!src) src = &from_options;
+    if (!src->path && !src->text) {
+        snprintf(err, errlen, "no scene given (-s SOURCE)");
+        rt_session_close(s);
+        return 2;
+    }
+    *out = s;
+    double t_load = now();
+    rt_load_opts lo = {.max_include_depth = 32,
+                       .max_texels = (unsigned long long)s->opts.max_texels,
+                       .max_scene_texels = (unsigned long long)s->opts.max_scene_texels,
+                       .max_memory = rt_memory_budget(&s->opts)};
+    if (src->path) {
+        if (rt_scene_load(src->path, &lo, &s->diag, &s->scene)) return 2;
+    } else {
+        /* the text's relative includes and maps resolve in base_dir */
+        char name[RT_PATH_MAX + 16];
+        const char *dir = src->base_dir && src->base_dir[0] ? src->base_dir : NULL;
+        snprintf(name, sizeof name, "%s%s<string>", dir ? dir : "", dir && dir[strlen(dir) - 1] != '/' ? "/" : "");
+        if (rt_scene_load_string(src->text, src->len, name, &lo, &s->diag, &s->scene)) return 2;
+    }
+    s->scene_loads++;
+    s->parse_seconds = now() - t_load;
+    char why[2400];
+    const char *outs[3] = {s->opts.dest, s->opts.error_image, s->opts.sample_image};
+    for (int i = 0; i < 3; i++)
+        if (dest_is_input(s, outs[i], why, sizeof why)) {
+            rt_diag_error(&s->diag, NULL, 0, 0, "%s", why);
+            return 2;
+        }
+    if (pack_and_build(s)) return 2;
+    rt_warn_unrendered(&s->packed, s->scene, &s->opts, &s->diag);
+    return configure(s);
+}
+
+/* Drops the program and the device (the next render opens them again). */
+static void release_device(rt_session *s)
+{
+    if (s->prog_defines) rt_cl_program_release(&s->prog);
+    free(s->prog_defines);
+    s->prog_defines = NULL;
+    if (s->cl_open) rt_cl_close(&s->cl);
+    s->cl_open = 0;
+}
+
+int rt_session_set_options(rt_session *s, const rt_options *o, char *err, size_t errlen)
+{
+    err[0] = 0;
+    rt_options old = s->req;
+    int same_device = (!old.device && !o->device) || (old.device && o->device && strcmp(old.device, o->device) == 0);
+    int repack = old.light_radius != o->light_radius || old.accel != o->accel ||
+                 old.double_precision != o->double_precision || old.octree_depth != o->octree_depth ||
+                 old.octree_leaf != o->octree_leaf;
+    const char *outs[3] = {o->dest, o->error_image, o->sample_image};
+    for (int i = 0; i < 3; i++)
+        if (dest_is_input(s, outs[i], err, errlen)) return 2;
+    rt_accel kind = s->opts.accel;
+    int precision = s->opts.double_precision;
+    if (take_options(s, o)) {
+        snprintf(err, errlen, "out of memory");
+        return 2;
+    }
+    if (!repack) s->opts.accel = kind, s->opts.double_precision = precision; /* as resolved for this scene */
+    if (!same_device) release_device(s);
+    int nerr = s->diag.nerrors;
+    if ((repack && pack_and_build(s)) || configure(s)) {
+        snprintf(err, errlen, "%s", s->diag.nerrors > nerr ? s->diag.msgs[s->diag.nmsgs - 1] : "cannot apply the options");
+        return 2;
+    }
+    return 0;
+}
+
 void rt_session_close(rt_session *s)
 {
     if (!s) return;
+    release_device(s);
     if (s->scene) rt_scene_free(s->scene);
     rt_packed_free(&s->packed);
     rt_accel_free(&s->accel);
     free(s->refs);
     rt_diag_free(&s->diag);
-    if (s->argv)
-        for (int i = 0; i < s->argc; i++) free(s->argv[i]);
-    free(s->argv);
+    free(s->source), free(s->dest), free(s->device);
     free(s);
 }
 
+int rt_session_nfiles(const rt_session *s) { return s->scene ? s->scene->ninputs : 0; }
+const char *rt_session_file(const rt_session *s, int i)
+{
+    return s->scene && i >= 0 && i < s->scene->ninputs ? s->scene->inputs[i].path : NULL;
+}
+
 const rt_options *rt_session_options(const rt_session *s) { return &s->opts; }
+const char *rt_session_accel_reason(const rt_session *s) { return s->accel_reason; }
+const char *rt_session_precision_reason(const rt_session *s) { return s->precision_reason; }
 int rt_session_ndiag(const rt_session *s) { return s->diag.nmsgs; }
 const char *rt_session_diag(const rt_session *s, int i) { return i >= 0 && i < s->diag.nmsgs ? s->diag.msgs[i] : NULL; }
 const char *rt_session_defines(const rt_session *s) { return s->defines; }
-const char *rt_session_accel_reason(const rt_session *s) { return s->accel_reason; }
-const char *rt_session_precision_reason(const rt_session *s) { return s->precision_reason; }
 const char *rt_session_build_options(const rt_session *s) { return s->build_options; }
 const char *rt_session_kernel_dir(void) { return rt_kernel_dir(); }
 void rt_session_set_tile(rt_session *s, int pixels) { s->tile = pixels; }
@@ -288,6 +380,29 @@ void rt_session_adaptive(const rt_session *s, double *target_error, int *round, 
     *min_rounds = RT_ADAPTIVE_MIN_ROUNDS;
 }
 
+/* The session's program for these defines: the one built before when they
+ * are the same, else built now (*built = 1). */
+static int session_program(rt_session *s, const char *defines, int *built, char *err, size_t errlen)
+{
+    if (s->prog_defines && strcmp(s->prog_defines, defines) == 0) return 0;
+    char *key = strdup(defines);
+    if (!key) {
+        snprintf(err, errlen, "out of memory");
+        return 1;
+    }
+    if (s->prog_defines) rt_cl_program_release(&s->prog);
+    free(s->prog_defines);
+    s->prog_defines = NULL;
+    if (rt_cl_build(&s->cl, defines, &s->prog, err, errlen)) {
+        free(key);
+        return 1;
+    }
+    s->prog_defines = key;
+    s->program_builds++;
+    *built = 1;
+    return 0;
+}
+
 int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *user, volatile sig_atomic_t *stop,
                       rt_render_stats *stats, char *err, size_t errlen)
 {
@@ -309,19 +424,22 @@ int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *s
     stats->accel_bytes = (double)(sizeof(rt_node) * (size_t)s->accel.nnodes + sizeof(rt_ref) * (size_t)s->accel.nleaf_prims);
     stats->accel_build_seconds = s->accel.build_seconds;
     stats->parse_seconds = s->parse_seconds;
-    rt_cl cl;
-    if (rt_cl_open(&cl, s->opts.device, err, errlen)) return 1;
-    rt_cl_program prog;
+    if (!s->cl_open) {
+        if (rt_cl_open(&s->cl, s->opts.device, err, errlen)) return 1;
+        s->cl_open = 1;
+    }
+    rt_cl cl = s->cl;
     /* camera-ray packets (host/pack/features.c) are for CPU devices: on a GPU
      * the lanes of a work-group already run rays side by side */
     char defines[sizeof s->defines + 32];
     snprintf(defines, sizeof defines, "%s%s", s->defines, cl.is_cpu ? "" : " -DRT_PACKET_OFF");
-    if (rt_cl_build(&cl, defines, &prog, err, errlen)) {
-        rt_cl_close(&cl);
-        return 1;
-    }
-    stats->build_seconds = prog.build_seconds;
+    int built = 0;
+    if (session_program(s, defines, &built, err, errlen)) return 1;
+    rt_cl_program prog = s->prog;
+    stats->build_seconds = built ? prog.build_seconds : 0;
     stats->build_cached = prog.cached;
+    stats->scene_loads = s->scene_loads;
+    stats->program_builds = s->program_builds;
     int packet = packet_of(defines);
     if (strstr(defines, "RT_PACKET_OFF")) packet = 1;
 
@@ -369,23 +487,7 @@ int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *s
     stats->error_max = ls.error_max;
     stats->samples_mean = ls.samples_mean;
     stats->samples_max = ls.samples_max;
-    rt_cl_program_release(&prog);
-    rt_cl_close(&cl);
-    return r;
-}
-
-int rt_session_render_to_file(rt_session *s, const char *path, char *err, size_t errlen)
-{
-    if (dest_is_input(s, path, err, errlen)) return 2;
-    size_t n = (size_t)s->opts.width * (size_t)s->opts.height * 3;
-    float *rgb = malloc(sizeof(float) * n);
-    if (!rgb) {
-        snprintf(err, errlen, "out of memory for a %d x %d image", s->opts.width, s->opts.height);
-        return 1;
-    }
-    int r = rt_session_render(s, rgb, NULL, NULL, NULL, NULL, err, errlen);
-    if (!r && rt_image_write(path, s->opts.width, s->opts.height, rgb, err, errlen)) r = 1;
-    free(rgb);
+    if (r) release_device(s); /* a failed launch may leave the queue unusable: the next render starts afresh */
     return r;
 }
 
@@ -395,10 +497,10 @@ void rt_session_image_size(const rt_session *s, int *w, int *h)
     *h = s->opts.height;
 }
 
-/* Interactive mode (host/view): render from a camera other than the file's.
- * The frame is made orthonormal exactly as the parser does it for #camera
- * (parser.c parse_camera), so a scene saved with this camera renders the
- * same pixels. Returns 0, or -1 for a zero or degenerate camera. */
+/* Render from a camera other than the file's (the view, Python): the frame
+ * is rt_camera_basis's, as the parser's for #camera, so a scene saved with
+ * this camera renders the same pixels. Returns 0, or -1 for a zero or
+ * degenerate camera. */
 int rt_session_set_camera(rt_session *s, const double eye[3], const double dir[3], const double up[3],
                           double half_angle)
 {
@@ -408,20 +510,19 @@ int rt_session_set_camera(rt_session *s, const double eye[3], const double dir[3
     memcpy(c.dir, dir, sizeof c.dir);
     memcpy(c.up, up, sizeof c.up);
     c.half_angle = half_angle;
-    double n = sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
-    double m = sqrt(up[0] * up[0] + up[1] * up[1] + up[2] * up[2]);
-    if (!(n > 0) || !isfinite(n) || !(m > 0) || !isfinite(m)) return -1;
-    double u[3];
-    for (int i = 0; i < 3; i++) c.fdir[i] = dir[i] / n, u[i] = up[i] / m;
-    double r[3] = {c.fdir[1] * u[2] - c.fdir[2] * u[1], c.fdir[2] * u[0] - c.fdir[0] * u[2],
-                   c.fdir[0] * u[1] - c.fdir[1] * u[0]};
-    double rn = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
-    if (!(rn > 1e-6)) return -1;
-    for (int i = 0; i < 3; i++) c.fright[i] = r[i] / rn;
-    double v[3] = {c.fright[1] * c.fdir[2] - c.fright[2] * c.fdir[1], c.fright[2] * c.fdir[0] - c.fright[0] * c.fdir[2],
-                   c.fright[0] * c.fdir[1] - c.fright[1] * c.fdir[0]};
-    memcpy(c.fup, v, sizeof c.fup);
+    if (rt_camera_basis(dir, up, c.fdir, c.fright, c.fup) != RT_BASIS_OK) return -1;
     s->scene->camera = c;
     rt_make_frame(s->scene, &s->packed, &s->opts, s->accel.nnodes, &s->frame);
     return 0;
 }
+
+void rt_session_camera(const rt_session *s, double eye[3], double dir[3], double up[3], double *half_angle)
+{
+    const rt_camera *c = &s->scene->camera;
+    memcpy(eye, c->eye, sizeof c->eye);
+    memcpy(dir, c->dir, sizeof c->dir);
+    memcpy(up, c->up, sizeof c->up);
+    *half_angle = c->half_angle;
+}
+
+size_t rt_render_stats_size(void) { return sizeof(rt_render_stats); }

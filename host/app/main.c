@@ -13,7 +13,7 @@
 #include "image/image.h"
 
 #ifdef RT_HAVE_VIEW
-int rt_view_main(const rt_options *opts, int argc, const char *const *argv);
+int rt_view_main(const rt_options *opts);
 #endif
 
 static volatile sig_atomic_t g_stop = 0;
@@ -139,7 +139,7 @@ int main(int argc, char **argv)
     if (o.list_devices) return rt_cl_list_devices(stdout) ? 1 : 0;
     if (o.interactive) {
 #ifdef RT_HAVE_VIEW
-        return rt_view_main(&o, nargs, args);
+        return rt_view_main(&o);
 #else
         fprintf(stderr, "rt: error: interactive mode is not built yet; use rt -I -s SCENE -d IMAGE\n");
         return 2;
@@ -157,7 +157,7 @@ int main(int argc, char **argv)
         }
 
     rt_session *s = NULL;
-    int r = rt_session_open(&s, nargs, args, err, sizeof err);
+    int r = rt_session_open(&s, &o, NULL, err, sizeof err);
     if (s)
         for (int i = 0; i < rt_session_ndiag(s); i++) fprintf(stderr, "%s\n", rt_session_diag(s, i));
     else if (r)

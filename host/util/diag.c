@@ -74,13 +74,3 @@ void rt_diag_warn_unique(rt_diag *d, const char *file, int line, int col, const 
         }
     d->nwarnings++;
 }
-
-void rt_diag_warn_once(rt_diag *d, const char *fmt, ...)
-{
-    char text[2048];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(text, sizeof text, fmt, ap);
-    va_end(ap);
-    rt_diag_warn_unique(d, NULL, 0, 0, "%s", text);
-}

@@ -27,7 +27,5 @@ void rt_diag_error(rt_diag *d, const char *file, int line, int col, const char *
 /* a warning that is not added again if the same message exists */
 void rt_diag_warn_unique(rt_diag *d, const char *file, int line, int col, const char *fmt, ...)
     __attribute__((format(printf, 5, 6)));
-/* warn only once per exact text (for "feature parsed but not yet rendered") */
-void rt_diag_warn_once(rt_diag *d, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 
 #endif

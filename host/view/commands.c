@@ -169,97 +169,40 @@ int view_save_rayfile(rt_view *v, const char *path)
     return 0;
 }
 
-/* ---- the render's command line: the user's, with the current settings ---- */
-
-static int arity(const char *a)
-{
-    static const char *const one[] = {"-s", "--source", "-d", "--dest", "-r", "--depth", "-c", "--contribution",
-                                      "-j", "--jitter", "-h", "--shadow-rays", "-f", "--blur-rays", "-e",
-                                      "--fisheye", "--light-radius", "--seed", "--device", "--sampler", "--accel",
-                                      "--octree-depth", "--octree-leaf", "--kernel", "--precision"};
-    if (strcmp(a, "-z") == 0 || strcmp(a, "--size") == 0) return 2;
-    for (size_t i = 0; i < sizeof one / sizeof one[0]; i++)
-        if (strcmp(a, one[i]) == 0) return 1;
-    return 0;
-}
-
-static int push(char ***argv, int *argc, const char *s)
-{
-    char **a = realloc(*argv, sizeof *a * (size_t)(*argc + 2));
-    if (!a) return -1;
-    *argv = a;
-    a[*argc] = strdup(s);
-    if (!a[*argc]) return -1;
-    a[++*argc] = NULL;
-    return 0;
-}
-
-static int pushf(char ***argv, int *argc, const char *fmt, double x)
-{
-    char b[64];
-    snprintf(b, sizeof b, fmt, x);
-    return push(argv, argc, b);
-}
-
-/* The command line the window was started with (switches it owns removed),
- * then the current settings: a later option wins, so the render gets exactly
- * what `rt -I` with the same options would. */
-static int render_args(const rt_view *v, char ***out, int *outc)
-{
-    char **argv = NULL;
-    int argc = 0, r = 0;
-    for (int i = 0; i < v->nargs; i++) {
-        const char *a = v->args[i];
-        int k = arity(a);
-        if (k) {
-            for (int j = 0; j <= k && i + j < v->nargs; j++) r |= push(&argv, &argc, v->args[i + j]);
-            i += k;
-            continue;
-        }
-        if (!strcmp(a, "-b") || !strcmp(a, "--bump") || !strcmp(a, "-k") || !strcmp(a, "--color-shadows") ||
-            !strcmp(a, "-p") || !strcmp(a, "--no-progressive"))
-            continue;
-        r |= push(&argv, &argc, a);
-    }
-    const rt_options *o = &v->opts;
-    r |= push(&argv, &argc, "-s") | push(&argv, &argc, v->source);
-    r |= push(&argv, &argc, "-z") | pushf(&argv, &argc, "%.0f", o->width) | pushf(&argv, &argc, "%.0f", o->height);
-    r |= push(&argv, &argc, "-r") | pushf(&argv, &argc, "%.0f", o->depth);
-    r |= push(&argv, &argc, "-c") | pushf(&argv, &argc, "%.17g", o->contribution);
-    r |= push(&argv, &argc, "-j") | pushf(&argv, &argc, "%.0f", o->jitter);
-    r |= push(&argv, &argc, "-h") | pushf(&argv, &argc, "%.0f", o->shadow_rays);
-    r |= push(&argv, &argc, "-f") | pushf(&argv, &argc, "%.0f", o->blur_rays);
-    r |= push(&argv, &argc, "-e") | pushf(&argv, &argc, "%.17g", o->fisheye);
-    r |= push(&argv, &argc, "--light-radius") | pushf(&argv, &argc, "%.17g", o->light_radius);
-    r |= push(&argv, &argc, "--seed") | pushf(&argv, &argc, "%.0f", (double)(int)o->seed);
-    if (o->bump) r |= push(&argv, &argc, "-b");
-    if (o->color_shadows) r |= push(&argv, &argc, "-k");
-    if (r) {
-        for (int i = 0; i < argc; i++) free(argv[i]);
-        free(argv);
-        return -1;
-    }
-    *out = argv;
-    *outc = argc;
-    return 0;
-}
-
+/* Renders on the view's session: opened at the first raytrace of a scene,
+ * then given the current settings and camera, so a raytrace after a camera
+ * move or a changed setting neither parses nor packs the scene again. */
 int view_start_raytrace(rt_view *v)
 {
     if (!v->scene) {
         fprintf(stderr, "no scene loaded (File > Open, key o)\n");
         return -1;
     }
-    char **argv;
-    int argc;
-    if (render_args(v, &argv, &argc)) {
-        fprintf(stderr, "rt: error: out of memory\n");
+    view_cancel_render(v);
+    view_worker_free(&v->worker); /* the session is not in use while it is changed */
+    char err[2048] = "";
+    int rc = 0;
+    if (!v->session) {
+        rc = rt_session_open(&v->session, &v->opts, NULL, err, sizeof err);
+        for (int i = 0; v->session && i < rt_session_ndiag(v->session); i++) {
+            const char *d = rt_session_diag(v->session, i);
+            if (strstr(d, ": error: ")) fprintf(stderr, "%s\n", d); /* warnings were shown when the scene was loaded */
+        }
+        if (rc && !err[0]) snprintf(err, sizeof err, "the scene could not be loaded");
+    } else {
+        rc = rt_session_set_options(v->session, &v->opts, err, sizeof err);
+    }
+    if (!rc && rt_session_set_camera(v->session, v->cam.eye, v->cam.dir, v->cam.up, v->cam.half_angle) != 0) {
+        snprintf(err, sizeof err, "the camera is degenerate (up parallel to the viewing direction)");
+        rc = 2;
+    }
+    if (rc) {
+        fprintf(stderr, "rt: error: %s\n", err);
+        rt_session_close(v->session);
+        v->session = NULL;
         return -1;
     }
-    view_cancel_render(v);
-    if (view_worker_start(&v->worker, argv, argc, &v->cam, v->opts.width, v->opts.height, v->opts.quiet)) {
-        for (int i = 0; i < argc; i++) free(argv[i]);
-        free(argv);
+    if (view_worker_start(&v->worker, v->session, v->opts.width, v->opts.height, v->opts.quiet)) {
         fprintf(stderr, "rt: error: cannot start the render thread\n");
         return -1;
     }

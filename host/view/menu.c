@@ -50,12 +50,6 @@ static const view_menu_item top_items[] = {
     {"Quit", "q", ACT_QUIT, NULL, 0},
 };
 
-const view_menu_item *view_menu_top(int *n)
-{
-    *n = N(top_items);
-    return top_items;
-}
-
 static void layout(view_menu_level *l, const view_menu_item *items, int n)
 {
     int label = 0, key = 0;

@@ -118,7 +118,6 @@ typedef struct view_menu {
     int right_held;
 } view_menu;
 
-const view_menu_item *view_menu_top(int *n);
 void view_menu_open(view_menu *m, double x, double y, int winw, int winh);
 /* Pointer motion: updates hover and opens submenus. */
 void view_menu_motion(view_menu *m, double x, double y, int winw, int winh);
@@ -139,9 +138,7 @@ typedef struct view_worker {
     volatile sig_atomic_t stop;
     int w, h;
     float *rgb;              /* w*h*3, row 0 on top; filled as tiles finish */
-    char **argv;
-    int argc;
-    rt_camera cam;
+    rt_session *session;     /* the view's; only the thread uses it until joined */
     int rc;                  /* 0, or 1/2 with err */
     char err[2048];
     rt_render_stats stats;
@@ -149,8 +146,8 @@ typedef struct view_worker {
     int quiet;
 } view_worker;
 
-/* Starts rendering on a new thread with rt's options argv (no program name). */
-int view_worker_start(view_worker *wk, char **argv, int argc, const rt_camera *cam, int w, int h, int quiet);
+/* Starts rendering the session on a new thread. */
+int view_worker_start(view_worker *wk, rt_session *session, int w, int h, int quiet);
 /* Joins a finished (or stopped) worker; returns its rc. */
 int view_worker_join(view_worker *wk);
 void view_worker_free(view_worker *wk);
@@ -165,9 +162,8 @@ typedef struct rt_view {
     GLFWwindow *win;
     rt_options opts;               /* current render settings; strings are owned copies below */
     char source[RT_PATH_MAX];      /* current scene file, "" = none */
-    const char *const *args;       /* the command line (without the program name) */
-    int nargs;
-    rt_scene *scene;
+    rt_scene *scene;               /* for the preview */
+    rt_session *session;           /* for raytraces: opened at the first, closed when a scene loads */
     rt_camera cam;
     view_toggles toggles;
     view_preview preview;
@@ -193,7 +189,7 @@ typedef struct rt_view {
     int redraw;
 } rt_view;
 
-int rt_view_main(const rt_options *opts, int argc, const char *const *argv);
+int rt_view_main(const rt_options *opts);
 
 /* view_main.c */
 void view_redraw(rt_view *v);

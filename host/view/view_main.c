@@ -43,6 +43,9 @@ int view_load(rt_view *v, const char *path)
     rt_diag_free(&d);
     if (rc) return -1;
     view_cancel_render(v);
+    view_worker_free(&v->worker);
+    rt_session_close(v->session); /* the next raytrace loads the new file */
+    v->session = NULL;
     if (v->scene) rt_scene_free(v->scene);
     v->scene = s;
     if (v->source != path) snprintf(v->source, sizeof v->source, "%s", path);
@@ -329,13 +332,11 @@ static void cb_error(int code, const char *msg) { fprintf(stderr, "rt: GLFW erro
 
 /* ---- main ---- */
 
-int rt_view_main(const rt_options *opts, int argc, const char *const *argv)
+int rt_view_main(const rt_options *opts)
 {
     rt_view *v = calloc(1, sizeof *v);
     if (!v) return 1;
     v->opts = *opts;
-    v->args = argv;
-    v->nargs = argc;
     v->toggles = (view_toggles){.lighting = 1, .transforms = 1, .textures = 1, .transparency = 1, .culling = 0};
     v->progressive = !opts->no_progressive;
     v->drag_button = -1;
@@ -413,6 +414,7 @@ int rt_view_main(const rt_options *opts, int argc, const char *const *argv)
     if (v->exit_code) rc = v->exit_code;
     if (v->worker.started) v->worker.stop = 1;
     view_worker_free(&v->worker);
+    rt_session_close(v->session);
     view_preview_free(&v->preview);
     glfwDestroyWindow(v->win);
     glfwTerminate();

@@ -1,6 +1,6 @@
 /* Raytrace on a worker thread, so the window stays responsive: the thread
- * opens its own librt session from rt's options (the very code path of
- * `rt -I`), puts in the window's camera, and renders; the progress callback
+ * renders the view's session (its settings and camera put in by the main
+ * thread, the very code path of `rt -I`); the progress callback
  * publishes how many pixels (row-major, from the top) are final and wakes the
  * main loop, which draws them over the preview. Setting `stop` ends the
  * render after the current tile. */
@@ -31,45 +31,27 @@ static void *run(void *arg)
 {
     view_worker *wk = arg;
     double t0 = now();
-    rt_session *s = NULL;
-    wk->rc = rt_session_open(&s, wk->argc, (const char *const *)wk->argv, wk->err, sizeof wk->err);
-    if (s)
-        for (int i = 0; i < rt_session_ndiag(s); i++) {
-            const char *d = rt_session_diag(s, i);
-            if (strstr(d, ": error: ")) fprintf(stderr, "%s\n", d); /* warnings were shown when the scene was loaded */
-        }
-    if (wk->rc == 0 && rt_session_set_camera(s, wk->cam.eye, wk->cam.dir, wk->cam.up, wk->cam.half_angle) != 0) {
-        snprintf(wk->err, sizeof wk->err, "the camera is degenerate (up parallel to the viewing direction)");
-        wk->rc = 2;
+    if (!wk->quiet) {
+        char block[2048];
+        rt_options_describe(rt_session_options(wk->session), block, sizeof block);
+        fputs(block, stderr);
     }
-    if (wk->rc == 0) {
-        if (!wk->quiet) {
-            char block[2048];
-            rt_options_describe(rt_session_options(s), block, sizeof block);
-            fputs(block, stderr);
-        }
-        rt_session_set_row_order(s, 1); /* the window draws the finished rows over the preview */
-        wk->rc = rt_session_render(s, wk->rgb, on_progress, wk, &wk->stop, &wk->stats, wk->err, sizeof wk->err);
-    } else if (!wk->err[0] && s) {
-        snprintf(wk->err, sizeof wk->err, "the scene could not be loaded");
-    }
-    rt_session_close(s);
+    rt_session_set_row_order(wk->session, 1); /* the window draws the finished rows over the preview */
+    wk->rc = rt_session_render(wk->session, wk->rgb, on_progress, wk, &wk->stop, &wk->stats, wk->err, sizeof wk->err);
     wk->seconds = now() - t0;
     atomic_store(&wk->finished, 1);
     glfwPostEmptyEvent();
     return NULL;
 }
 
-int view_worker_start(view_worker *wk, char **argv, int argc, const rt_camera *cam, int w, int h, int quiet)
+int view_worker_start(view_worker *wk, rt_session *session, int w, int h, int quiet)
 {
     view_worker_free(wk);
     memset(wk, 0, sizeof *wk);
     wk->rgb = calloc((size_t)w * (size_t)h * 3, sizeof(float));
     if (!wk->rgb) return -1;
     wk->w = w, wk->h = h;
-    wk->argv = argv;
-    wk->argc = argc;
-    wk->cam = *cam;
+    wk->session = session;
     wk->quiet = quiet;
     atomic_init(&wk->finished, 0);
     atomic_init(&wk->done, 0);
@@ -99,9 +81,4 @@ void view_worker_free(view_worker *wk)
     }
     free(wk->rgb);
     wk->rgb = NULL;
-    if (wk->argv)
-        for (int i = 0; i < wk->argc; i++) free(wk->argv[i]);
-    free(wk->argv);
-    wk->argv = NULL;
-    wk->argc = 0;
 }
