@@ -40,6 +40,9 @@ typedef struct rt_render_stats {
     int scene_loads, program_builds;
 } rt_render_stats;
 
+/* sizeof(rt_render_stats), checked by bindings that mirror it (rtcl). */
+size_t rt_render_stats_size(void);
+
 /* Called after each launch: pixels finished (whole tiles; in launch order,
  * row-major with rt_session_set_row_order) of total, elapsed seconds, rays so far. */
 typedef void (*rt_progress_fn)(void *user, long done, long total, double elapsed, double rays);

@@ -169,10 +169,12 @@ def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=No
 def render_full(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
     """(image (H, W, 3) float32, estimated standard error (H, W) float32 or None, samples a pixel
     (H, W) float32 or None, counters): the error and samples need moments (Session.adaptive:
-    --target-error, --error-image or --sample-image), as the rt binary writes them."""
+    --target-error, --error-image or --sample-image), as the rt binary writes them. Without ctx,
+    the session's own pyopencl context (made once)."""
     if ctx is None:
-        ctx = cl.create_some_context(interactive=False)
-    if queue is None:
+        ctx, own_queue = session._cl()  # one context a session, not one a render
+        queue = queue or own_queue
+    elif queue is None:
         queue = cl.CommandQueue(ctx)
     h, w = session.height, session.width
     target, _, _, moments = session.adaptive
