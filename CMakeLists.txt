@@ -78,3 +78,18 @@ install(TARGETS rt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(TARGETS rt_static rt_shared
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}/rt LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/rt)
 install(DIRECTORY kernels/ DESTINATION share/rt/kernels FILES_MATCHING PATTERN "*.cl" PATTERN "*.h")
+
+# rtcl (Python) with librt and the kernels inside the package, so it imports
+# from anywhere: into the wheel under `pip install .` (scikit-build-core sets
+# SKBUILD), else into RT_PYTHON_DIR (add that directory to PYTHONPATH).
+set(RT_PYTHON_DIR ${CMAKE_INSTALL_LIBDIR}/rt/python CACHE PATH "where cmake --install puts the rtcl package")
+if(SKBUILD)
+  set(RT_RTCL_DEST rtcl)
+else()
+  set(RT_RTCL_DEST ${RT_PYTHON_DIR}/rtcl)
+  install(DIRECTORY python/rtcl/ DESTINATION ${RT_RTCL_DEST} COMPONENT python
+    FILES_MATCHING PATTERN "*.py" PATTERN "py.typed" PATTERN "__pycache__" EXCLUDE)
+endif()
+install(TARGETS rt_shared LIBRARY DESTINATION ${RT_RTCL_DEST}/lib COMPONENT python)
+install(DIRECTORY kernels/ DESTINATION ${RT_RTCL_DEST}/kernels COMPONENT python
+  FILES_MATCHING PATTERN "*.cl" PATTERN "*.h")

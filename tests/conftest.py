@@ -44,3 +44,17 @@ def cl_queue(cl_context):
     import pyopencl as cl
 
     return cl.CommandQueue(cl_context)
+
+
+def _full_tier():
+    return os.environ.get("RT_FULL_TESTS", "0") == "1" or os.environ.get("CI", "") == "true"
+
+
+def pytest_collection_modifyitems(config, items):
+    """The fast tier skips tests marked slow; RT_FULL_TESTS=1 or CI=true runs them."""
+    if _full_tier():
+        return
+    skip = pytest.mark.skip(reason="slow: set RT_FULL_TESTS=1 (or CI=true) to run")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)

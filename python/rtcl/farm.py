@@ -32,7 +32,6 @@ another worker (and `retries` re-runs tasks that raised); the result is the
 same bits.
 """
 import contextlib
-import ctypes
 import hashlib
 import math
 import os
@@ -47,7 +46,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from ._lib import lib as _librt
+from .image import image_format_ok, save as _save
 from .renderer import LOCAL_SIZE, _programs, adaptive_mean, build, fix_mean, render_adaptive_sums, render_sums
 from .session import RenderError, SceneError, Session
 
@@ -545,25 +544,9 @@ def map_renders(client, jobs, retries=DEFAULT_RETRIES, progress=None, return_inf
 # ---------------------------------------------------------------------------
 # Writing images (librt's writer: the same bytes as rt)
 
-_librt.rt_image_write.restype = ctypes.c_int
-_librt.rt_image_write.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_char_p,
-                                  ctypes.c_size_t]
-_librt.rt_image_format_from_path.restype = ctypes.c_int
-_librt.rt_image_format_from_path.argtypes = [ctypes.c_char_p]
-
-
-def image_format_ok(path):
-    """Whether librt can write `path` (.bmp .ppm .png .pfm, any case)."""
-    return _librt.rt_image_format_from_path(os.fsencode(path)) >= 0
-
-
 def write_image(path, img):
-    """Writes (H, W, 3) float32 linear radiance as rt does (format by extension; atomic)."""
-    img = np.ascontiguousarray(img, dtype=np.float32)
-    h, w, _ = img.shape
-    err = ctypes.create_string_buffer(1024)
-    if _librt.rt_image_write(os.fsencode(path), w, h, img.ctypes.data, err, len(err)):
-        raise OSError(err.value.decode(errors="replace") or f"cannot write {path}")
+    """Writes (H, W, 3) float32 linear radiance as rt does (rtcl.save: format by extension; atomic)."""
+    _save(path, img)
 
 
 # ---------------------------------------------------------------------------

@@ -94,20 +94,21 @@ REF_SEEDS = (1001, 1002)
 
 
 def parse_sweep(items):
-    """["j=1,4,16", "precision=float,double"] -> {"j": [1, 4, 16], "precision": [...]} (order kept)."""
+    """["j=1,4,16", "precision=float,double"] -> {"j": [1, 4, 16], "precision": [...]} (order kept).
+    Raises ValueError for a malformed item, an unknown key or a bad value."""
     sweep = {}
     for it in items:
         if "=" not in it:
-            raise SystemExit(f"tradeoff: --sweep wants KEY=V1,V2,... (got {it!r})")
+            raise ValueError(f"tradeoff: --sweep wants KEY=V1,V2,... (got {it!r})")
         k, vs = it.split("=", 1)
         k = ALIASES.get(k.strip().lstrip("-"), k.strip().lstrip("-"))
         if k not in KEYS:
-            raise SystemExit(f"tradeoff: unknown sweep key {k!r} (keys: {', '.join(KEYS)})")
+            raise ValueError(f"tradeoff: unknown sweep key {k!r} (keys: {', '.join(KEYS)})")
         conv = KEYS[k][1]
         try:
             sweep[k] = [conv(v) for v in vs.split(",") if v != ""]
         except ValueError as e:
-            raise SystemExit(f"tradeoff: bad value in {it!r}: {e}")
+            raise ValueError(f"tradeoff: bad value in {it!r}: {e}") from e
     return sweep
 
 
@@ -533,7 +534,10 @@ def main(argv=None):
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
 
-    sweep = parse_sweep(a.sweep or ["j=1,4,16", "h=1,4,16"])
+    try:
+        sweep = parse_sweep(a.sweep or ["j=1,4,16", "h=1,4,16"])
+    except ValueError as e:
+        ap.error(str(e))
     base = shlex.split(a.base)
     log = (lambda *x, **k: None) if a.quiet else (lambda m: print(m, file=sys.stderr))
     out = pathlib.Path(a.out)
