@@ -48,7 +48,7 @@ file(GLOB RT_APP_SOURCES CONFIGURE_DEPENDS host/app/*.c)
 add_executable(rt ${RT_APP_SOURCES})
 target_link_libraries(rt PRIVATE rt_static)
 
-# Interactive preview (issue 7): built when GLFW and OpenGL are found.
+# Interactive preview: built when GLFW and OpenGL are found.
 find_package(OpenGL QUIET)
 find_package(PkgConfig QUIET)
 if(PkgConfig_FOUND)

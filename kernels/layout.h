@@ -112,7 +112,7 @@ typedef struct rt_frame {
     rt_f32 focus;        /* #focal_blur */
     rt_f32 aperture;
     rt_f32 fisheye;      /* radians; 0 = off */
-    rt_f32 eps;          /* ray offset scale: RT_EPS_REL * scene extent (see kernels/ray.cl) */
+    rt_f32 eps;          /* ray offset floor: 1e-9 * scene extent (kernels/shade.cl, csg.cl) */
     rt_f32 pad0[2];
     rt_i32 width, height;
     rt_i32 depth;        /* -r */

@@ -1,4 +1,4 @@
-"""rtcl.farm on a LocalCluster of 2 worker processes (issue 10): tiles, sample passes and
+"""rtcl.farm on a LocalCluster of 2 worker processes: tiles, sample passes and
 both give the local render's bits; the scene's files reach workers only through what the
 tasks ship; a worker killed mid-render loses nothing; a scene error is raised once on the
 client before any task is sent. One cluster for the module, tiny images."""

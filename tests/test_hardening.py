@@ -1,4 +1,4 @@
-"""Hardening (issue 9, extensions.md 8.6): the exit codes, each limit with a
+"""Hardening (extensions.md 8.6): the exit codes, each limit with a
 clear error, device faults (no platform, no device, a kernel that does not
 build, CL_OUT_OF_RESOURCES at launch, a scene larger than the device's
 memory), absurd numbers, interrupted renders (SIGINT/SIGTERM, --partial) and

@@ -1,4 +1,4 @@
-"""Camera and light sampling (issue 4) against analytic expectations:
+"""Camera and light sampling against analytic expectations:
 jittered supersampling, soft shadows, depth of field, fisheye, coloured
 shadows and the determinism of the counter-based random numbers
 (extensions.md 1, 6, 7, 8.2, 8.4).

@@ -1,4 +1,4 @@
-"""Interactive mode (issue 7): the GLFW window under Xvfb, driven by the test
+"""Interactive mode: the GLFW window under Xvfb, driven by the test
 hook RT_VIEW_SCRIPT (docs/interactive.md) and, once, by real X events
 (xdotool). Each test starts its own `xvfb-run -a`; without xvfb-run the
 module is skipped."""

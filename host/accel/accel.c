@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include "accel/build.h"
+#include "util/clock.h"
 
 /* Node boxes grow by this fraction of their coordinates' magnitude and of
  * their extent (plus one ulp) before upload. A slab test's float rounding
@@ -25,13 +26,6 @@
  * both, a ray that hits a primitive never misses the boxes that hold it, so
  * every kind finds the same nearest hit as testing every primitive. */
 #define RT_BOX_PAD_REL (1.0 / 262144.0) /* 2^-18 */
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static int build_single_leaf(int n, const rt_bounds *scene, rt_accel_tree *out)
 {
@@ -132,7 +126,7 @@ static int tree_shape(rt_accel_tree *t)
 int rt_accel_build(const rt_bounds *bounds, int n, const rt_bounds *scene, rt_accel kind, int max_depth, int leaf_size,
                    rt_accel_tree *out)
 {
-    double t0 = now();
+    double t0 = rt_now();
     memset(out, 0, sizeof *out);
     if (leaf_size < 1) leaf_size = 1;
     if (max_depth < 0) max_depth = 0;
@@ -154,7 +148,7 @@ int rt_accel_build(const rt_bounds *bounds, int n, const rt_bounds *scene, rt_ac
     }
     pad_boxes(out);
     out->bytes = sizeof(rt_node) * (size_t)out->nnodes + sizeof(int) * (size_t)out->nleaf_prims;
-    out->build_seconds = now() - t0;
+    out->build_seconds = rt_now() - t0;
     return 0;
 }
 

@@ -5,9 +5,15 @@
 
 #include <stddef.h>
 
-#include "api/options.h"
 #include "layout.h"
-#include "pack/pack.h"
+
+/* A primitive's world-space bounds. */
+typedef struct rt_bounds {
+    float lo[3], hi[3];
+} rt_bounds;
+
+/* The hierarchy kinds (--accel; auto: rt_accel_choose picks one). */
+typedef enum rt_accel { RT_ACCEL_NONE = 0, RT_ACCEL_BBOX, RT_ACCEL_OCTREE, RT_ACCEL_AUTO } rt_accel;
 
 typedef struct rt_accel_tree {
     rt_node *nodes;

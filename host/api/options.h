@@ -6,7 +6,8 @@
 
 #include <stddef.h>
 
-typedef enum rt_accel { RT_ACCEL_NONE = 0, RT_ACCEL_BBOX, RT_ACCEL_OCTREE, RT_ACCEL_AUTO } rt_accel;
+#include "accel/accel.h" /* rt_accel */
+
 typedef enum rt_sampler { RT_SAMPLER_RANDOM = 0, RT_SAMPLER_STRATIFIED } rt_sampler;
 
 typedef struct rt_options {

@@ -10,7 +10,10 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "scene/scene.h" /* rt_image */
+typedef struct rt_image {
+    int width, height;
+    float *rgb; /* width*height*3, row 0 = top of the picture, linear 0..1 */
+} rt_image;
 
 typedef enum rt_image_format {
     RT_FMT_UNKNOWN = -1,

@@ -756,7 +756,7 @@ static int pack_lights(const rt_scene *s, const rt_pack_opts *opts, rt_packed *o
 /* What a list of shape items expands to, counted up to just past the
  * limits before anything is allocated: macros that instance one another
  * many times over would otherwise fill memory before the primitive limit
- * is reached or, empty, take forever (issue 9). */
+ * is reached or, empty, take forever. */
 typedef struct expansion {
     double prims, items, max_prims, max_items;
 } expansion;

@@ -12,13 +12,10 @@
 
 #include <stddef.h>
 
+#include "accel/accel.h" /* rt_bounds */
 #include "layout.h"
 #include "scene/scene.h"
 #include "util/diag.h"
-
-typedef struct rt_bounds {
-    float lo[3], hi[3];
-} rt_bounds;
 
 /* Which code the kernel needs (-D defines, see features.c). */
 typedef struct rt_features {

@@ -6,6 +6,7 @@
  * rt_scene_free reclaims everything.
  */
 #include "scene/parser.h"
+#include "util/basis.h"
 
 #include <math.h>
 #include <stdarg.h>
@@ -423,12 +424,6 @@ static int normalize3(double v[3])
     return 0;
 }
 
-static void cross3(const double a[3], const double b[3], double out[3])
-{
-    double r[3] = {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-    memcpy(out, r, sizeof r);
-}
-
 /* ---- top-level settings ---- */
 
 static int parse_color(parser *p, const rt_token *dir, double out[3])
@@ -446,17 +441,14 @@ static int parse_camera(parser *p, const rt_token *dir)
     memcpy(c.dir, v + 3, sizeof c.dir);
     memcpy(c.up, v + 6, sizeof c.up);
     c.half_angle = v[9];
-    memcpy(c.fdir, c.dir, sizeof c.fdir);
-    if (normalize3(c.fdir) != 0) return error_tok(p, dir, "camera viewing direction is zero");
-    double up[3];
-    memcpy(up, c.up, sizeof up);
-    if (normalize3(up) != 0) return error_tok(p, dir, "camera up vector is zero");
-    cross3(c.fdir, up, c.fright);
-    if (!(norm3(c.fright) > 1e-6))
-        return error_tok(p, dir, "camera up vector (%g %g %g) is parallel to the viewing direction",
-                         c.up[0], c.up[1], c.up[2]);
-    normalize3(c.fright);
-    cross3(c.fright, c.fdir, c.fup);
+    switch (rt_camera_basis(c.dir, c.up, c.fdir, c.fright, c.fup)) {
+    case RT_BASIS_DIR_ZERO: return error_tok(p, dir, "camera viewing direction is zero");
+    case RT_BASIS_UP_ZERO: return error_tok(p, dir, "camera up vector is zero");
+    case RT_BASIS_PARALLEL:
+        return error_tok(p, dir, "camera up vector (%g %g %g) is parallel to the viewing direction", c.up[0],
+                         c.up[1], c.up[2]);
+    default: break;
+    }
     if (!(c.half_angle > 0 && c.half_angle < 90))
         warn_at(p, dir->line, dir->col,
                 "camera half-height angle %g is outside (0, 90) degrees: the view is degenerate",

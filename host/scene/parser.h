@@ -1,4 +1,4 @@
-/* Private interface between the scene loader (scene.c), the parser
+/* Private interface between the scene loader (load.c), the model (scene.c), the parser
  * (parser.c) and the linker (link.c). Not part of the public API. */
 #ifndef RT_SCENE_PARSER_H
 #define RT_SCENE_PARSER_H

@@ -10,6 +10,7 @@
 
 #include <stddef.h>
 
+#include "image/image.h" /* rt_image */
 #include "util/diag.h"
 
 #define RT_NAME_MAX 128
@@ -112,11 +113,6 @@ typedef struct rt_light {
     double dropoff;   /* spot: as written */
     double radius;    /* -r, soft-shadow radius; < 0 when not given */
 } rt_light;
-
-typedef struct rt_image {
-    int width, height;
-    float *rgb; /* width*height*3, row 0 = top of the picture, linear 0..1 */
-} rt_image;
 
 typedef struct rt_material {
     rt_loc loc;

@@ -23,6 +23,7 @@
 #include <string.h>
 
 #include "view/view.h"
+#include "util/basis.h"
 
 static void cross(const double a[3], const double b[3], double o[3])
 {
@@ -30,28 +31,14 @@ static void cross(const double a[3], const double b[3], double o[3])
     memcpy(o, r, sizeof r);
 }
 
-static int normalize(double v[3])
-{
-    double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    if (!(n > 0) || !isfinite(n)) return -1;
-    for (int i = 0; i < 3; i++) v[i] /= n;
-    return 0;
-}
-
-/* Same arithmetic as parser.c parse_camera and rt_session_set_camera. */
+/* rt_camera_basis: the parser's and rt_session_set_camera's frame. */
 int view_camera_frame(rt_camera *c)
 {
-    double f[3], u[3], r[3];
-    memcpy(f, c->dir, sizeof f);
-    memcpy(u, c->up, sizeof u);
-    if (normalize(f) || normalize(u)) return -1;
-    cross(f, u, r);
-    double rn = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
-    if (!(rn > 1e-6)) return -1;
-    normalize(r);
+    double f[3], r[3], u[3];
+    if (rt_camera_basis(c->dir, c->up, f, r, u) != RT_BASIS_OK) return -1;
     memcpy(c->fdir, f, sizeof f);
     memcpy(c->fright, r, sizeof r);
-    cross(r, f, c->fup);
+    memcpy(c->fup, u, sizeof u);
     return 0;
 }
 

@@ -34,6 +34,7 @@
 
 #include "image/image.h"
 #include "view/view.h"
+#include "util/clock.h"
 
 struct view_script {
     char **lines;
@@ -44,13 +45,6 @@ struct view_script {
     char **input; /* queued answers */
     int ninput, input_pos;
 };
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 view_script *view_script_open(const char *path)
 {
@@ -264,7 +258,7 @@ static int run_line(rt_view *v, view_script *s, char *line)
         if (na < 1 || atol(args[0]) < 1) return fail(s, "usage: %s N (pixels, N >= 1)", cmd);
         s->waiting_pixels = atol(args[0]);
     } else if (!strcmp(cmd, "sleep")) {
-        s->sleep_until = now() + a[0];
+        s->sleep_until = rt_now() + a[0];
     } else if (!strcmp(cmd, "expect-mode")) {
         static const char *const modes[] = {"preview", "rendering", "image"};
         if (na < 1 || strcmp(args[0], modes[v->mode]) != 0) return fail(s, "the window is in mode %s", modes[v->mode]);
@@ -300,7 +294,7 @@ int view_script_step(rt_view *v, view_script *s)
             continue;
         }
         if (s->sleep_until > 0) {
-            if (now() < s->sleep_until) return 0;
+            if (rt_now() < s->sleep_until) return 0;
             s->sleep_until = 0;
         }
         char *line = strdup(s->lines[s->pos++]);

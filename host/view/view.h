@@ -1,4 +1,4 @@
-/* Interactive mode (issue 7): a GLFW window with a legacy-OpenGL preview of
+/* Interactive mode: a GLFW window with a legacy-OpenGL preview of
  * the scene for placing the camera, an in-window menu, and ray tracing into
  * the window on a worker thread. docs/interactive.md is the user's guide.
  *

@@ -11,13 +11,7 @@
 #include <time.h>
 
 #include "view/view.h"
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
+#include "util/clock.h"
 
 static void on_progress(void *user, long done, long total, double elapsed, double rays)
 {
@@ -30,7 +24,7 @@ static void on_progress(void *user, long done, long total, double elapsed, doubl
 static void *run(void *arg)
 {
     view_worker *wk = arg;
-    double t0 = now();
+    double t0 = rt_now();
     if (!wk->quiet) {
         char block[2048];
         rt_options_describe(rt_session_options(wk->session), block, sizeof block);
@@ -38,7 +32,7 @@ static void *run(void *arg)
     }
     rt_session_set_row_order(wk->session, 1); /* the window draws the finished rows over the preview */
     wk->rc = rt_session_render(wk->session, wk->rgb, on_progress, wk, &wk->stop, &wk->stats, wk->err, sizeof wk->err);
-    wk->seconds = now() - t0;
+    wk->seconds = rt_now() - t0;
     atomic_store(&wk->finished, 1);
     glfwPostEmptyEvent();
     return NULL;

@@ -1,4 +1,4 @@
-"""rtcl.tradeoff: speed against accuracy over a grid of rt settings (issue 8).
+"""rtcl.tradeoff: speed against accuracy over a grid of rt settings.
 
     python -m rtcl.tradeoff SCENE [--sweep KEY=V1,V2,...]... [--base "-z 160 120 -r 2"]
                             [--out DIR] [--name NAME] [--repeats 3] [--axes]
