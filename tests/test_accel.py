@@ -249,6 +249,7 @@ def test_stack_overflow_is_counted_and_harmless(tmp_path, cl_context, cl_queue):
 SUITE = sorted(EXTERNAL.rglob("*.ray")) + sorted((ROOT / "scenes").glob("*.ray"))
 
 
+@pytest.mark.slow  # every scene; the fast tier keeps the per-kind comparisons above
 def test_no_stack_overflow_on_the_suite():
     """Every scene of ../shared/external-scenes and scenes/, octree, 32x32.
     The generic kernel (every feature compiled in) keeps it to one or two

@@ -37,7 +37,13 @@ def _matches(got, want):
     return got[1].startswith(text[:-1]) if text.endswith("*") else got[1] == text
 
 
-@pytest.mark.parametrize("scene", SCENES)
+# The fast tier renders these three (textures, transforms with refraction, bump
+# maps); the full tier every scene.
+FAST = {"hmc-rayFiles-2015/9.texture.ray", "hmc-Tests2-2016/06.test_transform_refraction.ray",
+        "oseifert-labs/BumpingLab/test_bump.ray"}
+
+
+@pytest.mark.parametrize("scene", [s if s in FAST else pytest.param(s, marks=pytest.mark.slow) for s in SCENES])
 def test_external_scene_renders_with_expected_warnings(tmp_path, scene):
     out = tmp_path / "o.pfm"
     # depth 2 so mirrors and glass take their recursive path; bump maps on as in the original (-b)

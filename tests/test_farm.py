@@ -245,6 +245,7 @@ def test_cli_scene_error_reported_once_without_contacting_the_scheduler(tmp_path
     assert r.returncode == 2 and "unsupported image type" in r.stderr
 
 
+@pytest.mark.slow  # the fast tier keeps test_cli_local_cluster
 def test_cli_on_the_cluster_writes_what_rt_writes(client, scene, reference, tmp_path):
     addr = client.scheduler.address
     r = _farm_cli(scene, "-d", tmp_path / "o.pfm", "--scheduler", addr, "--tile-pixels", "100", "--passes", "2", *OPTS)

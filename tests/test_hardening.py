@@ -121,7 +121,8 @@ def test_option_limits(tmp_path, opt, needle):
     assert files_in(tmp_path) == []
 
 
-@pytest.mark.parametrize("opt", [["-r", 64], ["-j", 4096], ["-h", 4096], ["-f", 4096], ["-z", 16384, 1]])
+@pytest.mark.parametrize("opt", [pytest.param(["-r", 64], marks=pytest.mark.slow), ["-j", 4096], ["-h", 4096],
+                                 ["-f", 4096], ["-z", 16384, 1]])
 def test_limits_themselves_are_accepted(tmp_path, opt):
     scene = write(tmp_path / "s.ray", HEAD + "#focal_blur 10 0.1\n#sphere -m m -- 0 0 0 1\n")
     size = [] if opt[0] == "-z" else ["-z", 1, 1]
