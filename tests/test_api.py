@@ -14,8 +14,7 @@ import pytest
 import rtcl
 from rtcl import tradeoff
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-RT = ROOT / "build" / "rt"
+from rtutil import ROOT, RT
 GENERIC = dict(kernel="generic")
 
 
@@ -273,6 +272,8 @@ def test_version_and_docstrings():
 def test_wheel_in_a_fresh_venv_renders_from_another_directory(tmp_path):
     """pip install of the project into a new venv: rtcl imports from elsewhere, with
     librt and the kernels inside the installed package, and renders."""
+    if os.environ.get("RTCL_LIB"):
+        pytest.skip("a librt given by RTCL_LIB (the sanitizer run): the package is tested without it")
     venv = tmp_path / "venv"
     subprocess.run(["python3", "-m", "venv", str(venv)], check=True)
     pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "-q", "--disable-pip-version-check"]
