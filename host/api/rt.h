@@ -100,8 +100,10 @@ const char *rt_session_kernel_buffers(void);
 int rt_session_buffer(const rt_session *s, const char *name, const void **data, size_t *bytes);
 
 /* Renders into rgb (width*height*3 floats, row 0 on top) on the device chosen
- * by --device. `stop`, if non-NULL, is polled between launches (Ctrl-C).
- * Returns 0, or 1 with a message (device or render error). */
+ * by --device, opened at the session's first render and kept, with the
+ * program built then (rebuilt only for other defines). `stop`, if non-NULL,
+ * is polled between launches (Ctrl-C). Returns 0, or 1 with a message
+ * (device or render error; the device is then opened afresh next time). */
 int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *user,
                       volatile sig_atomic_t *stop, rt_render_stats *stats, char *err, size_t errlen);
 
