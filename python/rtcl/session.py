@@ -141,7 +141,7 @@ _VALUE_OPTIONS = {
     "blur_rays": "--blur-rays", "fisheye": "--fisheye", "light_radius": "--light-radius", "seed": "--seed",
     "sampler": "--sampler", "accel": "--accel", "octree_depth": "--octree-depth", "octree_leaf": "--octree-leaf",
     "kernel": "--kernel", "precision": "--precision", "device": "--device", "max_texels": "--max-texels",
-    "max_scene_texels": "--max-scene-texels", "max_memory": "--max-memory",
+    "max_scene_texels": "--max-scene-texels", "max_memory": "--max-memory", "target_error": "--target-error",
 }
 _SWITCH_OPTIONS = {"bump": "--bump", "color_shadows": "--color-shadows"}
 OPTION_NAMES = ("width", "height", "size") + tuple(_VALUE_OPTIONS) + tuple(_SWITCH_OPTIONS)
