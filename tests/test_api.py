@@ -148,6 +148,7 @@ def test_closed_session_raises_for_every_method():
         "defines": lambda: s.defines, "build_options": lambda: s.build_options, "files": lambda: s.files(),
         "buffer": lambda: s.buffer("prims"), "buffers": lambda: s.buffers(), "warnings": lambda: s.warnings,
         "argv": lambda: s.argv, "_cl": lambda: s._cl(), "__enter__": lambda: s.__enter__(),
+        "adaptive": lambda: s.adaptive, "render_native_ex": lambda: s.render_native_ex(),
     }
     public = {n for n in dir(rtcl.Session) if not n.startswith("_")}
     exempt = {"close", "closed", "options", "kernel_dir", "kernel_buffers"}  # need no scene
