@@ -48,7 +48,7 @@ file(GLOB RT_APP_SOURCES CONFIGURE_DEPENDS host/app/*.c)
 add_executable(rt ${RT_APP_SOURCES})
 target_link_libraries(rt PRIVATE rt_static)
 
-# Interactive preview (issue 7): built when GLFW and OpenGL are found.
+# Interactive preview: built when GLFW and OpenGL are found.
 find_package(OpenGL QUIET)
 find_package(PkgConfig QUIET)
 if(PkgConfig_FOUND)
@@ -90,3 +90,18 @@ install(CODE "
       message(WARNING \"rt --warm-cache failed (\${_r}): the first render will build its kernel\")
     endif()
   endif()")
+
+# rtcl (Python) with librt and the kernels inside the package, so it imports
+# from anywhere: into the wheel under `pip install .` (scikit-build-core sets
+# SKBUILD), else into RT_PYTHON_DIR (add that directory to PYTHONPATH).
+set(RT_PYTHON_DIR ${CMAKE_INSTALL_LIBDIR}/rt/python CACHE PATH "where cmake --install puts the rtcl package")
+if(SKBUILD)
+  set(RT_RTCL_DEST rtcl)
+else()
+  set(RT_RTCL_DEST ${RT_PYTHON_DIR}/rtcl)
+  install(DIRECTORY python/rtcl/ DESTINATION ${RT_RTCL_DEST} COMPONENT python
+    FILES_MATCHING PATTERN "*.py" PATTERN "py.typed" PATTERN "__pycache__" EXCLUDE)
+endif()
+install(TARGETS rt_shared LIBRARY DESTINATION ${RT_RTCL_DEST}/lib COMPONENT python)
+install(DIRECTORY kernels/ DESTINATION ${RT_RTCL_DEST}/kernels COMPONENT python
+  FILES_MATCHING PATTERN "*.cl" PATTERN "*.h")

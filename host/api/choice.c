@@ -101,6 +101,7 @@ static int start_build(rt_program_choice *pc)
         return -1;
     }
     pc->build = b;
+    pc->build_started = 1;
     return 0;
 }
 

@@ -46,6 +46,7 @@ typedef struct rt_program_choice {
     int eager;                /* interactive: the scene renders again and again */
     int past;                 /* earlier renders that could have used the specialised program */
     rt_program_build *build; /* the specialised build, while it runs */
+    int build_started;        /* this render started that build (a real one, not a cache load) */
     int generic_now;          /* cur is the generic program */
     char why[512];            /* for --stats: which program and why */
 } rt_program_choice;

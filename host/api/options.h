@@ -8,10 +8,11 @@
 
 /* Which kernel program renders (--kernel): the one specialised to the
  * scene, the generic one that holds every feature, or as the cost model
- * decides (host/api/program.c). */
+ * decides (host/api/choice.c). */
 typedef enum rt_kernel_mode { RT_KERNEL_SPECIALISED = 0, RT_KERNEL_GENERIC, RT_KERNEL_AUTO } rt_kernel_mode;
 
-typedef enum rt_accel { RT_ACCEL_NONE = 0, RT_ACCEL_BBOX, RT_ACCEL_OCTREE, RT_ACCEL_AUTO } rt_accel;
+#include "accel/accel.h" /* rt_accel */
+
 typedef enum rt_sampler { RT_SAMPLER_RANDOM = 0, RT_SAMPLER_STRATIFIED } rt_sampler;
 
 typedef struct rt_options {
@@ -65,6 +66,9 @@ typedef struct rt_options {
 #define RT_ADAPTIVE_DEFAULT_CAP 64
 
 void rt_options_default(rt_options *o);
+
+/* sizeof(rt_options), for callers that hold one as opaque bytes (Python). */
+size_t rt_options_size(void);
 
 /* Parses argv[0..argc) (argv[0] is the first option, not the program name).
  * Returns 0, or 2 with a message in err (usage error). `-I` / `--noninteractive`
