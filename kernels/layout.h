@@ -112,7 +112,7 @@ typedef struct rt_frame {
     rt_f32 focus;        /* #focal_blur */
     rt_f32 aperture;
     rt_f32 fisheye;      /* radians; 0 = off */
-    rt_f32 eps;          /* ray offset scale: RT_EPS_REL * scene extent (see kernels/ray.cl) */
+    rt_f32 eps;          /* ray offset floor: 1e-9 * scene extent (kernels/shade.cl, csg.cl) */
     rt_i32 csg_loop;     /* cap on every CSG object's loop bound (csg.cl) */
     rt_f32 pad0;
     rt_i32 width, height;

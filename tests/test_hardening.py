@@ -1,4 +1,4 @@
-"""Hardening (issue 9, extensions.md 8.6): the exit codes, each limit with a
+"""Hardening (extensions.md 8.6): the exit codes, each limit with a
 clear error, device faults (no platform, no device, a kernel that does not
 build, CL_OUT_OF_RESOURCES at launch, a scene larger than the device's
 memory), absurd numbers, interrupted renders (SIGINT/SIGTERM, --partial) and
@@ -126,7 +126,8 @@ def test_option_limits(tmp_path, opt, needle):
     assert files_in(tmp_path) == []
 
 
-@pytest.mark.parametrize("opt", [["-r", 64], ["-j", 4096], ["-h", 4096], ["-f", 4096], ["-z", 16384, 1]])
+@pytest.mark.parametrize("opt", [pytest.param(["-r", 64], marks=pytest.mark.slow), ["-j", 4096], ["-h", 4096],
+                                 ["-f", 4096], ["-z", 16384, 1]])
 def test_limits_themselves_are_accepted(tmp_path, opt):
     scene = write(tmp_path / "s.ray", HEAD + "#focal_blur 10 0.1\n#sphere -m m -- 0 0 0 1\n")
     size = [] if opt[0] == "-z" else ["-z", 1, 1]

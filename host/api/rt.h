@@ -44,18 +44,45 @@ typedef struct rt_render_stats {
     char program_key[20]; /* its binary cache key ("" without the cache) */
     int program_generic;
     int build_running; /* an interrupted render left a specialised build running: leave with _exit */
+    /* the session's scene parses and program builds so far, this render's included */
+    int scene_loads, program_builds; /* builds are real ones: loads from the binary cache do not count */
 } rt_render_stats;
+
+/* sizeof(rt_render_stats), checked by bindings that mirror it (rtcl). */
+size_t rt_render_stats_size(void);
 
 /* Called after each launch: pixels finished (whole tiles; in launch order,
  * row-major with rt_session_set_row_order) of total, elapsed seconds, rays so far. */
 typedef void (*rt_progress_fn)(void *user, long done, long total, double elapsed, double rays);
 
-/* Parses the options (argv without the program name), loads and links the
- * scene, packs it and builds the acceleration structure. No OpenCL yet.
- * Returns 0, or 2 (usage or scene error) with the session holding the
+/* Where a scene comes from: a file (path), or text of len bytes whose
+ * relative includes and maps resolve in base_dir (NULL: the current
+ * directory); its messages name "BASE_DIR/<string>". */
+typedef struct rt_source {
+    const char *path;
+    const char *text;
+    size_t len;
+    const char *base_dir;
+} rt_source;
+
+/* Loads and links the scene (src, or opts->source when src is NULL), packs
+ * it and builds the acceleration structure; the options are copied. No
+ * OpenCL yet. Returns 0, or 2 (scene error) with the session holding the
  * diagnostics when *out is non-NULL, or a message in err. */
-int rt_session_open(rt_session **out, int argc, const char *const *argv, char *err, size_t errlen);
+int rt_session_open(rt_session **out, const rt_options *opts, const rt_source *src, char *err, size_t errlen);
 void rt_session_close(rt_session *s);
+
+/* Replaces the render options (size, depth, jitter, ...) keeping the parsed
+ * scene, and the hierarchy unless --light-radius or the --accel / --octree
+ * options changed; the device is reopened only if --device changed (the
+ * program is chosen at each render). The
+ * camera set by rt_session_set_camera stays. Returns 0, or 2 with a message. */
+int rt_session_set_options(rt_session *s, const rt_options *opts, char *err, size_t errlen);
+
+/* Every file the scene read: the scene file (not a text source), its
+ * includes and the maps that loaded, as the parser opened them. */
+int rt_session_nfiles(const rt_session *s);
+const char *rt_session_file(const rt_session *s, int i);
 
 const rt_options *rt_session_options(const rt_session *s);
 int rt_session_ndiag(const rt_session *s);
@@ -92,8 +119,11 @@ const char *rt_session_kernel_buffers(void);
 int rt_session_buffer(const rt_session *s, const char *name, const void **data, size_t *bytes);
 
 /* Renders into rgb (width*height*3 floats, row 0 on top) on the device chosen
- * by --device. `stop`, if non-NULL, is polled between launches (Ctrl-C).
- * Returns 0, or 1 with a message (device or render error). */
+ * by --device, opened at the session's first render and kept; the program is
+ * chosen each render as --kernel says (host/api/choice.c), a load from the
+ * binary cache once built (0.02 s). `stop`, if non-NULL,
+ * is polled between launches (Ctrl-C). Returns 0, or 1 with a message
+ * (device or render error; the device is then opened afresh next time). */
 int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *user,
                       volatile sig_atomic_t *stop, rt_render_stats *stats, char *err, size_t errlen);
 
@@ -111,10 +141,6 @@ void rt_session_adaptive(const rt_session *s, double *target_error, int *round, 
 
 /* rt_pixel_error (host/cl/launch.h): a pixel's error from its moments. */
 double rt_pixel_error(const int64_t *moments, long n);
-
-/* Renders and writes the destination (-d); convenience for Python. Returns 2,
- * writing nothing, when `path` names a file the scene read. */
-int rt_session_render_to_file(rt_session *s, const char *path, char *err, size_t errlen);
 
 void rt_session_image_size(const rt_session *s, int *w, int *h);
 
@@ -155,7 +181,11 @@ long rt_launch_pixel(long q, long width, long height, long stride);
  * indices (the kernel's RT_PACKET: first / packet is row 0). */
 long rt_stats_rows(long first, long n, int packet);
 
-/* Replaces the scene's camera (interactive mode): eye, viewing direction, up
+/* The camera renders use (the scene's, or the one set): eye, direction, up
+ * as given and the half-height angle in degrees. */
+void rt_session_camera(const rt_session *s, double eye[3], double dir[3], double up[3], double *half_angle);
+
+/* Replaces the scene's camera (interactive mode, Python): eye, viewing direction, up
  * and half-height angle in degrees, made orthonormal as the parser does for
  * #camera. Returns 0, or -1 if dir or up is zero or they are parallel. */
 int rt_session_set_camera(rt_session *s, const double eye[3], const double dir[3], const double up[3],
