@@ -33,7 +33,11 @@ fi
 REPORTS=$B/reports
 rm -rf "$REPORTS"
 mkdir -p "$REPORTS"
-export ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:strict_string_checks=1:log_path=$REPORTS/asan
+# use_sigaltstack=0: LLVM (PoCL's compiler) replaces a thread's alternate
+# signal stack with its own when it builds a program; ASan then fails to unmap
+# the stack it thinks it owns when that thread exits ("unable to unmap", a
+# CHECK failure with no finding), as rt's background program builds do.
+export ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:strict_string_checks=1:use_sigaltstack=0:log_path=$REPORTS/asan
 export LSAN_OPTIONS=suppressions=$ROOT/tests/lsan.supp:print_suppressions=0
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:log_path=$REPORTS/ubsan
 check_reports() { # phase
