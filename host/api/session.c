@@ -44,7 +44,6 @@ struct rt_session {
     int scene_loads, program_builds; /* programs built, not loaded from the cache */
 };
 
-static double now(void) { return rt_now(); }
 
 /* An image written over a file the scene read would destroy an input: the
  * destination (if it exists) is compared by device and inode with each. */
@@ -163,7 +162,7 @@ static int take_options(rt_session *s, const rt_options *o)
  * that shape them changed). */
 static int pack_and_build(rt_session *s)
 {
-    double t = now();
+    double t = rt_now();
     rt_packed_free(&s->packed);
     rt_accel_free(&s->accel);
     free(s->refs);
@@ -183,7 +182,7 @@ static int pack_and_build(rt_session *s)
             if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
         }
     }
-    s->parse_seconds += now() - t;
+    s->parse_seconds += rt_now() - t;
     if (s->opts.accel == RT_ACCEL_AUTO) {
         /* rays: camera samples, and a shadow ray per light per sample for a start */
         double rays = (double)s->opts.width * s->opts.height * (s->opts.jitter > 1 ? s->opts.jitter : 1) *
@@ -240,7 +239,7 @@ int rt_session_open(rt_session **out, const rt_options *opts, const rt_source *s
         return 2;
     }
     *out = s;
-    double t_load = now();
+    double t_load = rt_now();
     rt_load_opts lo = {.max_include_depth = 32,
                        .max_texels = (unsigned long long)s->opts.max_texels,
                        .max_scene_texels = (unsigned long long)s->opts.max_scene_texels,
@@ -255,7 +254,7 @@ int rt_session_open(rt_session **out, const rt_options *opts, const rt_source *s
         if (rt_scene_load_string(src->text, src->len, name, &lo, &s->diag, &s->scene)) return 2;
     }
     s->scene_loads++;
-    s->parse_seconds = now() - t_load;
+    s->parse_seconds = rt_now() - t_load;
     char why[2400];
     const char *outs[3] = {s->opts.dest, s->opts.error_image, s->opts.sample_image};
     for (int i = 0; i < 3; i++)
@@ -550,17 +549,17 @@ int rt_warm_cache(const char *device, FILE *log, char *err, size_t errlen)
         rt_kernel_config c;
         rt_kernel_config_generic(cl.is_cpu, dbl, &c);
         rt_cl_program p;
-        double t0 = now();
+        double t0 = rt_now();
         if (rt_cl_build(&cl, &c, &p, err, errlen)) {
             r = 1;
             break;
         }
         if (p.warning[0] && log) fprintf(log, "rt: warning: %s\n", p.warning);
-        double t1 = now();
+        double t1 = rt_now();
         r = rt_launch_warm(&cl, &p, NBUF, err, errlen);
         if (!r && log)
             fprintf(log, "rt: generic %s program for %s: %s %.2f s, first launch %.2f s\n", dbl ? "double" : "float",
-                    cl.device_name, p.cached ? "loaded from the cache in" : "built in", t1 - t0, now() - t1);
+                    cl.device_name, p.cached ? "loaded from the cache in" : "built in", t1 - t0, rt_now() - t1);
         rt_cl_program_release(&p);
     }
     rt_cl_close(&cl);

@@ -6,6 +6,7 @@
 #include <time.h>
 
 #include "cl/launch.h"
+#include "util/clock.h"
 #include "layout.h"
 
 /* Launch sizing (rt_launch_render): a launch traces a tile of pixels for a
@@ -37,21 +38,6 @@
 #define RT_LOCAL_SIZE 16
 
 #define RT_LAUNCH_MAX_BUFS 32
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-/* CPU seconds of the whole process (every thread: PoCL's workers too) */
-static double cpu_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static long gcd_long(long a, long b)
 {
@@ -420,7 +406,7 @@ static int trace_pass(render_run *R, int s_lo, int s_hi, long progress_done, cha
                      "clEnqueueNDRangeKernel (rt_render)");
             CL_CHECK(map_results(L, queue, b, jb->first, jb->n, jb->packet, ch), "clEnqueueMapBuffer (results)");
             CL_CHECK(clFlush(queue), "clFlush");
-            jb->enqueued = now();
+            jb->enqueued = rt_now();
             pending++;
         }
         if (pending == 0) break;
@@ -429,7 +415,7 @@ static int trace_pass(render_run *R, int s_lo, int s_hi, long progress_done, cha
         CL_CHECK(clWaitForEvents(1, &L->done[slot]), "clWaitForEvents (rt_render)");
         clReleaseEvent(L->done[slot]);
         L->done[slot] = NULL;
-        double t = now();
+        double t = rt_now();
         double dt = t - (jb->enqueued > R->last_done ? jb->enqueued : R->last_done); /* the device's time on it */
         R->last_done = t;
         long n = jb->n;
@@ -481,7 +467,7 @@ static int trace_pass(render_run *R, int s_lo, int s_hi, long progress_done, cha
         slot ^= 1;
         pending--;
         if (cfg->progress)
-            cfg->progress(cfg->user, R->act ? progress_done : R->pixels_done, R->total, now() - R->t0, stats->rays);
+            cfg->progress(cfg->user, R->act ? progress_done : R->pixels_done, R->total, rt_now() - R->t0, stats->rays);
     }
     if (issue_first < nq && cfg->stop && *cfg->stop) stats->interrupted = 1;
     return 0;
@@ -595,8 +581,8 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
         goto fail;
     }
 
-    R->t0 = now(), R->last_done = R->t0;
-    double c0 = cpu_now();
+    R->t0 = rt_now(), R->last_done = R->t0;
+    double c0 = rt_cpu_now();
     memset(rgb, 0, sizeof(float) * 3 * (size_t)total); /* a pixel stays black until its tile is done */
     CL_CHECK(set_fixed_args(progp, L, NBUF, (cl_int)R->stride), "clSetKernelArg");
     R->fixed = cfg->tile > 0; /* a set tile: one launch a tile, every sample of a pass (tests) */
@@ -625,12 +611,12 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
         stats->samples_mean = total ? ssum / (double)total : 0;
         stats->samples_max = smax;
         stats->camera_rays = ssum;
-        if (cfg->progress) cfg->progress(cfg->user, R->pixels_done, total, now() - R->t0, stats->rays);
+        if (cfg->progress) cfg->progress(cfg->user, R->pixels_done, total, rt_now() - R->t0, stats->rays);
     } else {
         stats->camera_rays = (double)R->pixels_done * cfg->nsamples;
     }
-    stats->render_seconds = now() - R->t0;
-    stats->render_cpu_seconds = cpu_now() - c0;
+    stats->render_seconds = rt_now() - R->t0;
+    stats->render_cpu_seconds = rt_cpu_now() - c0;
     release(L, clp->queue);
     free(R->img), free(R->count), free(R->act), free(R->act_before);
     return 0;

@@ -10,6 +10,7 @@
 #include <utime.h>
 
 #include "cl/cl.h"
+#include "util/clock.h"
 
 const char *rt_kernel_dir(void)
 {
@@ -64,13 +65,6 @@ int rt_cl_config_options(const rt_kernel_config *c, char *buf, size_t n)
     /* -cl-std pinned so every front end sees the same language */
     int w = snprintf(buf, n, "-cl-std=CL1.2 -I %s %s", rt_kernel_dir(), defines);
     return w < 0 || (size_t)w >= n ? -1 : 0;
-}
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
 static uint64_t fnv(uint64_t h, const void *p, size_t n)
@@ -392,7 +386,7 @@ static int finish_build(rt_cl *cl, cl_program prog, const char *opts, char *err,
 int rt_cl_build(rt_cl *cl, const rt_kernel_config *c, rt_cl_program *out, char *err, size_t errlen)
 {
     memset(out, 0, sizeof *out);
-    double t0 = now();
+    double t0 = rt_now();
     char defines[2048], opts[4096];
     if (rt_cl_config_defines(c, defines, sizeof defines) || rt_cl_config_options(c, opts, sizeof opts)) {
         snprintf(err, errlen, "kernel build options too long");
@@ -449,7 +443,7 @@ int rt_cl_build(rt_cl *cl, const rt_kernel_config *c, rt_cl_program *out, char *
             }
         }
         /* the binary's code generation included (PoCL does it on the query) */
-        record_seconds(cl, c->generic, now() - t0);
+        record_seconds(cl, c->generic, rt_now() - t0);
     }
     out->program = prog;
     out->kernel = clCreateKernel(prog, "rt_render", &e);
@@ -460,7 +454,7 @@ int rt_cl_build(rt_cl *cl, const rt_kernel_config *c, rt_cl_program *out, char *
     }
     out->config = *c;
     if (cache) snprintf(out->key, sizeof out->key, "%.16s", name);
-    out->build_seconds = now() - t0;
+    out->build_seconds = rt_now() - t0;
     return 0;
 }
 
