@@ -308,15 +308,6 @@ static void tile_done(render_run *R, const cl_long *a, long first, long n, int k
     }
 }
 
-#define CL_CHECK(call, what)                                                                                     \
-    do {                                                                                                         \
-        cl_int e_ = (call);                                                                                      \
-        if (e_ != CL_SUCCESS) {                                                                                  \
-            snprintf(err, errlen, "%s failed: %s", what, rt_cl_error_name(e_));                                 \
-            goto fail;                                                                                           \
-        }                                                                                                        \
-    } while (0)
-
 /* Traces samples [s_lo, s_hi) of every (active) pixel in launches of tiles
  * and sample passes, two in flight. Returns 0, or 1 with a message. */
 static int trace_pass(render_run *R, int s_lo, int s_hi, long progress_done, char *err, size_t errlen)

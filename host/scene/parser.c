@@ -412,18 +412,6 @@ static int parse_flags(parser *p, const rt_token *dir, const flag_spec *specs, i
     return 0;
 }
 
-/* ---- vectors ---- */
-
-static double norm3(const double v[3]) { return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
-
-static int normalize3(double v[3])
-{
-    double n = norm3(v);
-    if (!(n > 0) || !isfinite(n)) return -1;
-    for (int i = 0; i < 3; i++) v[i] /= n;
-    return 0;
-}
-
 /* ---- top-level settings ---- */
 
 static int parse_color(parser *p, const rt_token *dir, double out[3])
@@ -519,7 +507,7 @@ static int parse_light(parser *p, const rt_token *dir, word_id w)
         }
         sanitize_attenuation(l.atten);
     }
-    if (dir_at >= 0 && normalize3(l.dir) != 0)
+    if (dir_at >= 0 && rt_normalize3(l.dir) != 0)
         return error_at(p, pos[dir_at].line, pos[dir_at].col, "%s direction is zero", dir->text);
 
     rt_scene *s = p->scene;

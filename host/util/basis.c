@@ -5,7 +5,7 @@
 
 static double norm3(const double v[3]) { return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
 
-static int normalize3(double v[3])
+int rt_normalize3(double v[3])
 {
     double n = norm3(v);
     if (!(n > 0) || !isfinite(n)) return -1;
@@ -24,11 +24,11 @@ int rt_camera_basis(const double dir[3], const double up[3], double fdir[3], dou
     double f[3], u[3], r[3];
     memcpy(f, dir, sizeof f);
     memcpy(u, up, sizeof u);
-    if (normalize3(f) != 0) return RT_BASIS_DIR_ZERO;
-    if (normalize3(u) != 0) return RT_BASIS_UP_ZERO;
+    if (rt_normalize3(f) != 0) return RT_BASIS_DIR_ZERO;
+    if (rt_normalize3(u) != 0) return RT_BASIS_UP_ZERO;
     cross3(f, u, r);
     if (!(norm3(r) > 1e-6)) return RT_BASIS_PARALLEL;
-    normalize3(r);
+    rt_normalize3(r);
     memcpy(fdir, f, sizeof f);
     memcpy(fright, r, sizeof r);
     cross3(r, f, fup);
