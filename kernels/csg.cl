@@ -39,7 +39,7 @@
  *
  * Loop bound: a ray crosses each convex member at most twice, a torus four
  * times, a triangle once; the host stores that sum plus 2 in each node
- * (rt_csg_node.loop), and the frame's csg_loop (host/pack/features.c) caps it. A
+ * (rt_csg_node.loop), and the frame's csg_loop (host/api/features.c) caps it. A
  * ray with events left after that many is counted in stats loop_limit
  * (--stats "loop bounds reached") and reports no hit; never a silent loop.
  *

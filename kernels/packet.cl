@@ -1,7 +1,7 @@
 /* Camera-ray packets: RT_PACKET (4, 8 or 16: it divides RT_RUN) rays traverse the
  * acceleration structure together (render.cl: the camera rays of RT_PACKET
  * neighbouring pixels, a 4 x 4 tile for 16 in the batch renders' launch
- * order; host/pack/features.c decides when).
+ * order; host/api/features.c decides when).
  *
  * Neighbouring camera rays are coherent: they cross nearly the same nodes in
  * nearly the same order. PoCL runs a work-item as scalar code, but explicit

@@ -21,7 +21,7 @@
  * zeros.
  *
  * Every feature is switched by a -D define from the host's kernel
- * configuration (host/pack/features.c rt_kernel_config); absent features
+ * configuration (host/api/features.c rt_kernel_config); absent features
  * compile no code. The generic program has every one, and takes what varies
  * from scene to scene (hierarchy kind, packets, loop bounds, summation
  * functions) from the frame and the buffers at run time. */
@@ -43,7 +43,7 @@
 #define RT_SHADOW_CROSSINGS 64 /* colour-shadow surfaces crossed by one shadow ray */
 #endif
 
-/* RT_PACKET > 1 (host/pack/features.c): a work-item renders a block of up to
+/* RT_PACKET > 1 (host/api/features.c): a work-item renders a block of up to
  * RT_PACKET launch indices (from a multiple of RT_PACKET), tracing their
  * camera rays as one packet (packet.cl). A CPU device runs a work-item as
  * scalar code anyway, so this costs no parallelism; each pixel's samples,
@@ -218,7 +218,7 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
     bool moments = (frame->flags & RT_FRAME_MOMENTS) != 0;
 
     int nj = max(1, frame->jitter);
-    int nf = max(1, frame->blur_rays); /* 1 without a lens (host/pack/features.c) */
+    int nf = max(1, frame->blur_rays); /* 1 without a lens (host/api/features.c) */
     int nr = frame->round > 0 ? frame->round : nj; /* sub-pixel strata: a round's (adaptive) or the -j grid */
     int bits = fix_bits(nf * nj);
     real fix_scale = ldexp(R(1), bits), fix_limit = ldexp(R(1), 62 - bits) / (real)(nf * nj);

@@ -403,7 +403,7 @@ def _stats_loops(stderr):
 
 def test_loop_bound_is_counted_never_silent(tmp_path):
     """scenes/csg.ray never reaches its bound (2 per convex member, 4 per torus, + 2); with the
-    bound forced down to 2 (RT_TEST_CSG_LOOP, a test hook of host/pack/features.c) the rays
+    bound forced down to 2 (RT_TEST_CSG_LOOP, a test hook of host/api/features.c) the rays
     through the die (21 pips: many re-casts) reach it and --stats reports them."""
     scene = ROOT / "scenes" / "csg.ray"
     out = tmp_path / "o.pfm"

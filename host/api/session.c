@@ -10,7 +10,7 @@
 #include "cl/cl.h"
 #include "cl/launch.h"
 #include "image/image.h"
-#include "pack/features.h"
+#include "api/features.h"
 #include "pack/pack.h"
 #include "scene/scene.h"
 #include "util/basis.h"

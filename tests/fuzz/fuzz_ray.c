@@ -35,7 +35,7 @@
 #include "api/options.h"
 #include "image/image.h"
 #include "cl/cl.h"
-#include "pack/features.h"
+#include "api/features.h"
 #include "pack/pack.h"
 #include "scene/expr.h"
 #include "scene/scene.h"

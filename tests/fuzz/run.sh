@@ -34,7 +34,7 @@ CFLAGS=(-std=c11 -g -O1 -fno-omit-frame-pointer -fsanitize=fuzzer-no-link,addres
         -fno-sanitize-recover=undefined -Wall -Wno-unused-parameter
         -Ihost -Ikernels -DCL_TARGET_OPENCL_VERSION=120 $(pkg-config --cflags libpng))
 LIBS=($(pkg-config --libs libpng) -lm)
-srcs=(host/util/*.c host/scene/*.c host/image/*.c host/pack/*.c host/accel/*.c host/cl/config.c host/api/options.c)
+srcs=(host/util/*.c host/scene/*.c host/image/*.c host/pack/*.c host/accel/*.c host/cl/config.c host/api/options.c host/api/features.c)
 printf '%s\n' "${srcs[@]}" | xargs -P "$(nproc)" -I{} sh -c \
   'o="$1/obj/$(echo "$2" | tr / _).o"; src=$2; shift 2; exec "$0" "$@" -c "$src" -o "$o"' "$CC" "$OUT" {} "${CFLAGS[@]}" 2>&1 |
   sed 's/^/fuzz build: /' >&2

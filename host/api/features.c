@@ -1,5 +1,5 @@
 #define _DEFAULT_SOURCE
-#include "pack/features.h"
+#include "api/features.h"
 #include "pack/maps.h"
 
 #include <math.h>
