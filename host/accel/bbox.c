@@ -21,7 +21,6 @@
  * most 2n - 1 nodes (fewer after the collapse: the binary tree is freed). */
 #include <float.h>
 #include <math.h>
-#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -252,28 +251,17 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth, const fb
 typedef struct task_pool {
     const bvh_builder *top;
     bvh_builder *local; /* one per task: its subtree, local node 0 its root */
-    pthread_mutex_t lock;
-    int next, failed;
+    unsigned char *failed; /* one per task: out of memory */
 } task_pool;
 
-static void *worker(void *arg)
+static void build_task(void *ctx, int t)
 {
-    task_pool *P = arg;
-    for (;;) {
-        pthread_mutex_lock(&P->lock);
-        int t = P->next < P->top->ntasks && !P->failed ? P->next++ : -1;
-        pthread_mutex_unlock(&P->lock);
-        if (t < 0) return NULL;
-        const bvh_task *task = &P->top->tasks[t];
-        bvh_builder *L = &P->local[t];
-        L->items = P->top->items;
-        L->leaf_size = P->top->leaf_size;
-        if (new_nodes(L, 1) < 0 || build(L, 0, task->begin, task->end, task->depth, &task->box, &task->cb)) {
-            pthread_mutex_lock(&P->lock);
-            P->failed = 1;
-            pthread_mutex_unlock(&P->lock);
-        }
-    }
+    task_pool *P = ctx;
+    const bvh_task *task = &P->top->tasks[t];
+    bvh_builder *L = &P->local[t];
+    L->items = P->top->items;
+    L->leaf_size = P->top->leaf_size;
+    P->failed[t] = new_nodes(L, 1) < 0 || build(L, 0, task->begin, task->end, task->depth, &task->box, &task->cb);
 }
 
 /* Builds the tasks' subtrees and appends them to B's nodes in task order. */
@@ -282,18 +270,16 @@ static int run_tasks(bvh_builder *B)
     if (B->ntasks == 0) return 0;
     task_pool P = {.top = B};
     P.local = calloc((size_t)B->ntasks, sizeof *P.local);
-    if (!P.local) return -1;
-    pthread_mutex_init(&P.lock, NULL);
-    int nthreads = rt_accel_threads();
-    if (nthreads > B->ntasks) nthreads = B->ntasks;
-    pthread_t th[RT_ACCEL_MAX_THREADS];
-    int started = 0;
-    for (int i = 1; i < nthreads; i++)
-        if (pthread_create(&th[started], NULL, worker, &P) == 0) started++;
-    worker(&P); /* this thread too: with no worker started it does every task */
-    for (int i = 0; i < started; i++) pthread_join(th[i], NULL);
-    pthread_mutex_destroy(&P.lock);
-    int r = P.failed ? -1 : 0;
+    P.failed = calloc((size_t)B->ntasks, 1);
+    if (!P.local || !P.failed) {
+        free(P.local);
+        free(P.failed);
+        return -1;
+    }
+    rt_parallel_for(B->ntasks, build_task, &P);
+    int r = 0;
+    for (int t = 0; t < B->ntasks; t++) r |= P.failed[t] ? -1 : 0;
+    free(P.failed);
     for (int t = 0; t < B->ntasks && r == 0; t++) {
         const bvh_builder *L = &P.local[t];
         int base = new_nodes(B, L->nnodes - 1); /* local node j > 0 becomes base + j - 1 */
