@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Assembles bench/REPORT.md from what bench/run_all.sh left under bench/ (issue 8).
 
-    .venv/bin/python bench/make_report.py
+    .venv/bin/python bench/make_report.py             # the report, from bench/results/
+    .venv/bin/python bench/make_report.py --machine [STEPS]  # run_all.sh: records the machine
 """
 import datetime
 import json
@@ -101,7 +102,8 @@ def tradeoff_section():
 def spec_section():
     rows = load(R / "spec.json")
     L = ["## 2. What specialisation buys (`bench/spec_bench.py`)", "",
-         "The kernel built for exactly the scene's features (`--kernel specialised`, the default) against "
+         "The kernel built for exactly the scene's features (`--kernel specialised`, the default when this was "
+         "measured; the default is now `--kernel auto`, section 9) against "
          "the generic kernel with every feature on (`--kernel generic`), the rt binary with --stats. Cold: "
          "RT_NO_CACHE=1 and an empty POCL_CACHE_DIR (a new one each run), so the OpenCL C is compiled; "
          "median of 2. Warm: rt's binary cache filled by a first run; 5 runs. Render time is the "
@@ -222,8 +224,6 @@ def embree_section():
             return max(r["embree_all"]["single"]["mrays"], r["embree_all"]["packet8"]["mrays"])
 
         many = [r for r in rows if r["spheres"] + r["triangles"] > 1]
-        missed = [r for r in d["rows"] if rb(r) > 2]
-        soup = [r for r in missed if r["triangles"] > 1]
         L += [f"rt traces camera rays in packets of 16 (a work-item takes a 4 x 4 tile of a run of the "
               f"launch order; kernels/packet.cl: node boxes slab-tested and untransformed spheres and "
               f"triangles tested for all 16 lanes at once): against one ray a work-item (RT_PACKET=1) that is "
@@ -237,30 +237,12 @@ def embree_section():
               f"The full render (rt binary, ambient shading, fixed-point sums read back and added up by the "
               f"host while the next launch runs) reaches "
               f"{span(lambda r: r['render_all']['mrays'] / r['rt_all']['mrays'])} the primary-ray rate.", ""]
-        L += ["What made the difference since the first measurement (4.3x to 12.9x): the lane tests of "
-              "spheres and triangles (before, leaves tested a packet's rays one at a time); leaf references "
-              "that carry a copy of their sphere or triangle (a leaf's tests read consecutive memory; 17% "
-              "of the kernel's time had been the first load of each primitive record); compare-and-select "
-              "min/max in the slab test (fmin/fmax's NaN rule costs three instructions each on this CPU) and "
-              "masks tested with an OR tree (PoCL compiles any() to a branch a lane: 1.2x to 1.4x by "
-              "itself); packets of 16 rays in 4 x 4 tiles (the launch order's runs are strips of 128 x 4 "
-              "pixels in such tiles: 1.2x to 1.3x the rate of 8 in a row); and an octree split rule that "
-              "prices a child's box test at one primitive test (was half: half the nodes, 1.1x to 1.2x); "
-              "the bounding-box hierarchy collapsed from a binary tree to 8 children a node (1.3x to 1.4x "
-              "on the triangle soup, whose rays mostly miss, one in ten hits: its time is box tests, and the "
-              "octree copies each of its triangles into about two cells). "
-              "Tried and measured no better here (interleaved A/B runs in one process): children visited in "
-              "octant order instead of sorted, children sorted by index, a packet mailbox for the octree's "
-              "repeated references, a depth-first node numbering, prefetching, a node cost of 2, 64 SAH bins "
-              "instead of 32, asking for 512-bit vectors (min_vector_width: PoCL already uses them for the "
-              "packets here), the 16-lane mask OR-ed element by element (0.86x), one reduction a child "
-              "instead of two (the entry key's minimum standing for the any-lane test: 0.95x), and culling "
-              "a node's children for the whole packet by interval arithmetic over its frustum before the "
-              "lane tests (children's boxes gathered in the kernel: within noise)."
-              + (" Missed on " + ", ".join(f"{r['scene']} ({rb(r):.2f}x)" for r in missed) + "."
-                 if missed else "")
-              + (" Closing the rest on the soup needs smaller (quantised) nodes whose child boxes are tested "
-                 "as SoA vectors, as Embree's BVH8, which rt does not have." if soup else ""), ""]
+        missed = [r for r in d["rows"] if rb(r) > 2]
+        if missed:
+            L += ["Missed on " + ", ".join(f"{r['scene']} ({rb(r):.2f}x)" for r in missed) + ".", ""]
+        L += ["How the packet rate got here, and what was tried and measured no better, is a dated, "
+              "hand-written record in [packet_notes.md](packet_notes.md) (its figures are from the machine "
+              "and the day it names, not from this run).", ""]
     return L
 
 
@@ -349,28 +331,34 @@ def others_section():
     return L
 
 
-def speed_section():
-    """bench/speed_report.md (large scenes: load, build, memory, whole process), its
-    headings one level down; it names its own machine and runs."""
-    t = text(HERE / "speed_report.md")
+def included_section(number, title, name):
+    """A report written beside this one (its own machine, runs and commands named in it),
+    included whole under section `number`, its headings one level down."""
+    t = text(HERE / name)
     if not t:
         return []
     body = t.split("\n", 1)[1] if t.startswith("# ") else t
-    body = re.sub(r"^## ", "### ", body, flags=re.M)
-    return ["## 7. Large scenes: load, build, memory, whole process ([speed_report.md](speed_report.md))", "",
-            body.strip(), ""]
+    body = re.sub(r"^(#+) ", r"#\1 ", body, flags=re.M)
+    return [f"## {number}. {title} ([{name}]({name}))", "", body.strip(), ""]
+
+
+def speed_section():
+    return included_section(7, "Large scenes: load, build, memory, whole process", "speed_report.md")
 
 
 def choices_section():
     """Section 8: the per-scene choices (--accel auto, --precision auto, --target-error): their
-    own reports, written by hand from their scripts' output, linked with their summaries."""
+    own reports, linked with the summary each opens with."""
     L = ["## 8. What the renderer chooses per scene", ""]
     for name, title in (("auto_report.md", "`--accel auto` and `--precision auto` (`bench/auto_bench.py`)"),
                         ("adaptive_report.md", "Adaptive sampling (`bench/adaptive_bench.py`)")):
-        body = text(HERE / name)
-        summary = [ln for ln in body.splitlines() if ln.startswith("**")]
+        summary = [ln[len("Summary: "):] for ln in text(HERE / name).splitlines() if ln.startswith("Summary: ")]
         L += [f"### {title}", "", f"[{name}]({name})" + (": " + " ".join(summary) if summary else ""), ""]
     return L
+
+
+def first_image_section():
+    return included_section(9, "Time to the first image", "first_image_report.md")
 
 
 def steps_section():
@@ -396,11 +384,19 @@ def steps_section():
 
 
 def main():
+    if sys.argv[1:2] == ["--machine"]:  # run_all.sh: record the machine the steps now run on
+        steps = sys.argv[2] if len(sys.argv) > 2 else ""
+        head = (f"Steps {steps} rerun on {datetime.date.today().isoformat()} on:" if steps else
+                f"Measured by `bench/run_all.sh` on {datetime.date.today().isoformat()} on:")
+        with open(R / "machine.md", "w" if not steps else "a") as f:
+            f.write(("\n" if steps else "") + head + "\n\n" + "\n".join(machine()) + "\n")
+        return
     L = ["# rt benchmarks: speed, accuracy, stability, and rt beside POV-Ray and Embree", "",
-         f"Regenerated by `bench/run_all.sh` ({datetime.date.today().isoformat()}). Machine:", ""]
-    L += machine() + [""]
+         f"Assembled by `bench/make_report.py` on {datetime.date.today().isoformat()} from bench/results/. "
+         "Sections 7-9 include reports that name their own machine and runs.", ""]
+    L += [text(R / "machine.md").strip() or "\n".join(["Machine (not recorded by the run; this one):", ""] + machine()), ""]
     for sec in (tradeoff_section, spec_section, pov_section, embree_section, stability_section, others_section,
-                speed_section, choices_section, gpu_section, steps_section):
+                speed_section, choices_section, first_image_section, gpu_section, steps_section):
         try:
             L += sec()
         except Exception as e:  # a missing or partial result must not lose the rest of the report

@@ -22,6 +22,7 @@ if [ "${1:-}" != "--report" ]; then
   cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
   cmake --build build -j"$(nproc)" >/dev/null
   [ -z "$ONLY" ] && : > "$R/steps.tsv"
+  $PY bench/make_report.py --machine "${ONLY:+${2}}"
   touch "$R/steps.tsv"
   step() {  # step NAME COMMAND...: runs it, output to results/NAME.txt; seconds, status, load to steps.tsv
     local name=$1; shift

@@ -241,13 +241,15 @@ def report(res):
           "few pixels over 1/255 are silhouettes seen through glass or a mirror, where an ulp changes which "
           "object a ray meets |",
           "| spawn offsets, scene scale | no | section 1: 0 failures from 1e-4 to 1e6 in float |",
-          "| spawn offsets, objects far from the origin | **yes**, when offset / size > ~100 | section 2: "
-          f"float fails from offset {g(res['_offset_limit'][1] or 0)} (size 2), edges move from 1e3; "
-          "double passes to 1e5 |",
+          "| spawn offsets, objects far from the origin | **yes**, or the scene rebased to the camera, "
+          f"when offset / size > ~100 | section 2 (tolerance {C.TOL:g}): float fails from offset "
+          f"{g(res['_offset_limit'][1] or 0)} (size 2); double passes to 1e5; `--precision auto` "
+          "(camera-rebased float) on the same cases: bench/auto_report.md |",
           "",
-          "So float32 stays the default; `--precision double` is the option for scenes far from the "
-          "origin relative to their detail. Its cost on this CPU device is in the timings of section 6 "
-          "and the tradeoff charts (precision points).", ""]
+          "So float32 is what `--precision auto` (the default) uses where it holds; for scenes far from "
+          "the origin relative to their detail it rebases the scene to the camera, or takes double "
+          "(bench/auto_report.md). Its cost on this CPU device is in the timings of section 6 and the "
+          "tradeoff charts (precision points).", ""]
     L += ["## 7. CSG with coincident faces", ""]
     if res.get("csg"):
         L += ["Two boxes whose faces coincide exactly: a union stacked on a shared face with coincident "
