@@ -54,18 +54,26 @@ def render_rt(scene, out, *opts):
 
 def test_half_covered_pixel_error_is_analytic(scenes, tmp_path):
     img, err, spp, stderr = render_rt(scenes / "half.ray", tmp_path, "-z", "21", "5", "--target-error", "0.05")
-    # Flat pixels: every sample is the same value, the estimate is exactly 0, and they
-    # stop at the minimum.
+    # Flat pixels away from the edge: every sample in their neighbourhood is the same value,
+    # the estimate is exactly 0, and they stop at the minimum.
     flat = np.ones(21, bool)
-    flat[10] = False
+    flat[9:12] = False
     assert np.all(spp[:, flat] == MIN_SAMPLES)
     assert np.all(err[:, flat] == 0)
     assert np.all(img[:, :10] == 0.25) and np.all(img[:, 11:] == 0.75)
+    # The edge's neighbours (columns 9 and 11): their own samples agree, but the floor pools
+    # the sample variance of their 3 x 3 neighbourhood after the minimum 8 samples, a third
+    # of it the edge column's (3 of 9 pixels; 2 of 6 on the top and bottom rows), whose
+    # variance is 8/7 * 0.25^2 (below). sqrt(8/7 * 0.25^2 / 3 / n) is 0.055 at n = 8 and
+    # 0.0445 <= 0.05 at n = 12: one round more.
+    assert np.all(spp[:, [9, 11]] == 12)
+    assert np.allclose(err[:, [9, 11]], 0.25 * np.sqrt(8 / 7 / 3 / 12), rtol=0, atol=1e-6)
     # The edge pixel: a round of 4 stratified samples is a 2 x 2 grid, so exactly half of
     # its samples see 0.75 and half 0.25: the sample variance over n is n/(n-1) * 0.25^2,
     # the estimated error of the mean 0.25 / sqrt(n - 1). It is at most 0.05 first at
-    # n - 1 >= 25, in whole rounds n = 28. 0.25 and 0.75 are exact in the 2^-16 moment units,
-    # so the estimate is exact up to float rounding of the image (1e-6).
+    # n - 1 >= 25, in whole rounds n = 28 (its neighbourhood's floor, sqrt(8/7 * 0.25^2 / 3 /
+    # 28) = 0.029, is lower). 0.25 and 0.75 are exact in the 2^-16 moment units, so the
+    # estimate is exact up to float rounding of the image (1e-6).
     assert np.all(spp[:, 10] == 28)
     assert np.allclose(err[:, 10], 0.25 / np.sqrt(27), rtol=0, atol=1e-6)
     assert np.all(img[:, 10] == 0.5)  # 14 of each: the exact mean
@@ -87,8 +95,9 @@ def test_flat_stops_at_minimum_penumbra_gets_more(scenes, tmp_path, cl_context, 
     assert r.returncode == 0, r.stderr
     conv = read_pfm(ref)[..., 0]
     # Rows 0-7 and 24-31 see only lit floor (no shadow, no silhouette): samples differ by a
-    # smooth shading gradient across the pixel (far below 0.01), so they stop at the minimum.
-    assert np.all(spp[:8] == MIN_SAMPLES) and np.all(spp[24:] == MIN_SAMPLES)
+    # smooth shading gradient across the pixel (far below 0.01), so they stop at the minimum
+    # but for rows 7 and 24, whose neighbourhoods reach into the penumbra (the floor).
+    assert np.all(spp[:7] == MIN_SAMPLES) and np.all(spp[25:] == MIN_SAMPLES)
     # The penumbra (partly lit: between the umbra's 0.03 and the lit floor's 0.41+, with a
     # margin) has shadow rays that differ per sample: it samples beyond the minimum.
     band = (conv > 0.08) & (conv < 0.3) & ~near_ball
@@ -201,4 +210,42 @@ def test_tradeoff_sweeps_target_error(scenes):
         img, info = r.render(["-z", "21", "5", "--target-error", "0.05"])
     finally:
         r.close()
-    assert info["camera_rays"] == 20 * 5 * 8 + 5 * 28  # flat pixels 8 samples, the edge column 28
+    # flat pixels 8 samples, the edge's two neighbouring columns 12, the edge column 28
+    assert info["camera_rays"] == 18 * 5 * 8 + 2 * 5 * 12 + 5 * 28
+
+
+ROOT_SCENES = pytest.importorskip("pathlib").Path(__file__).resolve().parents[1] / "scenes"
+
+
+@pytest.mark.parametrize("name, opts", [
+    ("sampling.ray", ("-f", "2", "-h", "2", "-k")),   # depth of field (#focal_blur), soft and coloured shadows
+    ("primitives.ray", ("-e", "150",)),               # fisheye: the image circle and its background corners
+    ("maps.ray", ("-k", "-b")),                       # image, procedural, bump, transparency and cutout maps
+    ("csg.ray", ()),                                  # CSG with refraction
+])
+def test_every_feature_adaptive(name, opts, tmp_path):
+    """Adaptive sampling with each feature: every pixel stops by the target or at the cap,
+    the image agrees with a converged uniform one within its own error estimate, and the
+    launch split changes no bit."""
+    scene = ROOT_SCENES / name
+    base = ("-z", "24", "18", "-r", "3", "--seed", "5", *opts)
+    img, err, spp, _ = render_rt(scene, tmp_path, *base, "--target-error", "0.02", "-j", "32")
+    cap = 32 * (2 if "-f" in opts else 1)  # the cap is -j x -f with a lens (rt --help)
+    assert np.all((err <= 0.02) | (spp == cap))
+    assert spp.min() >= MIN_SAMPLES and spp.max() > MIN_SAMPLES  # some pixels needed more than the minimum
+    ref = tmp_path / "ref.pfm"
+    r = run_rt("-I", "-Q", "-s", scene, "-d", ref, *base, "-j", "128", "--seed", "9")
+    assert r.returncode == 0, r.stderr
+    conv = np.clip(read_pfm(ref), 0, 1)
+    # |diff| within 5 estimated errors plus the reference's own noise (128 samples: about a
+    # quarter of a 32-sample pixel's error at the cap, so 0.02 covers it) on all but 2% of
+    # the pixels: the ones that stopped at the minimum on a lucky start, whose estimate is low.
+    diff = np.abs(np.clip(img, 0, 1) - conv).max(axis=-1)
+    assert np.mean(diff > 5 * err + 0.02) <= 0.02, np.mean(diff > 5 * err + 0.02)
+    split = tmp_path / "split"
+    split.mkdir()
+    r = run_rt("-I", "-Q", "-s", scene, "-d", split / "img.pfm", "--error-image", split / "err.pfm", *base,
+               "--target-error", "0.02", "-j", "32", extra_env={"RT_TEST_LAUNCH_SAMPLES": "37"})
+    assert r.returncode == 0, r.stderr
+    assert np.array_equal(img, read_pfm(split / "img.pfm"))
+    assert np.array_equal(err, read_pfm(split / "err.pfm")[..., 0])

@@ -237,6 +237,46 @@ double rt_pixel_error(const int64_t *m, long n)
     return worst;
 }
 
+/* Adaptive sampling's neighbourhood floor: after the minimum rounds (n0
+ * samples in every pixel, so the figure does not depend on any split of the
+ * image), the within-pixel sample variance pooled over the pixel's 3 x 3
+ * neighbourhood (clipped at the image's border), per channel, the largest.
+ * A pixel's own few samples can all miss a thin feature or a rare event (a
+ * sliver of an edge, a shadow ray that seldom hits) and read an error of 0;
+ * its neighbours' samples seldom all do. The variance numerators are summed
+ * exactly in int64; the double operations after it are those of
+ * python/rtcl/renderer.py neighbourhood_pool. */
+static void neighbourhood_pool(const int64_t *img, long W, long H, long n0, double *pool)
+{
+    double nn0 = (double)n0 * (double)(n0 - 1);
+    for (long y = 0; y < H; y++)
+        for (long x = 0; x < W; x++) {
+            int64_t v[3] = {0, 0, 0};
+            long k = 0;
+            for (long yy = y > 0 ? y - 1 : 0; yy <= y + 1 && yy < H; yy++)
+                for (long xx = x > 0 ? x - 1 : 0; xx <= x + 1 && xx < W; xx++, k++) {
+                    const int64_t *m = img + (size_t)RT_OUT_MOMENTS * (size_t)(yy * W + xx);
+                    for (int c = 0; c < 3; c++) {
+                        int64_t d = (int64_t)n0 * m[6 + c] - m[3 + c] * m[3 + c];
+                        v[c] += d > 0 ? d : 0;
+                    }
+                }
+            double worst = 0;
+            for (int c = 0; c < 3; c++) {
+                double e = (double)v[c] / ((double)k * nn0);
+                if (e > worst) worst = e;
+            }
+            pool[y * W + x] = worst;
+        }
+}
+
+double rt_adaptive_error(const int64_t *m, long n, double pool)
+{
+    double own = rt_pixel_error(m, n);
+    double floor = n > 0 ? sqrt(pool / (double)n) / (double)(1 << RT_MOMENT_BITS) : HUGE_VAL;
+    return own > floor ? own : floor;
+}
+
 /* The render in progress: the device's buffers and the sizes of launches. */
 typedef struct render_run {
     rt_cl *cl;
@@ -257,6 +297,7 @@ typedef struct render_run {
     int *count;
     unsigned char *act;  /* adaptive: the pixels still sampling */
     long *act_before;    /* adaptive: active pixels among launch indices < q */
+    double *pool;        /* adaptive: neighbourhood_pool, from the minimum rounds on */
 } render_run;
 
 /* Active pixels among launch indices [first, first + n) (all without a mask). */
@@ -490,11 +531,13 @@ static int adaptive(render_run *R, char *err, size_t errlen)
         }
         if (trace_pass(R, lo, hi, stopped, err, errlen)) return 1;
         if (R->stats->interrupted) break;
+        if (r + 1 == cfg->min_rounds) neighbourhood_pool(R->img, R->W, R->H, hi, R->pool);
         for (long p = 0; p < R->total; p++) {
             if (!R->act[p]) continue;
             long n = R->count[p];
             if (n >= cfg->nsamples ||
-                (r + 1 >= cfg->min_rounds && rt_pixel_error(R->img + (size_t)RT_OUT_MOMENTS * (size_t)p, n) <= cfg->target_error)) {
+                (r + 1 >= cfg->min_rounds &&
+                 rt_adaptive_error(R->img + (size_t)RT_OUT_MOMENTS * (size_t)p, n, R->pool[p]) <= cfg->target_error)) {
                 R->act[p] = 0;
                 stopped++;
             }
@@ -563,11 +606,12 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
     if (cfg->round > 0) {
         R->act = malloc((size_t)total);
         R->act_before = malloc(sizeof(long) * (size_t)(R->nq + 1));
+        R->pool = calloc((size_t)total, sizeof(double));
         if (R->act) memset(R->act, 1, (size_t)total);
         L->active = clCreateBuffer(clp->ctx, CL_MEM_READ_ONLY, (size_t)total, NULL, &e);
         CL_CHECK(e, "clCreateBuffer (active pixels)");
     }
-    if (!L->acc || (moments && (!R->img || !R->count)) || (cfg->round > 0 && (!R->act || !R->act_before))) {
+    if (!L->acc || (moments && (!R->img || !R->count)) || (cfg->round > 0 && (!R->act || !R->act_before || !R->pool))) {
         snprintf(err, errlen, "out of memory");
         goto fail;
     }
@@ -591,7 +635,7 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
             const int64_t *m = R->img + (size_t)RT_OUT_MOMENTS * (size_t)p;
             int n = R->count[p];
             for (int c = 0; c < 3; c++) rgb[3 * p + c] = n > 0 ? (float)(ldexp((double)m[c], -bits) / (double)n) : 0.0f;
-            double er = rt_pixel_error(m, n);
+            double er = R->pool ? rt_adaptive_error(m, n, R->pool[p]) : rt_pixel_error(m, n);
             if (cfg->error_image) cfg->error_image[p] = (float)er;
             if (cfg->sample_image) cfg->sample_image[p] = (float)n;
             if (n >= 2) esum += er, nerr++, emax = er > emax ? er : emax;
@@ -609,11 +653,11 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
     stats->render_seconds = rt_now() - R->t0;
     stats->render_cpu_seconds = rt_cpu_now() - c0;
     release(L, clp->queue);
-    free(R->img), free(R->count), free(R->act), free(R->act_before);
+    free(R->img), free(R->count), free(R->act), free(R->act_before), free(R->pool);
     return 0;
 fail:
     release(L, clp->queue);
-    free(R->img), free(R->count), free(R->act), free(R->act_before);
+    free(R->img), free(R->count), free(R->act), free(R->act_before), free(R->pool);
     return 1;
 }
 

@@ -35,7 +35,7 @@ typedef struct rt_launch_config {
     float *error_image, *sample_image; /* width * height each */
     /* adaptive sampling (round > 0; implies moments): rounds of `round`
      * samples up to nsamples; a pixel stops after min_rounds rounds once its
-     * error (rt_pixel_error) is at most target_error */
+     * error (rt_adaptive_error) is at most target_error */
     int round, min_rounds;
     double target_error;
     /* After each finished launch (launches so far, the seconds the rest of
@@ -69,6 +69,12 @@ int rt_launch_render(rt_cl *cl, rt_cl_program *prog, const rt_launch_config *cfg
  * over n samples: the largest channel's, in units of radiance clamped to
  * [0,1]; +inf when n < 2. */
 double rt_pixel_error(const int64_t *moments, long n);
+
+/* An adaptive render's estimate of a pixel's error: the larger of its own
+ * (rt_pixel_error) and the standard error its n samples would have at the
+ * variance `pool` of its neighbourhood's samples (moment units squared,
+ * measured after the minimum rounds; launch.c neighbourhood_pool). */
+double rt_adaptive_error(const int64_t *moments, long n, double pool);
 
 /* One launch of no pixels with the render's work-group size and nbufs
  * dummy buffer arguments: the kernel returns at once, but the driver

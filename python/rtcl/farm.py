@@ -333,7 +333,8 @@ def _identity(x):
 
 def _render_task(bundle, options, packed, nwarnings, first_pixel, npixels, sample_first, sample_count):
     """Runs on a worker: int64 sums (npixels, 3) and a dict of timings; with adaptive
-    sampling (every sample of the range: a pixel's rounds depend on its own sums only) the
+    sampling (every sample of the range: a pixel's rounds depend on its own sums and, after the
+    minimum rounds, its neighbours', which render_adaptive_sums renders for a halo) the
     sums are (moments (npixels, 9), samples (npixels,))."""
     import socket
 
@@ -352,7 +353,7 @@ def _render_task(bundle, options, packed, nwarnings, first_pixel, npixels, sampl
         build(ctx, s.build_options)  # cached per (context, build options)
         t2 = time.perf_counter()
         if s.adaptive[0] > 0:
-            m, n, _ = render_adaptive_sums(s, ctx, queue, first_pixel, npixels)
+            m, n, _, _ = render_adaptive_sums(s, ctx, queue, first_pixel, npixels)
             sums = (m, n)
         else:
             sums, _ = render_sums(s, ctx, queue, first_pixel, npixels, sample_first, sample_count)

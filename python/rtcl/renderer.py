@@ -59,6 +59,40 @@ def pixel_error(moments, n):
     return e
 
 
+def neighbourhood_pool(moments, n0, width, height, first):
+    """Adaptive sampling's neighbourhood floor (librt's launch.c neighbourhood_pool, the same
+    operations): for the pixels [first, first + len(moments)) (row-major), after the minimum
+    rounds of n0 samples each, the within-pixel sample variance pooled over each pixel's 3 x 3
+    neighbourhood clipped at the image's border, the largest channel's, in moment units
+    squared. Valid for pixels whose neighbours all lie in the range (a halo of width + 1
+    pixels on each side); float64 (N,)."""
+    count = len(moments)
+    v = np.maximum(np.int64(n0) * moments[:, 6:9] - moments[:, 3:6] * moments[:, 3:6], 0)
+    pad = np.zeros((count + 2 * (width + 1), 3), np.int64)  # the range, with zeros around it
+    pad[width + 1:width + 1 + count] = v
+    idx = np.arange(first, first + count)
+    x, y = idx % width, idx // width
+    total = np.zeros((count, 3), np.int64)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            inside = (x + dx >= 0) & (x + dx < width) & (y + dy >= 0) & (y + dy < height)
+            shifted = pad[width + 1 + dy * width + dx:width + 1 + dy * width + dx + count]
+            total += np.where(inside[:, None], shifted, 0)
+    k = ((x > 0).astype(np.int64) + 1 + (x < width - 1)) * ((y > 0).astype(np.int64) + 1 + (y < height - 1))
+    nn0 = float(n0) * float(n0 - 1)
+    return np.max(total.astype(np.float64) / (k.astype(np.float64) * nn0)[:, None], axis=1)
+
+
+def adaptive_error(moments, n, pool):
+    """An adaptive render's error estimate (librt's rt_adaptive_error): the larger of each
+    pixel's own (pixel_error) and the standard error of its n samples at its neighbourhood's
+    pooled variance."""
+    nf = np.asarray(n).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        floor = np.where(nf > 0, np.sqrt(pool / nf) / MOMENT_UNIT, np.inf)
+    return np.maximum(pixel_error(moments, n), floor)
+
+
 def adaptive_mean(sums, n, nsamples):
     """Pixel values of an adaptive render: fixed-point sums (N, 3) (the unit of nsamples, the
     cap) over each pixel's n samples, as librt computes them."""
@@ -128,34 +162,46 @@ def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sampl
 
 def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, tile=65536, local_size=None):
     """Adaptive sampling (--target-error) of pixels [first_pixel, first_pixel + npixels)
-    (row-major), as librt runs it: rounds of `round` samples; after each, a pixel with
-    min_rounds rounds or more stops once pixel_error <= the target, or at the cap. A pixel's
-    decision reads its own sums only, so any split of the image into ranges gives the same
-    pixels. Returns (moments (npixels, 9) int64, samples (npixels,) int, counters)."""
+    (row-major), as librt runs it: rounds of `round` samples; after the minimum rounds each
+    pixel's neighbourhood floor (neighbourhood_pool: pixels of a halo one row and one pixel
+    beyond the range render those rounds too), then a pixel stops once adaptive_error <= the
+    target, or at the cap. Any split of the image into ranges gives the same pixels. Returns
+    (moments (npixels, 9) int64, samples (npixels,) int, counters (the halo's included),
+    neighbourhood pool (npixels,) float64 or None below the minimum rounds)."""
     target, rnd, min_rounds, _ = session.adaptive
-    total = session.width * session.height
+    w, h = session.width, session.height
+    total = w * h
     if npixels is None:
         npixels = total - first_pixel
+    h0, h1 = max(0, first_pixel - w - 1), min(total, first_pixel + npixels + w + 1)
+    own = np.zeros(h1 - h0, bool)
+    own[first_pixel - h0:first_pixel - h0 + npixels] = True
     cap = session.samples
     mask = np.zeros(total, np.uint8)
-    mask[first_pixel:first_pixel + npixels] = 1
+    mask[h0:h1] = 1
     act = cl.Buffer(ctx, cl.mem_flags.READ_ONLY, max(1, total))
-    acc = np.zeros((npixels, MOMENTS), np.int64)
-    n = np.zeros(npixels, np.int64)
+    acc = np.zeros((h1 - h0, MOMENTS), np.int64)
+    n = np.zeros(h1 - h0, np.int64)
+    pool = None
     rows = []
     for r, lo in enumerate(range(0, cap, rnd)):
-        live = mask[first_pixel:first_pixel + npixels].astype(bool)
+        live = mask[h0:h1].astype(bool)
         if not live.any():
             break
         cl.enqueue_copy(queue, act, mask)
         k = min(rnd, cap - lo)
-        sums, st = render_sums(session, ctx, queue, first_pixel, npixels, lo, k, tile, local_size, act)
+        sums, st = render_sums(session, ctx, queue, h0, h1 - h0, lo, k, tile, local_size, act)
         acc[live] += sums[live]
         n[live] += k
         rows.append(st)
-        stop = live & ((n >= cap) | ((r + 1 >= min_rounds) & (pixel_error(acc, n) <= target)))
-        mask[first_pixel:first_pixel + npixels][stop] = 0
-    return acc, n, np.concatenate(rows)
+        if r + 1 == min_rounds:
+            pool = neighbourhood_pool(acc, lo + k, w, h, h0)
+            live &= own  # the halo has served
+            mask[h0:h1][~own] = 0
+        err = adaptive_error(acc, n, pool) if pool is not None else np.inf
+        stop = live & ((n >= cap) | ((r + 1 >= min_rounds) & (err <= target)))
+        mask[h0:h1][stop] = 0
+    return acc[own], n[own], np.concatenate(rows), (pool[own] if pool is not None else None)
 
 
 def render_full(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
@@ -171,14 +217,15 @@ def render_full(session: Session, ctx=None, queue=None, tile=65536, local_size=N
     h, w = session.height, session.width
     target, _, _, moments = session.adaptive
     if target > 0:
-        m, n, stats = render_adaptive_sums(session, ctx, queue, tile=tile, local_size=local_size)
+        m, n, stats, pool = render_adaptive_sums(session, ctx, queue, tile=tile, local_size=local_size)
     else:
+        pool = None
         m, stats = render_sums(session, ctx, queue, tile=tile, local_size=local_size)
         n = np.full(w * h, session.samples, np.int64)
     if not moments:
         return fix_mean(m, session.samples).reshape(h, w, 3), None, None, stats
     img = adaptive_mean(m[:, :3], n, session.samples)
-    err = pixel_error(m, n).astype(np.float32)
+    err = (pixel_error(m, n) if pool is None else adaptive_error(m, n, pool)).astype(np.float32)
     return img.reshape(h, w, 3), err.reshape(h, w), n.astype(np.float32).reshape(h, w), stats
 
 
