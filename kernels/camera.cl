@@ -3,12 +3,14 @@
  * equidistant fisheye of extensions.md 8.4. */
 
 /* Sub-pixel position in [0,1)^2 of sample s of n: stratified over an
- * n-cell grid (rng_stratum) or uniform random. */
+ * n-cell grid (rng_stratum), or in adaptive rounds over all the pixel's
+ * samples so far (rng_sequence), or uniform random. */
 static RT_INLINE real2 camera_subpixel(__constant const rt_frame *F, int s, int n, rng_t *rng)
 {
 #ifdef RT_JITTER
     if (n >= 2) {
         real a = rng_next(rng), b = rng_next(rng);
+        if ((F->flags & RT_FRAME_STRATIFIED) && F->round > 0) return rng_sequence(rng, 0, rng->sample);
         if (F->flags & RT_FRAME_STRATIFIED) return rng_stratum(a, b, s, n);
         return (real2)(a, b);
     }
@@ -46,7 +48,8 @@ static RT_INLINE int camera_ray(__constant const rt_frame *F, real px, real py, 
          * like the sub-pixel position: every (f, j) pair is one sample */
         int nf = max(1, F->blur_rays), nj = max(1, F->jitter);
         if ((F->flags & RT_FRAME_STRATIFIED) && nf >= 2) {
-            real2 w = rng_stratum(u, v, (int)(rng->sample / (uint)nj) % nf, nf);
+            real2 w = F->round > 0 ? rng_sequence(rng, 1, rng->sample)
+                                   : rng_stratum(u, v, (int)(rng->sample / (uint)nj) % nf, nf);
             u = w.x, v = w.y;
         }
         /* aim at the point where the undisplaced ray meets the focal plane;

@@ -88,10 +88,12 @@ static real3 light_visibility(const scene_t *S, __global const rt_dev_light *lt,
         real3 a, b;
         basis(L, &a, &b); /* the disk faces the point */
         real3 sum = (real3)(0, 0, 0);
+        uint stream = 2 + rng->dim; /* adaptive: this light's points over all the pixel's samples */
         for (int k = 0; k < n; k++) {
             real u = rng_next(rng), v = rng_next(rng);
             if (S->frame->flags & RT_FRAME_STRATIFIED) {
-                real2 w = rng_stratum(u, v, k, n);
+                real2 w = S->frame->round > 0 ? rng_sequence(rng, stream, rng->sample * (uint)n + (uint)k)
+                                              : rng_stratum(u, v, k, n);
                 u = w.x, v = w.y;
             }
             real r = radius * sqrt(u), phi = R(2) * RT_PI * v;

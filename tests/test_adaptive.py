@@ -54,30 +54,41 @@ def render_rt(scene, out, *opts):
 
 def test_half_covered_pixel_error_is_analytic(scenes, tmp_path):
     img, err, spp, stderr = render_rt(scenes / "half.ray", tmp_path, "-z", "21", "5", "--target-error", "0.05")
-    # Flat pixels away from the edge: every sample in their neighbourhood is the same value,
-    # the estimate is exactly 0, and they stop at the minimum.
-    flat = np.ones(21, bool)
-    flat[9:12] = False
-    assert np.all(spp[:, flat] == MIN_SAMPLES)
-    assert np.all(err[:, flat] == 0)
-    assert np.all(img[:, :10] == 0.25) and np.all(img[:, 11:] == 0.75)
-    # The edge's neighbours (columns 9 and 11): their own samples agree, but the floor pools
-    # the sample variance of their 3 x 3 neighbourhood after the minimum 8 samples, a third
-    # of it the edge column's (3 of 9 pixels; 2 of 6 on the top and bottom rows), whose
-    # variance is 8/7 * 0.25^2 (below). sqrt(8/7 * 0.25^2 / 3 / n) is 0.055 at n = 8 and
-    # 0.0445 <= 0.05 at n = 12: one round more.
-    assert np.all(spp[:, [9, 11]] == 12)
-    assert np.allclose(err[:, [9, 11]], 0.25 * np.sqrt(8 / 7 / 3 / 12), rtol=0, atol=1e-6)
-    # The edge pixel: a round of 4 stratified samples is a 2 x 2 grid, so exactly half of
-    # its samples see 0.75 and half 0.25: the sample variance over n is n/(n-1) * 0.25^2,
-    # the estimated error of the mean 0.25 / sqrt(n - 1). It is at most 0.05 first at
-    # n - 1 >= 25, in whole rounds n = 28 (its neighbourhood's floor, sqrt(8/7 * 0.25^2 / 3 /
-    # 28) = 0.029, is lower). 0.25 and 0.75 are exact in the 2^-16 moment units, so the
-    # estimate is exact up to float rounding of the image (1e-6).
-    assert np.all(spp[:, 10] == 28)
-    assert np.allclose(err[:, 10], 0.25 / np.sqrt(27), rtol=0, atol=1e-6)
-    assert np.all(img[:, 10] == 0.5)  # 14 of each: the exact mean
-    assert "stats: estimated error" in stderr and "28 max" in stderr
+    # Stratified (the default sampler): a round is an aligned block of 4 points of a scrambled
+    # (0,2)-sequence, one in each quadrant of the pixel, so exactly 2 of every round's samples
+    # see 0.75 and 2 see 0.25 in the edge pixel. Every round sum is the same: the estimate
+    # (from the spread of round sums) is exactly 0, and so is the true error of the mean
+    # (0.5, exact). Its neighbours' floor pools those zero spreads: every pixel stops at the
+    # minimum with an estimate of exactly 0.
+    assert np.all(spp == MIN_SAMPLES)
+    assert np.all(err == 0)
+    assert np.all(img[:, :10] == 0.25) and np.all(img[:, 11:] == 0.75) and np.all(img[:, 10] == 0.5)
+    assert "stats: estimated error" in stderr and "8 max" in stderr
+
+
+def test_half_covered_pixel_error_random_sampler(scenes, tmp_path):
+    # Independent samples (--sampler random): a round of 4 holds B ~ Binomial(4, 1/2) samples
+    # of 0.75 and the rest 0.25, so a round's sum has variance 0.5^2 * Var(B) = 0.25 and the
+    # estimate of it from R rounds is unbiased. A target no pixel can reach sends the edge
+    # column to the cap (16 rounds of 4), where the estimated error e gives the estimated
+    # round-sum variance 16 e^2 * R (e = sqrt(s^2 / R) / 4). Flat pixels still stop at the
+    # minimum: their estimate is exactly 0 (but for the edge's neighbours, whose floor pools
+    # the edge's spread). Over 41 rows each s^2 has 15 degrees of freedom (relative standard
+    # deviation sqrt(2/15) = 0.37), their mean 0.057: 25% is over 4 of those.
+    img, err, spp, _ = render_rt(scenes / "half.ray", tmp_path, "-z", "21", "41", "--sampler", "random",
+                                 "--target-error", "1e-6", "-j", "64")
+    # A lucky start: both first rounds of an edge pixel hold as many bright samples
+    # (probability sum_b P(B = b)^2 = 70/256) and so do the other edge pixels of its
+    # neighbourhood (3 of them: 0.27^3 = 2%, about 1 of 41 rows): it stops at the minimum.
+    capped = spp[:, 10] == 64
+    assert np.all(capped | (spp[:, 10] == MIN_SAMPLES)) and capped.sum() >= 37
+    s2 = 16 * err[capped, 10].astype(np.float64) ** 2 * 16
+    assert abs(s2.mean() / 0.25 - 1) < 0.25, s2.mean()
+    far = np.ones(21, bool)
+    far[9:12] = False
+    assert np.all(spp[:, far] == MIN_SAMPLES) and np.all(err[:, far] == 0)
+    # unbiased: the capped pixels' mean over their 64 samples each is 0.5 within 4 standard errors
+    assert abs(img[capped, 10, 0].mean() - 0.5) < 4 * 0.25 / np.sqrt(capped.sum() * 64)
 
 
 def test_flat_stops_at_minimum_penumbra_gets_more(scenes, tmp_path, cl_context, cl_queue):
@@ -105,7 +116,16 @@ def test_flat_stops_at_minimum_penumbra_gets_more(scenes, tmp_path, cl_context, 
     # A penumbra pixel may stop at the minimum on a lucky start (eight samples that happen to
     # agree: the risk the two-round minimum bounds); here 1 of about 100 does.
     assert np.mean(spp[band] > MIN_SAMPLES) > 0.95
-    assert spp[band].mean() > 3 * MIN_SAMPLES
+    assert spp[band].mean() > 2 * MIN_SAMPLES
+    # The ball's silhouette: pixels 15-85% covered by it (primitive ids cast at 4 x 4 points a
+    # pixel). A curved edge, not aligned with the strata, so round sums differ: nearly all of
+    # them sample beyond the minimum.
+    with rtcl.Session(scene, "-z", "128", "128") as s:
+        fine, _ = renderer.cast(s, cl_context, cl_queue)
+    cover = (fine == 2).reshape(32, 4, 32, 4).mean(axis=(1, 3))
+    edge = (cover > 0.15) & (cover < 0.85)
+    assert edge.sum() > 10
+    assert np.mean(spp[edge] > MIN_SAMPLES) > 0.9, spp[edge]
     # Every pixel stopped by the target or at the cap (-j 64 by default).
     assert np.all((err <= 0.01) | (spp == 64))
     # Unbiased: the adaptive image agrees with the converged one within its own error
@@ -210,8 +230,7 @@ def test_tradeoff_sweeps_target_error(scenes):
         img, info = r.render(["-z", "21", "5", "--target-error", "0.05"])
     finally:
         r.close()
-    # flat pixels 8 samples, the edge's two neighbouring columns 12, the edge column 28
-    assert info["camera_rays"] == 18 * 5 * 8 + 2 * 5 * 12 + 5 * 28
+    assert info["camera_rays"] == 21 * 5 * 8  # every pixel at the minimum (test_half_covered_pixel_error_is_analytic)
 
 
 ROOT_SCENES = pytest.importorskip("pathlib").Path(__file__).resolve().parents[1] / "scenes"

@@ -237,44 +237,59 @@ double rt_pixel_error(const int64_t *m, long n)
     return worst;
 }
 
-/* Adaptive sampling's neighbourhood floor: after the minimum rounds (n0
- * samples in every pixel, so the figure does not depend on any split of the
- * image), the within-pixel sample variance pooled over the pixel's 3 x 3
- * neighbourhood (clipped at the image's border), per channel, the largest.
- * A pixel's own few samples can all miss a thin feature or a rare event (a
- * sliver of an edge, a shadow ray that seldom hits) and read an error of 0;
- * its neighbours' samples seldom all do. The variance numerators are summed
- * exactly in int64; the double operations after it are those of
- * python/rtcl/renderer.py neighbourhood_pool. */
-static void neighbourhood_pool(const int64_t *img, long W, long H, long n0, double *pool)
+/* Adaptive sampling's estimate works on whole rounds: a round's samples are
+ * an aligned block of a stratified sequence (kernels/rng.cl rng_sequence),
+ * so its sum X_r is one independent-enough replicate, while the samples
+ * within it are not independent (stratified: their spread overstates the
+ * error). From R rounds of k samples, S = sum X_r and Q = sum X_r^2 per
+ * channel (units of 2^-RT_MOMENT_BITS, exact in int64: R Q - S^2 <= 2^56
+ * for R <= 1024 rounds of 4), the standard error of the pixel's mean is
+ * sqrt((R Q - S^2) / (R^2 (R - 1))) / k, the largest channel's. */
+static int64_t round_spread(const int64_t *q, const int64_t *s, long rounds, int c)
 {
-    double nn0 = (double)n0 * (double)(n0 - 1);
+    int64_t v = (int64_t)rounds * q[c] - s[c] * s[c];
+    return v > 0 ? v : 0;
+}
+
+/* The floor: after the minimum rounds R0 (every pixel has them, so the
+ * figure does not depend on any split of the image), the variance of a
+ * round's sum pooled over the pixel's 3 x 3 neighbourhood (clipped at the
+ * image's border), the largest channel's. A pixel's own few rounds can all
+ * miss a thin feature or a rare event (a sliver of an edge, a shadow ray
+ * that seldom hits) and read an error of 0; its neighbours' seldom all do.
+ * Sums exact in int64; the double operations after them are those of
+ * python/rtcl/renderer.py neighbourhood_pool. */
+static void neighbourhood_pool(const int64_t *img, const int64_t *rq, long W, long H, long r0, double *pool)
+{
+    double rr = (double)r0 * (double)(r0 - 1);
     for (long y = 0; y < H; y++)
         for (long x = 0; x < W; x++) {
             int64_t v[3] = {0, 0, 0};
             long k = 0;
             for (long yy = y > 0 ? y - 1 : 0; yy <= y + 1 && yy < H; yy++)
                 for (long xx = x > 0 ? x - 1 : 0; xx <= x + 1 && xx < W; xx++, k++) {
-                    const int64_t *m = img + (size_t)RT_OUT_MOMENTS * (size_t)(yy * W + xx);
-                    for (int c = 0; c < 3; c++) {
-                        int64_t d = (int64_t)n0 * m[6 + c] - m[3 + c] * m[3 + c];
-                        v[c] += d > 0 ? d : 0;
-                    }
+                    size_t q = (size_t)(yy * W + xx);
+                    for (int c = 0; c < 3; c++) v[c] += round_spread(rq + 3 * q, img + RT_OUT_MOMENTS * q + 3, r0, c);
                 }
             double worst = 0;
             for (int c = 0; c < 3; c++) {
-                double e = (double)v[c] / ((double)k * nn0);
+                double e = (double)v[c] / ((double)k * rr);
                 if (e > worst) worst = e;
             }
             pool[y * W + x] = worst;
         }
 }
 
-double rt_adaptive_error(const int64_t *m, long n, double pool)
+double rt_adaptive_error(const int64_t *m, const int64_t *rq, long rounds, int k, double pool)
 {
-    double own = rt_pixel_error(m, n);
-    double floor = n > 0 ? sqrt(pool / (double)n) / (double)(1 << RT_MOMENT_BITS) : HUGE_VAL;
-    return own > floor ? own : floor;
+    if (rounds < 2) return HUGE_VAL;
+    double rr = (double)rounds * (double)rounds * (double)(rounds - 1), unit = (double)k * (double)(1 << RT_MOMENT_BITS);
+    double worst = sqrt(pool / (double)rounds) / unit;
+    for (int c = 0; c < 3; c++) {
+        double e = sqrt((double)round_spread(rq, m + 3, rounds, c) / rr) / unit;
+        if (e > worst) worst = e;
+    }
+    return worst;
 }
 
 /* The render in progress: the device's buffers and the sizes of launches. */
@@ -297,6 +312,7 @@ typedef struct render_run {
     int *count;
     unsigned char *act;  /* adaptive: the pixels still sampling */
     long *act_before;    /* adaptive: active pixels among launch indices < q */
+    int64_t *rq, *prev;  /* adaptive: each pixel's sum of squared round sums, and its sums before the round */
     double *pool;        /* adaptive: neighbourhood_pool, from the minimum rounds on */
 } render_run;
 
@@ -531,13 +547,22 @@ static int adaptive(render_run *R, char *err, size_t errlen)
         }
         if (trace_pass(R, lo, hi, stopped, err, errlen)) return 1;
         if (R->stats->interrupted) break;
-        if (r + 1 == cfg->min_rounds) neighbourhood_pool(R->img, R->W, R->H, hi, R->pool);
+        for (long p = 0; p < R->total; p++) { /* this round's sums */
+            if (!R->act[p]) continue;
+            const int64_t *m = R->img + (size_t)RT_OUT_MOMENTS * (size_t)p;
+            for (int c = 0; c < 3; c++) {
+                int64_t x = m[3 + c] - R->prev[3 * p + c];
+                R->rq[3 * p + c] += x * x, R->prev[3 * p + c] = m[3 + c];
+            }
+        }
+        if (r + 1 == cfg->min_rounds) neighbourhood_pool(R->img, R->rq, R->W, R->H, r + 1, R->pool);
         for (long p = 0; p < R->total; p++) {
             if (!R->act[p]) continue;
             long n = R->count[p];
             if (n >= cfg->nsamples ||
                 (r + 1 >= cfg->min_rounds &&
-                 rt_adaptive_error(R->img + (size_t)RT_OUT_MOMENTS * (size_t)p, n, R->pool[p]) <= cfg->target_error)) {
+                 rt_adaptive_error(R->img + (size_t)RT_OUT_MOMENTS * (size_t)p, R->rq + 3 * p, n / round, round,
+                                   R->pool[p]) <= cfg->target_error)) {
                 R->act[p] = 0;
                 stopped++;
             }
@@ -607,11 +632,13 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
         R->act = malloc((size_t)total);
         R->act_before = malloc(sizeof(long) * (size_t)(R->nq + 1));
         R->pool = calloc((size_t)total, sizeof(double));
+        R->rq = calloc((size_t)total * 3, sizeof(int64_t));
+        R->prev = calloc((size_t)total * 3, sizeof(int64_t));
         if (R->act) memset(R->act, 1, (size_t)total);
         L->active = clCreateBuffer(clp->ctx, CL_MEM_READ_ONLY, (size_t)total, NULL, &e);
         CL_CHECK(e, "clCreateBuffer (active pixels)");
     }
-    if (!L->acc || (moments && (!R->img || !R->count)) || (cfg->round > 0 && (!R->act || !R->act_before || !R->pool))) {
+    if (!L->acc || (moments && (!R->img || !R->count)) || (cfg->round > 0 && (!R->act || !R->act_before || !R->pool || !R->rq || !R->prev))) {
         snprintf(err, errlen, "out of memory");
         goto fail;
     }
@@ -635,7 +662,8 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
             const int64_t *m = R->img + (size_t)RT_OUT_MOMENTS * (size_t)p;
             int n = R->count[p];
             for (int c = 0; c < 3; c++) rgb[3 * p + c] = n > 0 ? (float)(ldexp((double)m[c], -bits) / (double)n) : 0.0f;
-            double er = R->pool ? rt_adaptive_error(m, n, R->pool[p]) : rt_pixel_error(m, n);
+            double er = R->pool ? rt_adaptive_error(m, R->rq + 3 * p, n / cfg->round, cfg->round, R->pool[p])
+                                : rt_pixel_error(m, n);
             if (cfg->error_image) cfg->error_image[p] = (float)er;
             if (cfg->sample_image) cfg->sample_image[p] = (float)n;
             if (n >= 2) esum += er, nerr++, emax = er > emax ? er : emax;
@@ -653,11 +681,11 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
     stats->render_seconds = rt_now() - R->t0;
     stats->render_cpu_seconds = rt_cpu_now() - c0;
     release(L, clp->queue);
-    free(R->img), free(R->count), free(R->act), free(R->act_before), free(R->pool);
+    free(R->img), free(R->count), free(R->act), free(R->act_before), free(R->pool), free(R->rq), free(R->prev);
     return 0;
 fail:
     release(L, clp->queue);
-    free(R->img), free(R->count), free(R->act), free(R->act_before), free(R->pool);
+    free(R->img), free(R->count), free(R->act), free(R->act_before), free(R->pool), free(R->rq), free(R->prev);
     return 1;
 }
 

@@ -70,11 +70,13 @@ int rt_launch_render(rt_cl *cl, rt_cl_program *prog, const rt_launch_config *cfg
  * [0,1]; +inf when n < 2. */
 double rt_pixel_error(const int64_t *moments, long n);
 
-/* An adaptive render's estimate of a pixel's error: the larger of its own
- * (rt_pixel_error) and the standard error its n samples would have at the
- * variance `pool` of its neighbourhood's samples (moment units squared,
- * measured after the minimum rounds; launch.c neighbourhood_pool). */
-double rt_adaptive_error(const int64_t *moments, long n, double pool);
+/* An adaptive render's estimate of a pixel's error, from whole rounds of k
+ * samples: the standard error of its mean from the spread of its round
+ * sums (moments' sums, and rq: each channel's sum of squared round sums),
+ * or, if larger, the standard error its rounds would have at the variance
+ * `pool` of its neighbourhood's round sums (launch.c neighbourhood_pool);
+ * +inf below two rounds. */
+double rt_adaptive_error(const int64_t *moments, const int64_t *rq, long rounds, int k, double pool);
 
 /* One launch of no pixels with the render's work-group size and nbufs
  * dummy buffer arguments: the kernel returns at once, but the driver

@@ -59,15 +59,20 @@ def pixel_error(moments, n):
     return e
 
 
-def neighbourhood_pool(moments, n0, width, height, first):
+def _round_spread(s, rq, rounds):
+    """R Q - S^2 per channel (N, 3) int64, clamped at 0 (launch.c round_spread)."""
+    return np.maximum(np.asarray(rounds, np.int64).reshape(-1, 1) * rq - s * s, 0)
+
+
+def neighbourhood_pool(moments, rq, r0, width, height, first):
     """Adaptive sampling's neighbourhood floor (librt's launch.c neighbourhood_pool, the same
     operations): for the pixels [first, first + len(moments)) (row-major), after the minimum
-    rounds of n0 samples each, the within-pixel sample variance pooled over each pixel's 3 x 3
-    neighbourhood clipped at the image's border, the largest channel's, in moment units
-    squared. Valid for pixels whose neighbours all lie in the range (a halo of width + 1
-    pixels on each side); float64 (N,)."""
+    r0 rounds, the variance of a round's sum pooled over each pixel's 3 x 3 neighbourhood
+    clipped at the image's border, the largest channel's, in moment units squared. Valid for
+    pixels whose neighbours all lie in the range (a halo of width + 1 pixels on each side);
+    float64 (N,)."""
     count = len(moments)
-    v = np.maximum(np.int64(n0) * moments[:, 6:9] - moments[:, 3:6] * moments[:, 3:6], 0)
+    v = _round_spread(moments[:, 3:6], rq, np.full(count, r0))
     pad = np.zeros((count + 2 * (width + 1), 3), np.int64)  # the range, with zeros around it
     pad[width + 1:width + 1 + count] = v
     idx = np.arange(first, first + count)
@@ -79,18 +84,24 @@ def neighbourhood_pool(moments, n0, width, height, first):
             shifted = pad[width + 1 + dy * width + dx:width + 1 + dy * width + dx + count]
             total += np.where(inside[:, None], shifted, 0)
     k = ((x > 0).astype(np.int64) + 1 + (x < width - 1)) * ((y > 0).astype(np.int64) + 1 + (y < height - 1))
-    nn0 = float(n0) * float(n0 - 1)
-    return np.max(total.astype(np.float64) / (k.astype(np.float64) * nn0)[:, None], axis=1)
+    rr = float(r0) * float(r0 - 1)
+    return np.max(total.astype(np.float64) / (k.astype(np.float64) * rr)[:, None], axis=1)
 
 
-def adaptive_error(moments, n, pool):
-    """An adaptive render's error estimate (librt's rt_adaptive_error): the larger of each
-    pixel's own (pixel_error) and the standard error of its n samples at its neighbourhood's
-    pooled variance."""
-    nf = np.asarray(n).astype(np.float64)
+def adaptive_error(moments, rq, rounds, k, pool):
+    """An adaptive render's error estimate (librt's rt_adaptive_error, the same operations):
+    the standard error of each pixel's mean from the spread of its round sums, or, if larger,
+    that of its rounds at its neighbourhood's pooled variance; +inf below two rounds."""
+    rounds = np.asarray(rounds, np.int64)
+    rf = rounds.astype(np.float64)
+    rr = rf * rf * (rf - 1)
+    unit = float(k) * MOMENT_UNIT
     with np.errstate(divide="ignore", invalid="ignore"):
-        floor = np.where(nf > 0, np.sqrt(pool / nf) / MOMENT_UNIT, np.inf)
-    return np.maximum(pixel_error(moments, n), floor)
+        e = np.sqrt(pool / rf) / unit
+        own = np.sqrt(_round_spread(moments[:, 3:6], rq, rounds).astype(np.float64) / rr[:, None]) / unit
+    e = np.maximum(e, np.max(own, axis=1))
+    e[rounds < 2] = np.inf
+    return e
 
 
 def adaptive_mean(sums, n, nsamples):
@@ -167,7 +178,7 @@ def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=No
     beyond the range render those rounds too), then a pixel stops once adaptive_error <= the
     target, or at the cap. Any split of the image into ranges gives the same pixels. Returns
     (moments (npixels, 9) int64, samples (npixels,) int, counters (the halo's included),
-    neighbourhood pool (npixels,) float64 or None below the minimum rounds)."""
+    estimated errors (npixels,) float64: adaptive_error)."""
     target, rnd, min_rounds, _ = session.adaptive
     w, h = session.width, session.height
     total = w * h
@@ -181,6 +192,7 @@ def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=No
     mask[h0:h1] = 1
     act = cl.Buffer(ctx, cl.mem_flags.READ_ONLY, max(1, total))
     acc = np.zeros((h1 - h0, MOMENTS), np.int64)
+    rq = np.zeros((h1 - h0, 3), np.int64)  # each pixel's sum of squared round sums
     n = np.zeros(h1 - h0, np.int64)
     pool = None
     rows = []
@@ -192,16 +204,18 @@ def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=No
         k = min(rnd, cap - lo)
         sums, st = render_sums(session, ctx, queue, h0, h1 - h0, lo, k, tile, local_size, act)
         acc[live] += sums[live]
+        rq[live] += sums[live, 3:6] * sums[live, 3:6]
         n[live] += k
         rows.append(st)
         if r + 1 == min_rounds:
-            pool = neighbourhood_pool(acc, lo + k, w, h, h0)
+            pool = neighbourhood_pool(acc, rq, r + 1, w, h, h0)
             live &= own  # the halo has served
             mask[h0:h1][~own] = 0
-        err = adaptive_error(acc, n, pool) if pool is not None else np.inf
+        err = adaptive_error(acc, rq, n // rnd, rnd, pool) if pool is not None else np.inf
         stop = live & ((n >= cap) | ((r + 1 >= min_rounds) & (err <= target)))
         mask[h0:h1][stop] = 0
-    return acc[own], n[own], np.concatenate(rows), (pool[own] if pool is not None else None)
+    err = adaptive_error(acc, rq, n // rnd, rnd, pool if pool is not None else np.zeros(len(n)))
+    return acc[own], n[own], np.concatenate(rows), err[own]
 
 
 def render_full(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
@@ -217,15 +231,15 @@ def render_full(session: Session, ctx=None, queue=None, tile=65536, local_size=N
     h, w = session.height, session.width
     target, _, _, moments = session.adaptive
     if target > 0:
-        m, n, stats, pool = render_adaptive_sums(session, ctx, queue, tile=tile, local_size=local_size)
+        m, n, stats, err = render_adaptive_sums(session, ctx, queue, tile=tile, local_size=local_size)
     else:
-        pool = None
+        err = None
         m, stats = render_sums(session, ctx, queue, tile=tile, local_size=local_size)
         n = np.full(w * h, session.samples, np.int64)
     if not moments:
         return fix_mean(m, session.samples).reshape(h, w, 3), None, None, stats
     img = adaptive_mean(m[:, :3], n, session.samples)
-    err = (pixel_error(m, n) if pool is None else adaptive_error(m, n, pool)).astype(np.float32)
+    err = (pixel_error(m, n) if err is None else err).astype(np.float32)
     return img.reshape(h, w, 3), err.reshape(h, w), n.astype(np.float32).reshape(h, w), stats
 
 
