@@ -87,6 +87,32 @@ def test_ten_camera_positions_one_parse_one_build():
         assert np.array_equal(fresh.render().image, last)
 
 
+def test_programs_are_kept_on_the_device_without_the_disk_cache(monkeypatch):
+    """With RT_NO_CACHE=1 (no binary cache to load from) a session builds its program once
+    and keeps it: ten renders, one build; a change of kernel builds the other program once,
+    and changing back finds the first one still kept. The images do not change with it (the
+    programs are bit-identical)."""
+    monkeypatch.setenv("RT_NO_CACHE", "1")
+    with build_scene().load(size=(16, 12), **GENERIC) as s:
+        images = []
+        for k in range(10):
+            r = s.render()
+            assert r.stats.program_builds == 1 and r.stats.program_kept == (k > 0), k
+            assert r.stats.program_generic and r.stats.program_key == ""  # no cache: no key
+            images.append(r.image)
+        s.set_options(kernel="specialised")
+        for k in range(2):
+            r = s.render()
+            assert not r.stats.program_generic
+            assert r.stats.program_builds == 2 and r.stats.program_kept == (k > 0), k
+            images.append(r.image)
+        s.set_options(kernel="generic")
+        r = s.render()
+        assert r.stats.program_generic and r.stats.program_kept and r.stats.program_builds == 2
+        images.append(r.image)
+    assert all(np.array_equal(images[0].view(np.uint32), im.view(np.uint32)) for im in images)
+
+
 def test_options_change_without_reparse():
     """set_options keeps the scene: size and jitter change the image's shape and samples;
     a bad value raises ValueError and leaves the session as it was."""

@@ -6,10 +6,58 @@
 #include <string.h>
 #include <time.h>
 
-static int build(rt_cl *cl, const rt_kernel_config *c, rt_cl_program *p, char *err, size_t errlen)
+void rt_program_store_clear(rt_program_store *st)
 {
+    for (int i = 0; i < st->n; i++) rt_cl_program_release(&st->p[i]);
+    memset(st, 0, sizeof *st);
+}
+
+static int store_find(rt_program_store *st, const rt_kernel_config *c)
+{
+    char opts[4096];
+    if (!st || rt_cl_config_options(c, opts, sizeof opts)) return -1;
+    for (int i = 0; i < st->n; i++)
+        if (!strcmp(st->options[i], opts)) return i;
+    return -1;
+}
+
+/* Keeps p (just built or loaded) in the store, dropping the least recently
+ * used program when full: never the one rendering now, which was used last. */
+static void store_keep(rt_program_store *st, const rt_cl_program *p)
+{
+    char opts[4096];
+    if (!st || rt_cl_config_options(&p->config, opts, sizeof opts)) return;
+    int i = st->n;
+    if (i == RT_PROGRAMS_KEPT) {
+        i = 0;
+        for (int j = 1; j < st->n; j++)
+            if (st->used[j] < st->used[i]) i = j;
+        rt_cl_program_release(&st->p[i]);
+    } else {
+        st->n++;
+    }
+    st->p[i] = *p;
+    snprintf(st->options[i], sizeof st->options[i], "%s", opts);
+    st->used[i] = ++st->clock;
+}
+
+/* c's program into *p: the one kept in the store, else built (or loaded
+ * from the binary cache) and kept. */
+static int build(rt_program_store *st, rt_cl *cl, const rt_kernel_config *c, rt_cl_program *p, int *kept, char *err,
+                 size_t errlen)
+{
+    int i = store_find(st, c);
+    *kept = i >= 0;
+    if (i >= 0) {
+        *p = st->p[i];
+        p->build_seconds = 0;
+        p->warning[0] = 0;
+        st->used[i] = ++st->clock;
+        return 0;
+    }
     if (rt_cl_build(cl, c, p, err, errlen)) return 1;
     if (p->warning[0]) fprintf(stderr, "rt: warning: %s\n", p->warning);
+    store_keep(st, p);
     return 0;
 }
 
@@ -19,11 +67,13 @@ static int same_program(const rt_kernel_config *a, const rt_kernel_config *b)
     return !rt_cl_config_defines(a, x, sizeof x) && !rt_cl_config_defines(b, y, sizeof y) && !strcmp(x, y);
 }
 
-int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_kernel_mode mode, const rt_kernel_config *generic,
-                    const rt_kernel_config *special, const char *unfit, char *err, size_t errlen)
+int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_program_store *store, rt_kernel_mode mode,
+                    const rt_kernel_config *generic, const rt_kernel_config *special, const char *unfit, char *err,
+                    size_t errlen)
 {
     memset(pc, 0, sizeof *pc);
     pc->cl = cl;
+    pc->store = store;
     pc->special = *special;
     const rt_kernel_config *c = generic;
     if (mode == RT_KERNEL_SPECIALISED) {
@@ -36,6 +86,9 @@ int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_kernel_mode mode, const
         snprintf(pc->why, sizeof pc->why, "generic (--kernel generic)");
     } else if (same_program(generic, special)) {
         snprintf(pc->why, sizeof pc->why, "generic (auto: the scene needs all of it)");
+    } else if (store_find(store, special) >= 0) {
+        c = special;
+        snprintf(pc->why, sizeof pc->why, "specialised (auto: kept from an earlier render)");
     } else if (rt_cl_cached(cl, special)) {
         c = special;
         snprintf(pc->why, sizeof pc->why, "specialised (auto: cached)");
@@ -45,7 +98,7 @@ int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_kernel_mode mode, const
         snprintf(pc->why, sizeof pc->why, "generic (auto: the render ended before the model decided)");
     }
     pc->generic_now = c == generic;
-    return build(cl, c, &pc->cur, err, errlen);
+    return build(store, cl, c, &pc->cur, &pc->kept, err, errlen);
 }
 
 struct rt_program_build {
@@ -155,12 +208,12 @@ int rt_program_take_over(rt_program_choice *pc, int launch)
     if (failed) return 0;
     rt_cl_program next;
     char err[512];
-    if (rt_cl_build(pc->cl, &pc->special, &next, err, sizeof err)) { /* a load from the cache */
+    int kept;
+    if (build(pc->store, pc->cl, &pc->special, &next, &kept, err, sizeof err)) { /* a load from the cache */
         snprintf(pc->why + n, sizeof pc->why - n, "; its load failed: %.200s", err);
         return 0;
     }
-    if (next.warning[0]) fprintf(stderr, "rt: warning: %s\n", next.warning);
-    rt_cl_program_release(&pc->cur);
+    if (!pc->store) rt_cl_program_release(&pc->cur); /* else the generic one stays kept */
     pc->cur = next;
     pc->generic_now = 0;
     snprintf(pc->why + n, sizeof pc->why - n, "; specialised from launch %d", launch + 1);
@@ -185,6 +238,7 @@ int rt_program_close(rt_program_choice *pc, int wait)
         build_unref(pc->build);
         pc->build = NULL;
     }
-    rt_cl_program_release(&pc->cur);
+    if (!pc->store) rt_cl_program_release(&pc->cur);
+    memset(&pc->cur, 0, sizeof pc->cur);
     return running;
 }

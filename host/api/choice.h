@@ -37,8 +37,26 @@
  * (or is interrupted) leaves the thread to finish on its own, never waits. */
 typedef struct rt_program_build rt_program_build;
 
+/* The programs a session keeps on its device between renders, keyed by
+ * their full build options (the generic and the specialised one, and a
+ * few more for changed options), so that a render with an unchanged
+ * configuration builds nothing, with or without the binary cache. They
+ * belong to the device's context: cleared when it is closed. */
+#define RT_PROGRAMS_KEPT 4
+typedef struct rt_program_store {
+    rt_cl_program p[RT_PROGRAMS_KEPT];
+    char options[RT_PROGRAMS_KEPT][4096];
+    unsigned long used[RT_PROGRAMS_KEPT]; /* last use, for dropping the least recent */
+    unsigned long clock;
+    int n;
+} rt_program_store;
+
+/* Releases every kept program. */
+void rt_program_store_clear(rt_program_store *st);
+
 typedef struct rt_program_choice {
     rt_cl *cl;
+    rt_program_store *store;  /* where programs come from and go back to (owned by the session) */
     const char *device;       /* --device: the build thread opens its own context */
     rt_cl_program cur;        /* renders the next launch */
     rt_kernel_config special; /* the scene's specialised configuration */
@@ -48,14 +66,16 @@ typedef struct rt_program_choice {
     rt_program_build *build; /* the specialised build, while it runs */
     int build_started;        /* this render started that build (a real one, not a cache load) */
     int generic_now;          /* cur is the generic program */
+    int kept;                 /* cur came from the store: nothing was built or loaded */
     char why[512];            /* for --stats: which program and why */
 } rt_program_choice;
 
-/* Builds (or loads) the program that renders first. generic and special
- * are the device's configurations; unfit: why the generic program cannot
- * render the scene (rt_kernel_generic_unfit), or NULL. Returns 0, or 1 with
- * a message. */
-int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_kernel_mode mode, const rt_kernel_config *generic,
+/* Takes from the store, else builds (or loads) and keeps there, the
+ * program that renders first. generic and special are the device's
+ * configurations; unfit: why the generic program cannot render the scene
+ * (rt_kernel_generic_unfit), or NULL. Returns 0, or 1 with a message. */
+int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_program_store *store, rt_kernel_mode mode,
+                    const rt_kernel_config *generic,
                     const rt_kernel_config *special, const char *unfit, char *err, size_t errlen);
 
 /* Auto mode, after a launch: remaining, the estimated seconds the generic
@@ -67,7 +87,7 @@ void rt_program_consider(rt_program_choice *pc, double remaining);
  * pc->cur (its kernel's arguments must be set again), else 0. */
 int rt_program_take_over(rt_program_choice *pc, int launch);
 
-/* Releases the program. A specialised build still running: waited for
+/* Leaves the program in the store. A specialised build still running: waited for
  * (the model started it for the renders to come, which find it cached),
  * or with wait 0 (an interrupted render) left running on its own; returns
  * 1 then (the process should leave with _exit: the thread is inside the

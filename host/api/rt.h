@@ -46,6 +46,9 @@ typedef struct rt_render_stats {
     int build_running; /* an interrupted render left a specialised build running: leave with _exit */
     /* the session's scene parses and program builds so far, this render's included */
     int scene_loads, program_builds; /* builds are real ones: loads from the binary cache do not count */
+    /* the program that started the render was kept on the device from an
+     * earlier render of the session: nothing was built or loaded for it */
+    int program_kept;
 } rt_render_stats;
 
 /* sizeof(rt_render_stats), checked by bindings that mirror it (rtcl). */
@@ -75,7 +78,7 @@ void rt_session_close(rt_session *s);
 /* Replaces the render options (size, depth, jitter, ...) keeping the parsed
  * scene, and the hierarchy unless --light-radius or the --accel / --octree
  * options changed; the device is reopened only if --device changed (the
- * program is chosen at each render). The
+ * program is chosen at each render, among those kept on the device). The
  * camera set by rt_session_set_camera stays. Returns 0, or 2 with a message. */
 int rt_session_set_options(rt_session *s, const rt_options *opts, char *err, size_t errlen);
 
@@ -120,8 +123,10 @@ int rt_session_buffer(const rt_session *s, const char *name, const void **data, 
 
 /* Renders into rgb (width*height*3 floats, row 0 on top) on the device chosen
  * by --device, opened at the session's first render and kept; the program is
- * chosen each render as --kernel says (host/api/choice.c), a load from the
- * binary cache once built (0.02 s). `stop`, if non-NULL,
+ * chosen each render as --kernel says (host/api/choice.c), and the programs
+ * built are kept on the device, keyed by their build options, so a render
+ * with an unchanged configuration builds and loads nothing (with or without
+ * the binary cache; stats program_kept, program_builds). `stop`, if non-NULL,
  * is polled between launches (Ctrl-C). Returns 0, or 1 with a message
  * (device or render error; the device is then opened afresh next time). */
 int rt_session_render(rt_session *s, float *rgb, rt_progress_fn progress, void *user,

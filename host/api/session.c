@@ -41,6 +41,7 @@ struct rt_session {
     /* the device, kept across renders: opened at the first render */
     rt_cl cl;
     int cl_open;
+    rt_program_store programs; /* the programs built on cl, kept for the renders to come */
     int scene_loads, program_builds; /* programs built, not loaded from the cache */
 };
 
@@ -270,6 +271,7 @@ int rt_session_open(rt_session **out, const rt_options *opts, const rt_source *s
 /* Drops the device (the next render opens it again). */
 static void release_device(rt_session *s)
 {
+    rt_program_store_clear(&s->programs);
     if (s->cl_open) rt_cl_close(&s->cl);
     s->cl_open = 0;
 }
@@ -442,22 +444,22 @@ int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *s
         if (rt_cl_open(&s->cl, s->opts.device, err, errlen)) return 1;
         s->cl_open = 1;
     }
-    /* the program is chosen (and loaded from the binary cache, 0.02 s) each
-     * render: --kernel auto may have built a specialised one in the
-     * background since */
+    /* the program is chosen each render (--kernel auto may have built a
+     * specialised one in the background since), from those kept on the device */
     rt_kernel_config generic, special;
     kernel_configs(s, s->cl.is_cpu, NULL, &generic, &special);
     rt_program_choice pc;
-    if (rt_program_open(&pc, &s->cl, s->opts.kernel, &generic, &special,
+    if (rt_program_open(&pc, &s->cl, &s->programs, s->opts.kernel, &generic, &special,
                         rt_kernel_generic_unfit(s->scene, &s->opts, s->accel.stack_depth), err, errlen)) {
         release_device(s);
         return 1;
     }
     pc.eager = s->interactive;
     pc.device = s->opts.device;
-    if (!pc.cur.cached) s->program_builds++; /* a load from the cache is no build */
+    if (!pc.kept && !pc.cur.cached) s->program_builds++; /* a load from the cache is no build */
     stats->build_seconds = pc.cur.build_seconds;
-    stats->build_cached = pc.cur.cached;
+    stats->build_cached = pc.cur.cached || pc.kept;
+    stats->program_kept = pc.kept;
 
     rt_launch_buffer bufs[NBUF];
     for (int i = 0; i < NBUF; i++) {

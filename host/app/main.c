@@ -96,7 +96,7 @@ static void print_stats(const rt_render_stats *st, const rt_session *s)
             st->stack_overflows, st->loop_limits, accel_name[rt_session_options(s)->accel], st->accel_nodes,
             st->accel_depth, st->accel_stack, st->accel_refs, st->accel_bytes, st->accel_build_seconds,
             st->parse_seconds, st->accel_refs / (st->accel_prims > 0 ? (double)st->accel_prims : 1.0),
-            st->build_seconds, st->build_cached ? "cached" : "cold", st->program, st->program_defines,
+            st->build_seconds, st->program_kept ? "kept" : st->build_cached ? "cached" : "cold", st->program, st->program_defines,
             st->program_key[0] ? st->program_key : "(no cache)");
     if (rt_session_accel_reason(s)[0])
         fprintf(stderr, "stats: accel auto chose %s: %s\n", accel_name[rt_session_options(s)->accel],

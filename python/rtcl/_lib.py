@@ -73,6 +73,7 @@ class RenderStats(ctypes.Structure):
         ("build_running", ctypes.c_int),
         ("scene_loads", ctypes.c_int),
         ("program_builds", ctypes.c_int),
+        ("program_kept", ctypes.c_int),
     ]
 
 

@@ -133,6 +133,7 @@ class RenderStats:
     build_running: int  # an interrupted render left a specialised build running
     scene_loads: int
     program_builds: int  # real builds over the session: loads from the binary cache are not counted
+    program_kept: int  # the program was kept on the device from an earlier render: nothing built or loaded
 
     @classmethod
     def _from_c(cls, st: _CStats) -> "RenderStats":
