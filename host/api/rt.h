@@ -58,14 +58,40 @@ size_t rt_render_stats_size(void);
  * row-major with rt_session_set_row_order) of total, elapsed seconds, rays so far. */
 typedef void (*rt_progress_fn)(void *user, long done, long total, double elapsed, double rays);
 
+/* A file given in memory: its path as librt resolves it (what
+ * rt_session_file names) and its bytes. */
+typedef struct rt_source_file {
+    const char *path;
+    const unsigned char *data;
+    size_t len;
+} rt_source_file;
+
 /* Where a scene comes from: a file (path), or text of len bytes whose
  * relative includes and maps resolve in base_dir (NULL: the current
- * directory); its messages name "BASE_DIR/<string>". */
+ * directory); its messages name "BASE_DIR/<string>".
+ *
+ * files, nfiles > 0: every file the loader opens (the scene file, each
+ * #rayfile_include, each texture, bump, transparency and cutout map) is
+ * read from this table and never from the disk, looked up by the path
+ * librt resolves for it (an include's or map's path joined with the naming
+ * file's directory, ./ stripped, `..` and absolute paths kept as written);
+ * a path not in the table is a missing file (ENOENT). The scene and include
+ * size limit, the map size limit and texel budgets, and the include depth
+ * and count limits apply as to files on disk. The table is read only
+ * during rt_session_open. A farm ships the files another session read
+ * (rt_session_file, rt_session_file_data) and opens them so: no temporary
+ * directory, no text rewritten, the same paths in every message.
+ *
+ * keep_files: the session keeps the bytes of every file it read, as read
+ * (rt_session_file_data), for shipping them. */
 typedef struct rt_source {
     const char *path;
     const char *text;
     size_t len;
     const char *base_dir;
+    const rt_source_file *files;
+    size_t nfiles;
+    int keep_files;
 } rt_source;
 
 /* Loads and links the scene (src, or opts->source when src is NULL), packs
@@ -82,10 +108,15 @@ void rt_session_close(rt_session *s);
  * camera set by rt_session_set_camera stays. Returns 0, or 2 with a message. */
 int rt_session_set_options(rt_session *s, const rt_options *opts, char *err, size_t errlen);
 
-/* Every file the scene read: the scene file (not a text source), its
- * includes and the maps that loaded, as the parser opened them. */
+/* Every file the scene read, once per path: the scene file (not a text
+ * source), its includes and the maps it opened (a map that then failed to
+ * decode too), in the order read, each by the path librt opened (joined as
+ * rt_source files are looked up). rt_session_file_data: its bytes as read
+ * (for a map, the part of the file its format needs), with keep_files;
+ * returns 0, or -1 when they were not kept. */
 int rt_session_nfiles(const rt_session *s);
 const char *rt_session_file(const rt_session *s, int i);
+int rt_session_file_data(const rt_session *s, int i, const void **data, size_t *len);
 
 const rt_options *rt_session_options(const rt_session *s);
 int rt_session_ndiag(const rt_session *s);

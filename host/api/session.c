@@ -244,16 +244,31 @@ int rt_session_open(rt_session **out, const rt_options *opts, const rt_source *s
     rt_load_opts lo = {.max_include_depth = 32,
                        .max_texels = (unsigned long long)s->opts.max_texels,
                        .max_scene_texels = (unsigned long long)s->opts.max_scene_texels,
-                       .max_memory = rt_memory_budget(&s->opts)};
+                       .max_memory = rt_memory_budget(&s->opts),
+                       .keep_bytes = src->keep_files};
+    rt_memory_file *mem = NULL;
+    if (src->files && src->nfiles) {
+        mem = calloc(src->nfiles, sizeof *mem);
+        if (!mem) {
+            snprintf(err, errlen, "out of memory");
+            return 2;
+        }
+        for (size_t i = 0; i < src->nfiles; i++)
+            mem[i] = (rt_memory_file){src->files[i].path, src->files[i].data, src->files[i].len};
+        lo.files = mem, lo.nfiles = src->nfiles;
+    }
+    int rc = 0;
     if (src->path) {
-        if (rt_scene_load(src->path, &lo, &s->diag, &s->scene)) return 2;
+        rc = rt_scene_load(src->path, &lo, &s->diag, &s->scene);
     } else {
         /* the text's relative includes and maps resolve in base_dir */
         char name[RT_PATH_MAX + 16];
         const char *dir = src->base_dir && src->base_dir[0] ? src->base_dir : NULL;
         snprintf(name, sizeof name, "%s%s<string>", dir ? dir : "", dir && dir[strlen(dir) - 1] != '/' ? "/" : "");
-        if (rt_scene_load_string(src->text, src->len, name, &lo, &s->diag, &s->scene)) return 2;
+        rc = rt_scene_load_string(src->text, src->len, name, &lo, &s->diag, &s->scene);
     }
+    free(mem);
+    if (rc) return 2;
     s->scene_loads++;
     s->parse_seconds = rt_now() - t_load;
     char why[2400];
@@ -320,6 +335,14 @@ int rt_session_nfiles(const rt_session *s) { return s->scene ? s->scene->ninputs
 const char *rt_session_file(const rt_session *s, int i)
 {
     return s->scene && i >= 0 && i < s->scene->ninputs ? s->scene->inputs[i].path : NULL;
+}
+
+int rt_session_file_data(const rt_session *s, int i, const void **data, size_t *len)
+{
+    if (!s->scene || i < 0 || i >= s->scene->ninputs || !s->scene->inputs[i].data) return -1;
+    *data = s->scene->inputs[i].data;
+    *len = s->scene->inputs[i].len;
+    return 0;
 }
 
 const rt_options *rt_session_options(const rt_session *s) { return &s->opts; }

@@ -62,6 +62,14 @@ int rt_image_decode_budget(const unsigned char *data, size_t len, uint64_t max_t
                            size_t errlen, char *warn, size_t warnlen);
 int rt_image_read_file(const char *path, uint64_t max_texels, rt_image *out, unsigned long long id[2], char *err,
                        size_t errlen, char *warn, size_t warnlen);
+/* rt_image_read_file, or with mem non-NULL the file's memlen bytes given in
+ * memory (path names it in messages): the same header-first reading, the
+ * same size limit and texel budget. raw (may be NULL) gets the bytes read,
+ * which the caller frees, whenever they were read (a decoding error too);
+ * decoding them again gives the same result. */
+int rt_image_load(const char *path, const unsigned char *mem, size_t memlen, uint64_t max_texels, rt_image *out,
+                  unsigned long long id[2], unsigned char **raw, size_t *rawlen, char *err, size_t errlen, char *warn,
+                  size_t warnlen);
 void rt_image_free(rt_image *img);
 
 #endif

@@ -636,9 +636,24 @@ int rt_image_decode_budget(const unsigned char *data, size_t len, uint64_t max_t
 
 static uint64_t min_u64(uint64_t a, uint64_t b) { return a < b ? a : b; }
 
-static int read_at(int fd, unsigned char *buf, size_t n, uint64_t at, size_t *got)
+/* Where a map's bytes come from: an open file, or a buffer in memory (a
+ * scene's files given to the loader); both go through the same checks. */
+typedef struct byte_source {
+    int fd;
+    const unsigned char *mem; /* non-NULL: read from here, not from fd */
+    uint64_t memlen;
+} byte_source;
+
+static int read_at(const byte_source *src, unsigned char *buf, size_t n, uint64_t at, size_t *got)
 {
     *got = 0;
+    if (src->mem) {
+        uint64_t left = at < src->memlen ? src->memlen - at : 0;
+        *got = (size_t)min_u64(n, left);
+        if (*got) memcpy(buf, src->mem + at, *got);
+        return 0;
+    }
+    int fd = src->fd;
     while (*got < n) {
         ssize_t k = pread(fd, buf + *got, n - *got, (off_t)(at + *got));
         if (k < 0 && errno == EINTR) continue;
@@ -657,7 +672,7 @@ static uint32_t get_u32be(const unsigned char *p)
 /* A PNG ends with its IEND chunk: the chunk headers are walked (8 bytes read
  * per chunk) to find it, with the image data bounded by what the declared
  * size can need, so a huge or sparse file is never read whole. */
-static int png_needed(int fd, uint64_t fsize, const unsigned char *head, size_t hlen, uint64_t *needed, char *err,
+static int png_needed(const byte_source *fd, uint64_t fsize, const unsigned char *head, size_t hlen, uint64_t *needed, char *err,
                       size_t errlen)
 {
     uint32_t w = get_u32be(head + 16), h = get_u32be(head + 20);
@@ -702,7 +717,7 @@ static int png_needed(int fd, uint64_t fsize, const unsigned char *head, size_t 
  * the first hlen bytes of fsize); the texel budget is checked here, before
  * the rest is read. Where the header is malformed, the head alone goes to the
  * decoder, which says what is wrong. Returns 0, -1 or -2 (over the budget). */
-static int needed_bytes(int fd, uint64_t fsize, const unsigned char *head, size_t hlen, uint64_t budget,
+static int needed_bytes(const byte_source *fd, uint64_t fsize, const unsigned char *head, size_t hlen, uint64_t budget,
                         uint64_t *needed, char *err, size_t errlen)
 {
     *needed = hlen;
@@ -754,6 +769,50 @@ static int needed_bytes(int fd, uint64_t fsize, const unsigned char *head, size_
     return 0;
 }
 
+/* The header first, then only the bytes the format needs, of a file fsize
+ * bytes long: into *data (*len bytes). */
+static int read_image_bytes(const char *path, const byte_source *src, uint64_t fsize, uint64_t budget,
+                            unsigned char **data, size_t *len, char *err, size_t errlen)
+{
+    const char *problem = NULL;
+    unsigned char *head = malloc(HEAD_BYTES);
+    if (!head) problem = "out of memory";
+    size_t hlen = 0;
+    if (!problem && read_at(src, head, (size_t)min_u64(fsize, HEAD_BYTES), 0, &hlen) != 0) problem = strerror(errno);
+    char why[512] = "";
+    uint64_t needed = 0;
+    int rc = problem ? -1 : needed_bytes(src, fsize, head, hlen, budget, &needed, why, sizeof why);
+    if (!problem && rc != 0) {
+        free(head);
+        set_msg(err, errlen, "%s: %s", path, why);
+        return rc;
+    }
+    if (!problem && (needed > MAX_FILE_BYTES || needed >= SIZE_MAX)) problem = "file too large";
+    unsigned char *buf = head;
+    size_t got = hlen;
+    if (!problem && needed > hlen) {
+        buf = realloc(head, (size_t)needed);
+        if (!buf) {
+            buf = head;
+            problem = "out of memory";
+        } else {
+            size_t more = 0;
+            if (read_at(src, buf + hlen, (size_t)needed - hlen, hlen, &more) != 0) problem = strerror(errno);
+            got += more; /* short if the file shrank: the decoder reports the truncation */
+        }
+    } else if (!problem) {
+        got = (size_t)needed;
+    }
+    if (problem) {
+        free(buf);
+        set_msg(err, errlen, "cannot read '%s': %s", path, problem);
+        return -1;
+    }
+    *data = buf;
+    *len = got;
+    return 0;
+}
+
 /* O_NONBLOCK: a FIFO with no writer would block the open forever; files
  * that are not regular are refused once open. */
 static int read_image_file(const char *path, uint64_t budget, unsigned char **data, size_t *len,
@@ -776,49 +835,19 @@ static int read_image_file(const char *path, uint64_t budget, unsigned char **da
         problem = "a FIFO, not a regular file";
     else if (!S_ISREG(st.st_mode))
         problem = "not a regular file";
-    if (!problem && id) {
-        id[0] = (unsigned long long)st.st_dev;
-        id[1] = (unsigned long long)st.st_ino;
-    }
-    uint64_t fsize = problem ? 0 : (uint64_t)st.st_size;
-    unsigned char *head = problem ? NULL : malloc(HEAD_BYTES);
-    if (!problem && !head) problem = "out of memory";
-    size_t hlen = 0;
-    if (!problem && read_at(fd, head, (size_t)min_u64(fsize, HEAD_BYTES), 0, &hlen) != 0) problem = strerror(errno);
-    char why[512] = "";
-    uint64_t needed = 0;
-    int rc = problem ? -1 : needed_bytes(fd, fsize, head, hlen, budget, &needed, why, sizeof why);
-    if (!problem && rc != 0) {
-        close(fd);
-        free(head);
-        set_msg(err, errlen, "%s: %s", path, why);
-        return rc;
-    }
-    if (!problem && (needed > MAX_FILE_BYTES || needed >= SIZE_MAX)) problem = "file too large";
-    unsigned char *buf = head;
-    size_t got = hlen;
-    if (!problem && needed > hlen) {
-        buf = realloc(head, (size_t)needed);
-        if (!buf) {
-            buf = head;
-            problem = "out of memory";
-        } else {
-            size_t more = 0;
-            if (read_at(fd, buf + hlen, (size_t)needed - hlen, hlen, &more) != 0) problem = strerror(errno);
-            got += more; /* short if the file shrank: the decoder reports the truncation */
-        }
-    } else if (!problem) {
-        got = (size_t)needed;
-    }
-    close(fd);
     if (problem) {
-        free(buf);
+        close(fd);
         set_msg(err, errlen, "cannot read '%s': %s", path, problem);
         return -1;
     }
-    *data = buf;
-    *len = got;
-    return 0;
+    if (id) {
+        id[0] = (unsigned long long)st.st_dev;
+        id[1] = (unsigned long long)st.st_ino;
+    }
+    byte_source src = {fd, NULL, 0};
+    int rc = read_image_bytes(path, &src, (uint64_t)st.st_size, budget, data, len, err, errlen);
+    close(fd);
+    return rc;
 }
 
 int rt_image_read(const char *path, rt_image *out, char *err, size_t errlen, char *warn,
@@ -830,17 +859,35 @@ int rt_image_read(const char *path, rt_image *out, char *err, size_t errlen, cha
 int rt_image_read_file(const char *path, uint64_t max_texels, rt_image *out, unsigned long long id[2], char *err,
                        size_t errlen, char *warn, size_t warnlen)
 {
+    return rt_image_load(path, NULL, 0, max_texels, out, id, NULL, NULL, err, errlen, warn, warnlen);
+}
+
+int rt_image_load(const char *path, const unsigned char *mem, size_t memlen, uint64_t max_texels, rt_image *out,
+                  unsigned long long id[2], unsigned char **raw, size_t *rawlen, char *err, size_t errlen, char *warn,
+                  size_t warnlen)
+{
     out->width = out->height = 0;
     out->rgb = NULL;
     set_msg(warn, warnlen, "%s", "");
+    if (raw) *raw = NULL, *rawlen = 0;
     uint64_t budget = max_texels ? max_texels : RT_DEFAULT_MAX_TEXELS;
-    unsigned char *data;
-    size_t len;
-    int rc = read_image_file(path, budget, &data, &len, id, err, errlen);
+    unsigned char *data = NULL;
+    size_t len = 0;
+    int rc;
+    if (mem) {
+        byte_source src = {-1, mem, memlen};
+        rc = read_image_bytes(path, &src, memlen, budget, &data, &len, err, errlen);
+    } else {
+        rc = read_image_file(path, budget, &data, &len, id, err, errlen);
+    }
     if (rc != 0) return rc;
     char why[512], caution[512];
     rc = rt_image_decode_budget(data, len, budget, out, why, sizeof why, caution, sizeof caution);
-    free(data);
+    if (raw) {
+        *raw = data, *rawlen = len;
+    } else {
+        free(data);
+    }
     if (rc != 0)
         set_msg(err, errlen, "%s: %s", path, why);
     else if (caution[0])

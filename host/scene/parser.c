@@ -8,6 +8,7 @@
 #include "scene/parser.h"
 #include "util/basis.h"
 
+#include <errno.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -569,9 +570,28 @@ static void load_map(parser *p, const rt_material *m, const char *kind, const fl
         return;
     }
     unsigned long long id[2] = {0, 0};
-    int rc = rt_image_read_file(path, budget, img, id, err, sizeof err, warn, sizeof warn);
-    if ((id[0] || id[1]) && rt_scene_add_input(ld->root, path, id[0], id[1]) != 0)
-        warn_at(p, f->line, f->col, "out of memory");
+    unsigned char *raw = NULL;
+    size_t rawlen = 0;
+    int rc;
+    if (ld->nfiles) {
+        const rt_memory_file *mf = rt_loader_memory_file(ld, path);
+        if (mf)
+            rc = rt_image_load(path, mf->data ? mf->data : (const unsigned char *)"", mf->len, budget, img, NULL,
+                               &raw, &rawlen, err, sizeof err, warn, sizeof warn);
+        else { /* as a file missing from the disk */
+            snprintf(err, sizeof err, "cannot open '%.900s': %s", path, strerror(ENOENT));
+            rc = -1;
+        }
+    } else {
+        rc = rt_image_load(path, NULL, 0, budget, img, id, &raw, &rawlen, err, sizeof err, warn, sizeof warn);
+    }
+    if (raw || id[0] || id[1]) { /* opened: an input, whether or not it decodes */
+        rt_file_id fid = {!ld->nfiles, id[0], id[1]};
+        int kept = rt_scene_add_input(ld->root, path, fid, ld->keep_bytes ? raw : NULL, rawlen);
+        if (kept < 0) warn_at(p, f->line, f->col, "out of memory");
+        if (kept == 1) raw = NULL;
+    }
+    free(raw);
     if (rc != 0) {
         free(img);
         const char *hint = rc != -2 ? ""
@@ -1021,7 +1041,8 @@ static int parse_include(parser *p, const rt_token *dir)
         return error_at(p, fp->line, fp->col, "more than %d included files read for one scene (including '%s'; "
                         "files that include the same file over and over?)", RT_MAX_INCLUDED_FILES, fp->text);
     p->frame.include_loc = (rt_loc){p->file, fp->line, fp->col};
-    rt_file_id id = rt_file_identity(path);
+    /* memory files have no identity: a cycle is the same path again */
+    rt_file_id id = p->ld->nfiles ? (rt_file_id){0, 0, 0} : rt_file_identity(path);
     for (const rt_parse_frame *fr = &p->frame; fr; fr = fr->parent)
         if (same_file(fr, id, path)) return report_cycle(p, fr, path);
 
@@ -1029,12 +1050,15 @@ static int parse_include(parser *p, const rt_token *dir)
     size_t len;
     char why[256];
     rt_file_id read_id;
-    if (rt_read_file(path, &text, &len, &read_id, why, sizeof why) != 0)
+    if (rt_loader_read(p->ld, path, &text, &len, &read_id, why, sizeof why) != 0)
         return error_at(p, fp->line, fp->col, "cannot open included rayfile '%s': %s", fp->text, why);
-    if (rt_scene_add_input(p->ld->root, path, read_id.dev, read_id.ino) != 0) {
+    const char *parse = text;
+    int kept = rt_scene_add_input(p->ld->root, path, read_id, p->ld->keep_bytes ? (unsigned char *)text : NULL, len);
+    if (kept < 0) {
         free(text);
         return out_of_memory(p, dir);
     }
+    if (kept == 1) text = NULL; /* the scene keeps it */
 
     rt_scene *s = p->scene;
     rt_scene *sub = calloc(1, sizeof *sub);
@@ -1051,7 +1075,7 @@ static int parse_include(parser *p, const rt_token *dir)
     set_text(inc->name, f[0].text);
     set_text(inc->path, path);
     inc->scene = sub;
-    int rc = rt_parse_file_text(p->ld, sub, text, len, file, id, &p->frame);
+    int rc = rt_parse_file_text(p->ld, sub, parse, len, file, id, &p->frame);
     free(text);
     if (rc != 0) return -1;
     inc = &s->includes[idx];

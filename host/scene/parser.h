@@ -33,6 +33,9 @@ typedef struct rt_loader {
     uint64_t texels;   /* decoded so far, all maps of all files */
     double max_memory; /* bytes, 0 = no budget (rt_load_opts) */
     double nshapes;    /* shape items read, all files */
+    const rt_memory_file *files; /* rt_load_opts files: read from these only */
+    size_t nfiles;
+    int keep_bytes;
 } rt_loader;
 
 /* Each include is read and kept anew, so a few files that include one
@@ -56,9 +59,18 @@ const char *rt_scene_intern_file(rt_scene *root, const char *path); /* NULL: out
  * (never blocks: FIFOs, devices, directories are refused). 0 with its
  * identity in *id (may be NULL), or -1 with the reason in why. */
 int rt_read_file(const char *path, char **text, size_t *len, rt_file_id *id, char *why, size_t whylen);
+/* A scene or include file for the loader: from its memory files (the same
+ * size limit; no identity) when it has them, else rt_read_file. */
+int rt_loader_read(const rt_loader *ld, const char *path, char **text, size_t *len, rt_file_id *id, char *why,
+                   size_t whylen);
+/* The loader's memory file of that path, or NULL. */
+const rt_memory_file *rt_loader_memory_file(const rt_loader *ld, const char *path);
 const char *rt_file_kind(unsigned mode); /* "a FIFO", "a directory", ... for st_mode */
-/* Records a file read for the scene in root->inputs (once per device and inode); -1: out of memory. */
-int rt_scene_add_input(rt_scene *root, const char *path, unsigned long long dev, unsigned long long ino);
+/* Records a file read for the scene in root->inputs, once per path. bytes
+ * (may be NULL): its contents, which the record takes when it is a new one
+ * (returns 1: the caller must not free them; the scene does). 0 when
+ * recorded without them, -1 out of memory. */
+int rt_scene_add_input(rt_scene *root, const char *path, rt_file_id id, unsigned char *bytes, size_t len);
 rt_file_id rt_file_identity(const char *path);
 void rt_shape_free(rt_shape *s);
 void rt_material_clear(rt_material *m); /* frees its images */

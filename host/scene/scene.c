@@ -145,10 +145,45 @@ int rt_read_file(const char *path, char **text, size_t *len, rt_file_id *id, cha
     return 0;
 }
 
-int rt_scene_add_input(rt_scene *root, const char *path, unsigned long long dev, unsigned long long ino)
+const rt_memory_file *rt_loader_memory_file(const rt_loader *ld, const char *path)
+{
+    for (size_t i = 0; i < ld->nfiles; i++)
+        if (ld->files[i].path && strcmp(ld->files[i].path, path) == 0) return &ld->files[i];
+    return NULL;
+}
+
+int rt_loader_read(const rt_loader *ld, const char *path, char **text, size_t *len, rt_file_id *id, char *why,
+                   size_t whylen)
+{
+    if (!ld->nfiles) return rt_read_file(path, text, len, id, why, whylen);
+    *text = NULL;
+    *len = 0;
+    if (id) *id = (rt_file_id){0, 0, 0};
+    const rt_memory_file *f = rt_loader_memory_file(ld, path);
+    if (!f) {
+        snprintf(why, whylen, "%s", strerror(ENOENT)); /* as the file missing from the disk would say */
+        return -1;
+    }
+    if ((unsigned long long)f->len > RT_MAX_SCENE_BYTES) {
+        snprintf(why, whylen, "%llu bytes, over the limit of %llu bytes (1 GiB) for a scene file",
+                 (unsigned long long)f->len, (unsigned long long)RT_MAX_SCENE_BYTES);
+        return -1;
+    }
+    char *buf = malloc(f->len ? f->len : 1);
+    if (!buf) {
+        snprintf(why, whylen, "out of memory for %zu bytes", f->len);
+        return -1;
+    }
+    if (f->len) memcpy(buf, f->data, f->len);
+    *text = buf;
+    *len = f->len;
+    return 0;
+}
+
+int rt_scene_add_input(rt_scene *root, const char *path, rt_file_id id, unsigned char *bytes, size_t len)
 {
     for (int i = 0; i < root->ninputs; i++)
-        if (root->inputs[i].dev == dev && root->inputs[i].ino == ino) return 0;
+        if (strcmp(root->inputs[i].path, path) == 0) return 0;
     rt_input_file *grown = realloc(root->inputs, sizeof *grown * (size_t)(root->ninputs + 1));
     char *copy = strdup(path);
     if (!grown || !copy) {
@@ -157,8 +192,8 @@ int rt_scene_add_input(rt_scene *root, const char *path, unsigned long long dev,
         return -1;
     }
     root->inputs = grown;
-    root->inputs[root->ninputs++] = (rt_input_file){copy, dev, ino};
-    return 0;
+    root->inputs[root->ninputs++] = (rt_input_file){copy, id.valid, id.dev, id.ino, bytes, bytes ? len : 0};
+    return bytes != NULL;
 }
 
 const rt_input_file *rt_scene_input_same_as(const rt_scene *scene, const char *path)
@@ -166,7 +201,7 @@ const rt_input_file *rt_scene_input_same_as(const rt_scene *scene, const char *p
     struct stat st;
     if (stat(path, &st) != 0) return NULL;
     for (int i = 0; i < scene->ninputs; i++)
-        if (scene->inputs[i].dev == (unsigned long long)st.st_dev &&
+        if (scene->inputs[i].on_disk && scene->inputs[i].dev == (unsigned long long)st.st_dev &&
             scene->inputs[i].ino == (unsigned long long)st.st_ino)
             return &scene->inputs[i];
     return NULL;
@@ -246,7 +281,7 @@ void rt_scene_free(rt_scene *s)
     free(s->includes);
     for (int i = 0; i < s->nfiles; i++) free(s->files[i]);
     free(s->files);
-    for (int i = 0; i < s->ninputs; i++) free(s->inputs[i].path);
+    for (int i = 0; i < s->ninputs; i++) free(s->inputs[i].path), free(s->inputs[i].data);
     free(s->inputs);
     if (s->names) {
         for (size_t i = 0; i < s->names->cap; i++) free(s->names->slot[i]);

@@ -155,13 +155,27 @@ typedef struct rt_macro {
 
 typedef struct rt_scene rt_scene;
 
-/* A file read to build a scene (the scene, an include, a map image), by the
- * identity of the file opened: so an output can be checked against them
- * whatever path (./, ../, a link) names it, and a farm can ship them. */
+/* A file read to build a scene (the scene, an include, a map image), once
+ * per path as the loader opened it, with the identity of the file on disk:
+ * so an output can be checked against them whatever path (./, ../, a link)
+ * names it; and with its bytes where the loader was asked to keep them, so
+ * a farm can ship exactly what was read. */
 typedef struct rt_input_file {
     char *path; /* as opened (relative to the working directory, or absolute) */
+    int on_disk; /* dev, ino are valid (not a file given in memory) */
     unsigned long long dev, ino;
+    unsigned char *data; /* rt_load_opts keep_bytes: the bytes read (NULL: not kept) */
+    size_t len;
 } rt_input_file;
+
+/* A file given to the loader in memory (rt_load_opts files): path as the
+ * loader resolves it (the scene's path; an include's or a map's joined with
+ * the naming file's directory, as rt_scene_input paths are), and its bytes. */
+typedef struct rt_memory_file {
+    const char *path;
+    const unsigned char *data;
+    size_t len;
+} rt_memory_file;
 
 typedef struct rt_include {
     rt_loc loc;
@@ -219,6 +233,14 @@ typedef struct rt_load_opts {
      * image (rt_scene.model_bytes plus RT_BYTES_PER_PRIM a primitive) passes
      * it is an error while it is read, before the memory is taken */
     double max_memory;
+    /* nfiles > 0: every file the loader opens (the scene, includes, maps)
+     * comes from files[], never from the disk; a path not there is missing
+     * (ENOENT). The sizes, the texel budgets and the include limits apply as
+     * to files on disk. files[] is read only while loading. */
+    const rt_memory_file *files;
+    size_t nfiles;
+    /* keep every file's bytes as read in the scene's inputs (rt_input_file data) */
+    int keep_bytes;
 } rt_load_opts;
 
 /* Memory a primitive costs from the packed arrays to the image (packed

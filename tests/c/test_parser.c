@@ -787,6 +787,120 @@ static void test_expressions(void)
     CHECK(rt_expr_check(deep, err, sizeof err, &col) == -1 && strstr(err, "nested too deeply"));
 }
 
+
+/* ---- files given in memory ---- */
+
+#define TEX2 "P3\n2 2\n255\n255 0 0  0 255 0\n0 0 255  255 255 255\n"
+
+static rt_memory_file mem_file(const char *path, const char *text)
+{
+    return (rt_memory_file){path, (const unsigned char *)text, strlen(text)};
+}
+
+static void test_memory_files(void)
+{
+    /* an absolute scene path, an include through a sub-directory, a map through `..`, an
+     * absolute map path: every lookup is the path the loader joins, nothing read from disk */
+    rt_memory_file files[] = {
+        mem_file("/nowhere/top.ray", HEAD "#rayfile_include -n part -f sub/part.ray --\n"
+                                     "#material -n t -t /elsewhere/abs.ppm -- 0 0 0 0 0 0 0 0 0 0 0 0 0 0 1\n"
+                                     "#rayfile_instance part\n"),
+        mem_file("/nowhere/sub/part.ray", "#version HMCCS155FALL2002\n"
+                                          "#material -n p -t ./../tex.ppm -- 0 0 0 0 0 0 0 0 0 0 0 0 0 0 1\n"
+                                          "#sphere -m p -t -- 0 0 0 1\n"),
+        mem_file("/nowhere/sub/../tex.ppm", TEX2),
+        mem_file("/elsewhere/abs.ppm", TEX2),
+    };
+    rt_load_opts mem = {.files = files, .nfiles = 4};
+    loaded l;
+    rt_diag_init(&l.diag);
+    l.rc = rt_scene_load("/nowhere/top.ray", &mem, &l.diag, &l.scene);
+    CHECK(l.rc == 0 && l.diag.nmsgs == 0);
+    if (l.rc == 0) {
+        const rt_scene *s = l.scene;
+        CHECK(s->nincludes == 1 && s->includes[0].scene->materials[0].tex != NULL);
+        CHECK(s->includes[0].scene->materials[0].tex->width == 2 && s->includes[0].scene->materials[0].tex->rgb[0] == 1);
+        CHECK(s->materials[1].tex != NULL);
+        const char *order[] = {"/nowhere/top.ray", "/nowhere/sub/part.ray", "/nowhere/sub/../tex.ppm",
+                               "/elsewhere/abs.ppm"};
+        CHECK(s->ninputs == 4);
+        for (int i = 0; i < 4 && i < s->ninputs; i++)
+            CHECK(strcmp(s->inputs[i].path, order[i]) == 0 && !s->inputs[i].on_disk && !s->inputs[i].data);
+    }
+    unload(&l);
+
+    /* a path not in the table is missing, even where the disk has it; a map: a warning as for a
+     * missing file, an include: the error */
+    rt_memory_file only_top[] = {mem_file("top.ray", HEAD "#material -n t -t ../shared/external-scenes/"
+                                                     "hmc-rayFiles-2015/stripes.bmp -- 0 0 0 0 0 0 0 0 0 0 0 0 0 0 1\n"
+                                                     "#rayfile_include -n x -f README.md --\n")};
+    rt_load_opts one = {.files = only_top, .nfiles = 1};
+    rt_diag_init(&l.diag);
+    l.rc = rt_scene_load("top.ray", &one, &l.diag, &l.scene);
+    CHECK(l.rc == 2 && has_msg(&l, "top.ray:4:19: warning: cannot load texture '../shared/external-scenes/hmc-rayFiles"
+                                   "-2015/stripes.bmp' for material 't': cannot open '../shared/external-scenes/"
+                                   "hmc-rayFiles-2015/stripes.bmp': No such file or directory"));
+    CHECK(has_msg(&l, "top.ray:5:26: error: cannot open included rayfile 'README.md': No such file or directory"));
+    unload(&l);
+    rt_diag_init(&l.diag);
+    CHECK(rt_scene_load("/nowhere/sub/part.ray", &one, &l.diag, &l.scene) == 2 &&
+          has_msg(&l, "cannot open scene file '/nowhere/sub/part.ray': No such file or directory"));
+    unload(&l);
+
+    /* the limits of files on disk: the texel budget (from the header), the scene size, cycles */
+    rt_load_opts small = {.files = files, .nfiles = 4, .max_texels = 3};
+    rt_diag_init(&l.diag);
+    l.rc = rt_scene_load("/nowhere/top.ray", &small, &l.diag, &l.scene);
+    CHECK(l.rc == 0 && l.diag.nwarnings == 2 && has_msg(&l, "has 4 texels, over the limit of 3 texels"));
+    unload(&l);
+    rt_memory_file huge[] = {{"big.ray", (const unsigned char *)"", RT_MAX_SCENE_BYTES + 1}};
+    rt_load_opts big = {.files = huge, .nfiles = 1};
+    rt_diag_init(&l.diag);
+    CHECK(rt_scene_load("big.ray", &big, &l.diag, &l.scene) == 2 && has_msg(&l, "over the limit of 1073741824 bytes"));
+    unload(&l);
+    rt_memory_file cycle[] = {mem_file("d/a.ray", HEAD "#rayfile_include -n b -f b.ray --\n"),
+                              mem_file("d/b.ray", "#version HMCCS155FALL2002\n#rayfile_include -n a -f ./a.ray --\n")};
+    rt_load_opts cyc = {.files = cycle, .nfiles = 2};
+    rt_diag_init(&l.diag);
+    CHECK(rt_scene_load("d/a.ray", &cyc, &l.diag, &l.scene) == 2 &&
+          has_msg(&l, "d/a.ray:4:26: error: include cycle: d/a.ray -> d/b.ray -> d/a.ray"));
+    unload(&l);
+
+    /* keep_bytes: each file's bytes as read; loading them from memory builds the same scene */
+    rt_load_opts keep = {.keep_bytes = 1};
+    const char *dir = "../shared/external-scenes/hmc-rayFiles-2015/11.texture.ray";
+    rt_diag_init(&l.diag);
+    l.rc = rt_scene_load(dir, &keep, &l.diag, &l.scene);
+    CHECK(l.rc == 0 && l.scene && l.scene->ninputs == 2);
+    if (l.rc == 0 && l.scene->ninputs == 2) {
+        rt_memory_file back[2];
+        for (int i = 0; i < 2; i++) {
+            const rt_input_file *in = &l.scene->inputs[i];
+            CHECK(in->on_disk && in->data != NULL);
+            back[i] = (rt_memory_file){in->path, in->data, in->len};
+            FILE *f = fopen(in->path, "rb");
+            static unsigned char buf[1 << 18];
+            size_t n = f ? fread(buf, 1, sizeof buf, f) : 0;
+            if (f) fclose(f);
+            /* the whole .ray file; of the map, the part its format needs (here all of it) */
+            CHECK(n == in->len && memcmp(buf, in->data, n) == 0);
+        }
+        rt_load_opts again = {.files = back, .nfiles = 2};
+        loaded m;
+        rt_diag_init(&m.diag);
+        m.rc = rt_scene_load(dir, &again, &m.diag, &m.scene);
+        CHECK(m.rc == 0 && m.diag.nmsgs == 0);
+        if (m.rc == 0) {
+            const rt_image *a = l.scene->materials[0].tex, *b = m.scene->materials[0].tex;
+            CHECK(a && b && a->width == b->width && a->height == b->height &&
+                  memcmp(a->rgb, b->rgb, sizeof(float) * 3 * (size_t)a->width * (size_t)a->height) == 0);
+            CHECK(m.scene->nshapes == l.scene->nshapes && !m.scene->inputs[0].on_disk);
+        }
+        unload(&m);
+    }
+    unload(&l);
+}
+
 int main(void)
 {
     test_minimal();
@@ -803,6 +917,7 @@ int main(void)
     test_csg();
     test_gradients();
     test_includes();
+    test_memory_files();
     test_expressions();
     return check_report("test_parser");
 }
