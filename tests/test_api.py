@@ -5,6 +5,7 @@ exceptions; closed sessions. Every scene here renders with the generic
 kernel (every feature compiled in), so they share one program build."""
 import os
 import pathlib
+import re
 import signal
 import subprocess
 
@@ -178,6 +179,7 @@ def test_closed_session_raises_for_every_method():
         "set_options": lambda: s.set_options(jitter=2), "camera": lambda: s.camera,
         "width": lambda: s.width, "height": lambda: s.height, "samples": lambda: s.samples,
         "defines": lambda: s.defines, "build_options": lambda: s.build_options, "files": lambda: s.files(),
+        "file_contents": lambda: s.file_contents(),
         "buffer": lambda: s.buffer("prims"), "buffers": lambda: s.buffers(), "warnings": lambda: s.warnings,
         "argv": lambda: s.argv, "_cl": lambda: s._cl(), "__enter__": lambda: s.__enter__(),
         "adaptive": lambda: s.adaptive, "render_native_ex": lambda: s.render_native_ex(), "packet": lambda: s.packet,
@@ -246,6 +248,27 @@ def test_files_lists_scene_includes_and_maps():
     assert files[0] == str(ROOT / "scenes" / "maps.ray")
     assert any(f.endswith("textures/glass_color.ppm") for f in files)
     assert all(os.path.exists(f) for f in files)
+
+
+def test_files_kept_and_opened_from_memory(tmp_path):
+    """keep_files keeps the bytes librt read, by the paths it opened; files= opens the scene
+    from them alone (the originals deleted): the same buffers, the same warnings. A path not
+    in the table is missing, as on disk; without keep_files there are no contents to give."""
+    with rtcl.load(ROOT / "scenes" / "maps.ray", keep_files=True, **GENERIC) as s:
+        contents, buffers, warnings = s.file_contents(), s.buffers(), s.warnings
+        assert list(contents) == s.files() and len(contents) > 2
+        for path, data in contents.items():
+            assert open(path, "rb").read() == data
+    with rtcl.Session(ROOT / "scenes" / "maps.ray", files=contents) as m:
+        assert m.buffers() == buffers and m.warnings == warnings and m.files() == list(contents)
+        with pytest.raises(ValueError):
+            m.file_contents()
+    main = str(ROOT / "scenes" / "maps.ray")
+    with pytest.raises(FileNotFoundError):
+        rtcl.Session(main, files={})
+    with rtcl.Session(main, files={main: contents[main]}) as bare:  # the maps missing: warnings, as rt gives
+        missing = {m for w in bare.warnings for m in re.findall(r"cannot open '([^']+)': No such file", w)}
+        assert missing == set(contents) - {main}
 
 
 def _ppm_values(path):

@@ -128,9 +128,14 @@ def test_included_and_mapped_files_are_shipped(client, tmp_path, cl_context, cl_
     with rtcl.Session(main, *OPTS) as s:
         assert not [w for w in s.warnings if "cannot load" in w]  # every map loads here
         ref, _ = render(s, cl_context, cl_queue)
-    bundle = farm.pack_scene(main)
-    assert set(bundle.files) == {"src/main.ray", "src/parts/ball.ray", "src/maps/tex.ppm", "elsewhere/abs.ppm"}
-    assert str(tmp_path) not in bundle.files["src/parts/ball.ray"].decode()  # the absolute path is rewritten
+        opened = s.files()
+    bundle = farm.pack_scene(main, *OPTS)
+    # the paths librt opened, joined as it joins them (`..` and the absolute path as written)
+    src = f"{tmp_path}/src"
+    assert list(bundle.files) == opened == [f"{src}/main.ray", f"{src}/maps/tex.ppm", f"{src}/parts/ball.ray",
+                                            f"{src}/parts/../maps/tex.ppm", f"{tmp_path}/elsewhere/abs.ppm"]
+    for path, data in bundle.files.items():
+        assert data == open(path, "rb").read(), path  # the bytes unchanged: nothing rewritten
     # The originals are gone: neither the client nor a worker can read anything but the bundle.
     shutil.rmtree(tmp_path / "src")
     shutil.rmtree(tmp_path / "elsewhere")
@@ -140,30 +145,110 @@ def test_included_and_mapped_files_are_shipped(client, tmp_path, cl_context, cl_
     assert not [w for w in info["worker_warnings"] if "cannot load" in w]  # and loaded every map
 
 
-def test_pack_scene_reads_references_as_librt_does(tmp_path):
+def test_pack_scene_holds_what_librt_read(tmp_path):
     """Only what the parser reads: not in comments, not before #version or after #rayfile_end,
-    not a flag's value; paths relative to the naming file, ./ stripped, an include cycle once."""
+    not a flag's value; paths relative to the naming file, ./ stripped; a missing map is left
+    out and warns on the bundle as on the disk; a scene error (a cycle) raises."""
     for name in ("a.ppm", "b.ppm", "c.ppm", "d.ppm", "e.ppm", "f.ppm"):
         (tmp_path / name).write_text(TEX)
     (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "g.ppm").write_text(TEX)
-    (tmp_path / "sub" / "inc.ray").write_text("#version HMCCS155FALL2005\n#material -n g -t ./g.ppm --\n"
-                                              "#rayfile_include -n back -f ../top.ray --\n")
-    (tmp_path / "top.ray").write_text(
+    (tmp_path / "sub" / "inc.ray").write_text("#version HMCCS155FALL2005\n#material -n g -t ./g.ppm -u gone.ppm "
+                                              "-- 0 0 0  1 1 1  0 0 0  0 0 0  0 0 1\n")
+    top = tmp_path / "top.ray"
+    top.write_text(
         "#material -n pre -t f.ppm -- before #version: skipped\n"
-        "#version HMCCS155FALL2005\n"
-        "/* #material -n c -t c.ppm -- */ #material -n m -pf -t -u ./a.ppm --\n"
+        "#version HMCCS155FALL2005\n#camera 0 0 5  0 0 -1  0 1 0  30\n"
+        "/* #material -n c -t c.ppm -- */ #material -n -t -u ./a.ppm -- 0 0 0  1 1 1  0 0 0  0 0 0  0 0 1\n"
         "// #material -n d -t d.ppm --\n"
-        "#material -n m2 -x b.ppm -po 3 --\n"
+        "#material -n m2 -x b.ppm -po 3 -- 0 0 0  1 1 1  0 0 0  0 0 0  0 0 1\n"
         "#rayfile_include -n i -f sub/inc.ray --\n"
         "#rayfile_end\n#material -n late -t e.ppm --\n")
-    b = farm.pack_scene(tmp_path / "top.ray")
-    assert set(b.files) == {"top.ray", "a.ppm", "b.ppm", "sub/inc.ray", "sub/g.ppm"}
-    assert b.main == "top.ray" and b.files["top.ray"] == (tmp_path / "top.ray").read_bytes()
-    with b.materialized() as p:
-        assert open(p, "rb").read() == b.files["top.ray"]
-        assert os.path.isfile(os.path.join(os.path.dirname(p), "sub", "g.ppm"))
-    assert not os.path.exists(p)
+    b = farm.pack_scene(top)
+    assert list(b.files) == [str(top), f"{tmp_path}/a.ppm", f"{tmp_path}/b.ppm", f"{tmp_path}/sub/inc.ray",
+                             f"{tmp_path}/sub/g.ppm"]
+    assert b.main == str(top) and b.files[str(top)] == top.read_bytes()
+    with rtcl.Session(top) as disk, b.session() as mem:
+        assert mem.warnings == disk.warnings and len(disk.warnings) == 1 and "gone.ppm" in disk.warnings[0]
+        assert mem.buffers() == disk.buffers()
+    (tmp_path / "sub" / "inc.ray").write_text("#version HMCCS155FALL2005\n#rayfile_include -n back -f ../top.ray --\n")
+    with pytest.raises(rtcl.SceneError, match="include cycle"):
+        farm.pack_scene(top)
+
+
+# A scene with an absolute include, an include through `..`, every kind of map and, in
+# references librt reads, what a tokenizer of its own would misread: `//` and `/*/` inside paths
+# (no comments: rt's comment is a token that begins with // or /*), `#` inside a path; and,
+# where librt reads nothing, references to a file that would change the image.
+MAPS = """junk before #version: #rayfile_include -n ghost -f {root}/ghost.ray --
+#version HMCCS155FALL2005
+#camera 0 1.2 5  0 -0.2 -1  0 1 0  40
+#background 0.1 0.1 0.15
+#ambient 0.2 0.2 0.2
+#light_point -- 1 1 1  2 4 3  1 0 0
+/* #rayfile_include -n ghost -f {root}/ghost.ray -- */
+#material -n floor -t maps//tex.ppm -u maps//bump.ppm -- 0.2 0.2 0.2  0.6 0.6 0.6  0.1 0.1 0.1  0 0 0  0.3 0 1
+#material -n glass -a maps/#alpha.ppm -x maps/#alpha.ppm -- 0.1 0.1 0.1  0.3 0.5 0.8  0.5 0.5 0.5  0 0 0  0.6 0.5 1.2
+#triangle -m floor -t -u 0.7 -- -4 -1 -4 0 0  4 -1 -4 1 0  -4 -1 4 0 1
+#triangle -m floor -t -u 0.7 -- 4 -1 -4 1 0  4 -1 4 1 1  -4 -1 4 0 1
+#rayfile_include -n up -f sub/../parts/*/ball.ray --
+#rayfile_include -n far -f {root}/abs/far.ray --
+#rayfile_instance up
+#rayfile_instance far
+#sphere -m glass -a -x -- 0.6 0.1 1.5 0.5
+#rayfile_end
+#rayfile_include -n ghost -f {root}/ghost.ray --
+"""
+
+
+def _write_maps_scene(root):
+    (root / "scene" / "maps").mkdir(parents=True)
+    (root / "scene" / "sub").mkdir()
+    (root / "scene" / "parts" / "*").mkdir(parents=True)
+    (root / "abs").mkdir()
+    (root / "scene" / "maps" / "tex.ppm").write_text(TEX)
+    (root / "scene" / "maps" / "bump.ppm").write_text("P3\n2 1\n255\n0 0 0  255 255 255\n")
+    (root / "scene" / "maps" / "#alpha.ppm").write_text("P3\n1 2\n255\n40 40 40  220 220 220\n")
+    ball = "#version HMCCS155FALL2005\n#material -n b -- 0.3 0 0  0.8 0.1 0.1  0.5 0.5 0.5  0 0 0  0.6 0 1\n"
+    (root / "scene" / "parts" / "*" / "ball.ray").write_text(ball + "#sphere -m b -- -0.5 0 0 1\n")
+    (root / "abs" / "far.ray").write_text(ball + "#sphere -m b -- 1.2 -0.5 0.6 0.5\n")
+    (root / "ghost.ray").write_text(ball + "#sphere -m b -- 0 0 3 2\n")  # would cover the view
+    main = root / "scene" / "main.ray"
+    main.write_text(MAPS.format(root=root))
+    return main
+
+
+def test_absolute_dotdot_and_maps_render_as_rt_does(client, tmp_path):
+    """The farm's image of that scene is rt's own render, bit for bit; the bundle holds exactly
+    the files librt read (no ghost), and the workers read every map from it."""
+    main = _write_maps_scene(tmp_path)
+    opts = (*OPTS, "--bump")
+    r = run_rt("-I", "-Q", "-s", main, "-d", tmp_path / "rt.pfm", *opts)
+    assert r.returncode == 0 and "warning" not in r.stderr, r.stderr
+    ref = read_pfm(tmp_path / "rt.pfm")
+    img, info = farm.render(main, *opts, client=client, tile_pixels=100, passes=2, return_info=True)
+    assert same_bits(img, ref)
+    scene = str(tmp_path / "scene")
+    assert info["scene_files"] == sorted([f"{scene}/main.ray", f"{scene}/maps//tex.ppm", f"{scene}/maps//bump.ppm",
+                                          f"{scene}/maps/#alpha.ppm", f"{scene}/sub/../parts/*/ball.ray",
+                                          f"{tmp_path}/abs/far.ray"])
+    assert info["worker_processes"] == 2 and info["worker_warnings"] == []
+    # the maps matter: without them the image differs
+    plain = tmp_path / "scene" / "plain.ray"
+    plain.write_text(main.read_text().replace(" -t maps//tex.ppm -u maps//bump.ppm", "")
+                     .replace(" -a maps/#alpha.ppm -x maps/#alpha.ppm", ""))
+    assert run_rt("-I", "-Q", "-s", plain, "-d", tmp_path / "plain.pfm", *opts).returncode == 0
+    assert not same_bits(read_pfm(tmp_path / "plain.pfm"), ref)
+
+
+def test_farm_reads_no_ray_text():
+    """The farm module holds no RAY tokenizer: the files a scene needs come from librt."""
+    import inspect
+
+    src = inspect.getsource(farm)
+    assert not any(hasattr(farm, n) for n in ("_tokens", "_references", "_c_join"))
+    for word in ("#rayfile_include", "#material", "#version", "#rayfile_end"):
+        assert word not in src.replace("(#rayfile_include -f)", "").replace("(#material -t -u -a -x)", ""), word
 
 
 def test_worker_killed_mid_render_loses_nothing(client, scene, reference, tmp_path):

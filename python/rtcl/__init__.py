@@ -44,7 +44,9 @@ def load(source: Union[str, "os.PathLike[str]", Scene], *, base_dir: Optional[Un
 
     Options are keywords (:data:`OPTION_NAMES`): ``size=(w, h)`` or width/height, depth,
     contribution, jitter, shadow_rays, blur_rays, fisheye, light_radius, seed, sampler,
-    accel, octree_depth, octree_leaf, kernel, precision, device, bump, color_shadows.
+    accel, octree_depth, octree_leaf, kernel, precision, device, bump, color_shadows;
+    ``files={path: bytes}`` reads every file from memory and ``keep_files=True`` keeps the
+    bytes read, as for :class:`Session`.
 
     Raises ``FileNotFoundError`` (:class:`SceneFileNotFoundError`) for a missing scene
     or included file, ``ValueError`` (:class:`OptionsError`) for a bad option and

@@ -77,14 +77,28 @@ class RenderStats(ctypes.Structure):
     ]
 
 
+class SourceFile(ctypes.Structure):
+    """host/api/rt.h rt_source_file: a file given in memory, by the path librt resolves."""
+
+    _fields_ = [
+        ("path", ctypes.c_char_p),
+        ("data", ctypes.c_void_p),
+        ("len", ctypes.c_size_t),
+    ]
+
+
 class Source(ctypes.Structure):
-    """host/api/rt.h rt_source: a scene file, or text with a base directory."""
+    """host/api/rt.h rt_source: a scene file, or text with a base directory; optionally
+    every file read from memory, and the bytes read kept."""
 
     _fields_ = [
         ("path", ctypes.c_char_p),
         ("text", ctypes.c_char_p),
         ("len", ctypes.c_size_t),
         ("base_dir", ctypes.c_char_p),
+        ("files", ctypes.POINTER(SourceFile)),
+        ("nfiles", ctypes.c_size_t),
+        ("keep_files", ctypes.c_int),
     ]
 
 
@@ -108,6 +122,7 @@ def _load() -> ctypes.CDLL:
         "rt_session_diag": (S, [P, I]),
         "rt_session_nfiles": (I, [P]),
         "rt_session_file": (S, [P, I]),
+        "rt_session_file_data": (I, [P, I, ctypes.POINTER(P), ctypes.POINTER(Z)]),
         "rt_session_defines": (S, [P]),
         "rt_session_build_options": (S, [P]),
         "rt_session_packet": (I, [P]),

@@ -17,15 +17,20 @@ and seed on the same kind of device, whatever the split. The client adds a
 tile's passes in pass order, but int64 addition is exact, associative and
 commutative (even where it wraps), so no arrival order could change a bit.
 
-Workers need no shared disk: the scene file and every file it includes
-(#rayfile_include -f) or maps (#material -t -u -a -x), recursively, are read on
-the client into a SceneFiles bundle (same relative layout; absolute paths
-rewritten to relative ones) that is uploaded to the cluster once. A worker
-writes the bundle into a temporary directory, opens a Session on it, deletes
-the directory, and keeps the Session (and its OpenCL context, queue and the
-kernel program built for the scene's build options) for later tasks. The scene
-is opened on the client first, so a scene error is raised there once, before
-any task is sent (or any cluster started).
+Workers need no shared disk, and Python never reads RAY: the client opens the
+scene once with librt, which finds and reads the scene file and every file it
+includes (#rayfile_include -f) or maps (#material -t -u -a -x), recursively, as
+rt does, and keeps the bytes it read (Session(keep_files=True)). Those bytes,
+by the paths librt opened (Session.files(): relative or absolute, `..` as
+written), make the SceneFiles bundle uploaded to the cluster once. A worker
+opens a Session from the bundle in memory (Session(main, files=...): librt
+looks every file up there, by the same paths, and reads nothing from the
+worker's disk; no temporary directory, no text rewritten), and keeps it (and
+its OpenCL context, queue and the kernel program built for the scene's build
+options) for later tasks. A map missing on the client is missing from the
+bundle, so it warns as in rt on both sides. Since the scene is opened on the
+client first, a scene error is raised there once, before any task is sent (or
+any cluster started).
 
 A worker that dies mid-render loses nothing: the scheduler re-runs its tasks on
 another worker (and `retries` re-runs tasks that raised); the result is the
@@ -35,10 +40,7 @@ import contextlib
 import hashlib
 import math
 import os
-import re
-import shutil
 import sys
-import tempfile
 import threading
 import time
 import uuid
@@ -60,98 +62,29 @@ MAX_TILE_PIXELS = 1 << 20  # automatic split: a task's result is 24 bytes a pixe
 # ---------------------------------------------------------------------------
 # The files a scene needs
 
-_TOKEN = re.compile(rb"[^ \t\n\r\v\f]+")  # rt's lexer: runs of non-space bytes (C locale isspace)
-_MAP_FLAGS = {b"-t", b"-u", b"-a", b"-x"}  # #material flags naming image files
-_MATERIAL_VALUE_FLAGS = {b"-n", b"-po", b"-pp", b"-pg", b"-pf", b"-ps", b"-pa"}  # take a (non-file) value
-
-
-def _tokens(text):
-    """(offset, token) of each token rt's lexer returns, comments removed (host/scene/lexer.c):
-    a token beginning with // drops the rest of its line; a token beginning with /* skips up to
-    and including the next token beginning with */."""
-    pos, n = 0, len(text)
-    while True:
-        m = _TOKEN.search(text, pos)
-        if not m:
-            return
-        tok, pos = m.group(), m.end()
-        if tok.startswith(b"//"):
-            nl = text.find(b"\n", pos)
-            pos = n if nl < 0 else nl
-            continue
-        if tok.startswith(b"/*"):
-            while True:
-                m = _TOKEN.search(text, pos)
-                if not m:
-                    return  # unterminated: rt reports it
-                pos = m.end()
-                if m.group().startswith(b"*/"):
-                    break
-            continue
-        yield m.start(), tok
-
-
-def _references(text):
-    """[(offset, path token, kind)] of the files a RAY text names; kind "include" or "map".
-    As the parser: nothing before #version or after #rayfile_end; flags up to a token
-    beginning with --."""
-    toks = list(_tokens(text))
-    i = 0
-    while i < len(toks) and toks[i][1] != b"#version":
-        i += 1
-    out = []
-    while i < len(toks):
-        word = toks[i][1]
-        i += 1
-        if word == b"#rayfile_end":
-            break
-        if word not in (b"#material", b"#rayfile_include"):
-            continue
-        include = word == b"#rayfile_include"
-        paths = {b"-f"} if include else _MAP_FLAGS
-        values = {b"-n"} if include else _MATERIAL_VALUE_FLAGS
-        while i < len(toks) and not toks[i][1].startswith(b"--"):
-            flag = toks[i][1]
-            if (flag in paths or flag in values) and i + 1 < len(toks):
-                if flag in paths:
-                    out.append((toks[i + 1][0], toks[i + 1][1], "include" if include else "map"))
-                i += 2
-            else:
-                i += 1
-    return out
-
-
-def _c_join(base_file, token):
-    """The path librt opens for `token` named in `base_file` (parser.c join_path)."""
-    if token.startswith("/"):
-        return token
-    d = os.path.dirname(base_file)
-    if not d:
-        return token
-    while token.startswith("./"):
-        token = token[2:]
-    return d + ("" if d.endswith("/") else "/") + token
-
 
 class SceneFiles:
-    """A scene and every file it includes or maps, as bytes, in their relative layout.
+    """A scene and every file it includes or maps, as the bytes librt read.
 
-    files: {relative posix path: bytes}; main: the relative path of the top .ray file;
-    digest: sha256 of the whole; origin: the path it was packed from (for messages).
-    Plain data: picklable, sent to workers once per render."""
+    files: {path: bytes}, each path as librt opened it (Session.files(): relative to the
+    client's working directory, or absolute; `..` as written); main: the scene's own path
+    (a key of files); digest: sha256 of the whole; origin: the path it was packed from (for
+    messages). Plain data: picklable, sent to workers once per render, where
+    Session(main, files=files) opens it from memory."""
 
     def __init__(self, main, files, origin=None):
-        for rel in files:
-            parts = rel.split("/")
-            if rel.startswith("/") or ".." in parts or "" in parts:
-                raise ValueError(f"bad path in a scene bundle: {rel!r}")
+        for path, data in files.items():
+            if not isinstance(path, str) or not path or "\0" in path:
+                raise ValueError(f"bad path in a scene bundle: {path!r}")
+            if not isinstance(data, (bytes, bytearray)):
+                raise ValueError(f"{path!r}: bytes expected, not {type(data).__name__}")
         if main not in files:
             raise ValueError(f"{main!r} is not in the bundle")
-        self.main, self.files, self.origin = main, dict(files), origin
+        self.main, self.files, self.origin = main, {k: bytes(v) for k, v in files.items()}, origin
         h = hashlib.sha256(main.encode())
-        for rel in sorted(self.files):
-            data = self.files[rel]
-            h.update(b"\0%d:%s\0" % (len(data), rel.encode()))
+        for path in sorted(self.files):
+            data = self.files[path]
+            h.update(b"\0%d:%s\0" % (len(data), path.encode()))
             h.update(data)
         self.digest = h.hexdigest()
 
@@ -159,72 +92,29 @@ class SceneFiles:
     def size(self):
         return sum(len(d) for d in self.files.values())
 
-    def materialize(self, root):
-        """Writes the files under `root`; returns the path of the top .ray file."""
-        for rel, data in self.files.items():
-            p = os.path.join(root, *rel.split("/"))
-            os.makedirs(os.path.dirname(p), exist_ok=True)
-            with open(p, "wb") as f:
-                f.write(data)
-        return os.path.join(root, *self.main.split("/"))
-
-    @contextlib.contextmanager
-    def materialized(self):
-        """with bundle.materialized() as path: a temporary copy, deleted afterwards."""
-        tmp = tempfile.mkdtemp(prefix="rtcl-scene-")
-        try:
-            yield self.materialize(tmp)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
+    def session(self, *options, **keywords):
+        """A Session on the bundle, read from memory (no file on disk is opened)."""
+        return Session(self.main, *options, files=self.files, **keywords)
 
     def __repr__(self):
         return f"SceneFiles({self.origin or self.main!r}: {len(self.files)} files, {self.size} bytes)"
 
 
-def pack_scene(scene):
-    """Reads `scene` and, recursively, every file it includes (#rayfile_include -f) or maps
-    (#material -t -u -a -x) into a SceneFiles. Paths are resolved as librt does (relative to
-    the naming file's directory). Files that do not exist are left out (librt warns about a
-    missing map and fails on a missing include the same way with or without them). The layout
-    is relative to the deepest directory holding them all; a reference that would not reach
-    its file in that layout (an absolute path, `..` through a symlink) is rewritten."""
-    scene = os.fspath(scene)
-    texts, binaries, refs = {}, {}, {}  # real path -> bytes; real path -> [(offset, token, target)]
-    top = os.path.realpath(scene)
-    stack = [(scene, top)]
-    while stack:
-        cpath, real = stack.pop()
-        if real in texts:
-            continue
-        with open(cpath, "rb") as f:
-            texts[real] = f.read()
-        binaries.pop(real, None)
-        refs[real] = []
-        for off, tok, kind in _references(texts[real]):
-            target_c = _c_join(cpath, os.fsdecode(tok))
-            if not os.path.isfile(target_c):
-                continue
-            target = os.path.realpath(target_c)
-            refs[real].append((off, tok, target))
-            if kind == "include":
-                stack.append((target_c, target))
-            elif target not in texts and target not in binaries:
-                with open(target_c, "rb") as f:
-                    binaries[target] = f.read()
-    everything = {**binaries, **texts}
-    root = os.path.commonpath([os.path.dirname(p) for p in everything])
-    rel = {p: os.path.relpath(p, root).replace(os.sep, "/") for p in everything}
-    files = {rel[p]: data for p, data in binaries.items()}
-    for p, data in texts.items():
-        here = os.path.dirname(rel[p])
-        for off, tok, target in sorted(refs[p], reverse=True):
-            tok_s = os.fsdecode(tok)
-            if not tok_s.startswith("/") and os.path.normpath(os.path.join(here, tok_s)) == rel[target]:
-                continue  # reaches its file in the shipped layout as written
-            new = os.path.relpath(rel[target], here or ".").encode()
-            data = data[:off] + new + data[off + len(tok):]
-        files[rel[p]] = data
-    return SceneFiles(rel[top], files, origin=scene)
+def _bundle(session, scene):
+    """The SceneFiles of a session opened with keep_files=True on `scene`."""
+    path = os.fspath(scene)
+    return SceneFiles(path, session.file_contents(), origin=path)
+
+
+def pack_scene(scene, *options):
+    """Reads `scene` with librt (rt's `options`: the texel budgets decide which maps load)
+    into a SceneFiles: every file librt opened, by the path it opened, with the bytes it
+    read. librt finds them (includes, maps, recursively, as it resolves them); nothing is
+    rewritten. A file that does not exist is not in it, so it is missing on a worker too:
+    librt warns about a missing map and fails on a missing include the same way there.
+    A scene error raises SceneError."""
+    with Session(scene, *[str(o) for o in options], keep_files=True) as s:
+        return _bundle(s, scene)
 
 
 # ---------------------------------------------------------------------------
@@ -248,19 +138,20 @@ class _Job:
         self.options = tuple(str(o) for o in options)
         if isinstance(scene, SceneFiles):
             self.bundle = scene
-            with scene.materialized() as path:
-                self._open(path)
+            with scene.session(*self.options) as s:  # SceneError here: before any task
+                self._facts(s)
         else:
-            self._open(scene)  # the user's own paths in any error message
-            self.bundle = pack_scene(scene)
+            # the one open on the client: librt reads the files, and keeps what it read to ship
+            with Session(scene, *self.options, keep_files=True) as s:
+                self._facts(s)
+                self.bundle = _bundle(s, scene)
 
-    def _open(self, path):
-        with Session(path, *self.options) as s:  # SceneError here: before any task
-            self.width, self.height, self.samples = s.width, s.height, s.samples
-            self.adaptive = s.adaptive[0] > 0  # --target-error: a task renders its pixels' every round
-            self.diagnostics = list(s.diagnostics)
-            self.nwarnings = len(s.warnings)
-            self.packed = _packed_digest(s)
+    def _facts(self, s):
+        self.width, self.height, self.samples = s.width, s.height, s.samples
+        self.adaptive = s.adaptive[0] > 0  # --target-error: a task renders its pixels' every round
+        self.diagnostics = list(s.diagnostics)
+        self.nwarnings = len(s.warnings)
+        self.packed = _packed_digest(s)
 
     @property
     def npixels(self):
@@ -316,11 +207,7 @@ def _worker_session(bundle, options):
     if key in _sessions:
         _sessions.move_to_end(key)
         return _sessions[key]
-    tmp = tempfile.mkdtemp(prefix="rtcl-farm-")
-    try:
-        s = Session(bundle.materialize(tmp), *options)  # librt reads everything here
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    s = bundle.session(*options)  # librt reads everything from the bundle, nothing from this disk
     _sessions[key] = (s, _packed_digest(s))
     while len(_sessions) > MAX_SESSIONS:
         _sessions.popitem(last=False)[1][0].close()
@@ -674,9 +561,6 @@ def main(argv=None):
     except SceneError as e:
         for d in e.diagnostics or [f"rt: error: {e}"]:
             err.write(d + "\n")
-        return 2
-    except OSError as e:  # the scene itself opened by librt, but a file it names vanished meanwhile
-        err.write(f"rtcl.farm: error: {e}\n")
         return 2
     for d in job.diagnostics:
         err.write(d + "\n")

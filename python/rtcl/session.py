@@ -11,11 +11,11 @@ import os
 import re
 import signal
 import threading
-from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ._lib import PROGRESS, RenderStats as _CStats, Source, lib
+from ._lib import PROGRESS, RenderStats as _CStats, Source, SourceFile, lib
 from .image import Render
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -213,10 +213,17 @@ class Session:
     ``rtcl.Session("scene.ray", "-z", 64, 48, "-r", 2)`` takes rt's own options;
     :func:`rtcl.load` takes keyword options and scene text too. Close it (or use
     ``with``) to free the scene; any use after :meth:`close` raises
-    :class:`ClosedSessionError`."""
+    :class:`ClosedSessionError`.
+
+    ``files={path: bytes}``: librt reads the scene and every file it includes or maps
+    from this mapping, never from the disk, by the path it resolves for each (the keys
+    :meth:`files` names; a path not there is a missing file); the size limits and texel
+    budgets apply as to files on disk. ``keep_files=True`` keeps the bytes librt read,
+    for :meth:`file_contents` (how rtcl.farm ships a scene)."""
 
     def __init__(self, scene: Optional[PathLike] = None, *options: Any, text: Optional[str] = None,
-                 base_dir: Optional[PathLike] = None, **keywords: Any):
+                 base_dir: Optional[PathLike] = None, files: Optional[Mapping[str, bytes]] = None,
+                 keep_files: bool = False, **keywords: Any):
         self._h = ctypes.c_void_p()
         self._lock = threading.Lock()
         self.diagnostics: List[str] = []
@@ -226,10 +233,20 @@ class Session:
         if (scene is None) == (text is None):
             raise TypeError("give a scene file or text=")
         src = Source()
-        keep: List[bytes] = []
+        keep: List[Any] = []
+        if files is not None:
+            table = (SourceFile * max(1, len(files)))()
+            for i, (name, data) in enumerate(files.items()):
+                data = bytes(data)
+                keep += [os.fsencode(name), data]
+                table[i].path, table[i].len = keep[-2], len(data)
+                table[i].data = ctypes.cast(ctypes.c_char_p(data), ctypes.c_void_p)
+            keep.append(table)
+            src.files, src.nfiles = table, len(files)
+        src.keep_files = bool(keep_files)
         if scene is not None:
             path = os.fspath(scene)
-            if not os.path.exists(path):
+            if files is None and not os.path.exists(path):
                 raise SceneFileNotFoundError(f"{path}: error: cannot open scene file '{path}': "
                                              f"{os.strerror(errno.ENOENT)}", filename=path)
             keep.append(os.fsencode(path))
@@ -403,10 +420,26 @@ class Session:
         return lib.rt_session_packet(self._handle())
 
     def files(self) -> List[str]:
-        """Every file the scene read: the scene file (not for text), its includes and
-        the maps that loaded, as librt opened them."""
+        """Every file the scene read, once per path, in the order read: the scene file (not
+        for text), its includes and the maps it opened, each by the path librt opened (an
+        include's or map's path joined with the naming file's directory: the keys that
+        ``files=`` looks up)."""
         h = self._handle()
         return [os.fsdecode(lib.rt_session_file(h, i)) for i in range(lib.rt_session_nfiles(h))]
+
+    def file_contents(self) -> Dict[str, bytes]:
+        """{path: bytes} of every file in :meth:`files`, the bytes librt read (of a map, the
+        part its format needs), for a session opened with ``keep_files=True``:
+        ``Session(path, *options, files=s.file_contents())`` opens the same scene from memory,
+        anywhere. ``ValueError`` without ``keep_files``."""
+        h = self._handle()
+        out: Dict[str, bytes] = {}
+        for i in range(lib.rt_session_nfiles(h)):
+            ptr, size = ctypes.c_void_p(), ctypes.c_size_t()
+            if lib.rt_session_file_data(h, i, ctypes.byref(ptr), ctypes.byref(size)):
+                raise ValueError("the session did not keep its files' bytes (open it with keep_files=True)")
+            out[os.fsdecode(lib.rt_session_file(h, i))] = ctypes.string_at(ptr, size.value) if size.value else b""
+        return out
 
     @staticmethod
     def kernel_dir() -> str:
