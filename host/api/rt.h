@@ -70,7 +70,7 @@ typedef struct rt_source_file {
  * relative includes and maps resolve in base_dir (NULL: the current
  * directory); its messages name "BASE_DIR/<string>".
  *
- * files, nfiles > 0: every file the loader opens (the scene file, each
+ * files non-NULL (nfiles entries, maybe none): every file the loader opens (the scene file, each
  * #rayfile_include, each texture, bump, transparency and cutout map) is
  * read from this table and never from the disk, looked up by the path
  * librt resolves for it (an include's or map's path joined with the naming

@@ -247,8 +247,8 @@ int rt_session_open(rt_session **out, const rt_options *opts, const rt_source *s
                        .max_memory = rt_memory_budget(&s->opts),
                        .keep_bytes = src->keep_files};
     rt_memory_file *mem = NULL;
-    if (src->files && src->nfiles) {
-        mem = calloc(src->nfiles, sizeof *mem);
+    if (src->files) { /* even an empty table: then every file is missing */
+        mem = calloc(src->nfiles ? src->nfiles : 1, sizeof *mem);
         if (!mem) {
             snprintf(err, errlen, "out of memory");
             return 2;

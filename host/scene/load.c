@@ -17,7 +17,7 @@ static void loader_init(rt_loader *ld, const rt_load_opts *opts, rt_diag *diag)
     ld->max_texels = opts && opts->max_texels ? opts->max_texels : RT_DEFAULT_MAX_TEXELS;
     ld->max_scene_texels = opts && opts->max_scene_texels ? opts->max_scene_texels : RT_DEFAULT_MAX_SCENE_TEXELS;
     ld->max_memory = opts ? opts->max_memory : 0;
-    if (opts && opts->files && opts->nfiles) ld->files = opts->files, ld->nfiles = opts->nfiles;
+    if (opts && opts->files) ld->files = opts->files, ld->nfiles = opts->nfiles;
     ld->keep_bytes = opts && opts->keep_bytes;
 }
 

@@ -573,7 +573,7 @@ static void load_map(parser *p, const rt_material *m, const char *kind, const fl
     unsigned char *raw = NULL;
     size_t rawlen = 0;
     int rc;
-    if (ld->nfiles) {
+    if (ld->files) {
         const rt_memory_file *mf = rt_loader_memory_file(ld, path);
         if (mf)
             rc = rt_image_load(path, mf->data ? mf->data : (const unsigned char *)"", mf->len, budget, img, NULL,
@@ -586,7 +586,7 @@ static void load_map(parser *p, const rt_material *m, const char *kind, const fl
         rc = rt_image_load(path, NULL, 0, budget, img, id, &raw, &rawlen, err, sizeof err, warn, sizeof warn);
     }
     if (raw || id[0] || id[1]) { /* opened: an input, whether or not it decodes */
-        rt_file_id fid = {!ld->nfiles, id[0], id[1]};
+        rt_file_id fid = {!ld->files, id[0], id[1]};
         int kept = rt_scene_add_input(ld->root, path, fid, ld->keep_bytes ? raw : NULL, rawlen);
         if (kept < 0) warn_at(p, f->line, f->col, "out of memory");
         if (kept == 1) raw = NULL;
@@ -1042,7 +1042,7 @@ static int parse_include(parser *p, const rt_token *dir)
                         "files that include the same file over and over?)", RT_MAX_INCLUDED_FILES, fp->text);
     p->frame.include_loc = (rt_loc){p->file, fp->line, fp->col};
     /* memory files have no identity: a cycle is the same path again */
-    rt_file_id id = p->ld->nfiles ? (rt_file_id){0, 0, 0} : rt_file_identity(path);
+    rt_file_id id = p->ld->files ? (rt_file_id){0, 0, 0} : rt_file_identity(path);
     for (const rt_parse_frame *fr = &p->frame; fr; fr = fr->parent)
         if (same_file(fr, id, path)) return report_cycle(p, fr, path);
 

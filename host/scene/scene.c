@@ -155,7 +155,7 @@ const rt_memory_file *rt_loader_memory_file(const rt_loader *ld, const char *pat
 int rt_loader_read(const rt_loader *ld, const char *path, char **text, size_t *len, rt_file_id *id, char *why,
                    size_t whylen)
 {
-    if (!ld->nfiles) return rt_read_file(path, text, len, id, why, whylen);
+    if (!ld->files) return rt_read_file(path, text, len, id, why, whylen);
     *text = NULL;
     *len = 0;
     if (id) *id = (rt_file_id){0, 0, 0};

@@ -233,7 +233,7 @@ typedef struct rt_load_opts {
      * image (rt_scene.model_bytes plus RT_BYTES_PER_PRIM a primitive) passes
      * it is an error while it is read, before the memory is taken */
     double max_memory;
-    /* nfiles > 0: every file the loader opens (the scene, includes, maps)
+    /* files non-NULL: every file the loader opens (the scene, includes, maps)
      * comes from files[], never from the disk; a path not there is missing
      * (ENOENT). The sizes, the texel budgets and the include limits apply as
      * to files on disk. files[] is read only while loading. */
