@@ -858,6 +858,54 @@ static void test_read_hostile_files(tally *t)
     CHECK(t, rmdir(dir) == 0, "temp directory empty at the end");
 }
 
+/* Bytes in memory go through the file reader's checks: the header first, then only what the
+ * format needs (raw: those bytes), the texel budget from the header, the same messages. */
+static void test_read_from_memory(tally *t)
+{
+    unsigned char *bmp;
+    unsigned char rows[48];
+    for (int i = 0; i < 48; i++) rows[i] = (unsigned char)(i * 5);
+    size_t len = make_bmp(&bmp, 4, 4, 24, 0, NULL, 0, rows, sizeof rows);
+    size_t padded = len + (1 << 20); /* trailing bytes no decoder needs */
+    unsigned char *mem = calloc(1, padded);
+    CHECK(t, mem != NULL, "alloc");
+    if (!mem) return;
+    memcpy(mem, bmp, len);
+    rt_image img;
+    char err[512] = "", warn[256];
+    unsigned char *raw = NULL;
+    size_t rawlen = 0;
+    CHECK(t, rt_image_load("m.bmp", mem, padded, 0, &img, NULL, &raw, &rawlen, err, sizeof err, warn, sizeof warn) == 0 &&
+                 img.width == 4 && pixel_is(&img, 0, 3, 10, 5, 0),
+          "BMP from memory: %s", err);
+    /* the first read (64 KiB, every header fits) covers this image: no more of the MiB is read */
+    CHECK(t, raw && rawlen == 65536 && memcmp(raw, mem, rawlen) == 0, "the bytes read: %zu of %zu", rawlen, padded);
+    rt_image again;
+    CHECK(t, raw && rt_image_decode(raw, rawlen, &again, err, sizeof err, warn, sizeof warn) == 0 &&
+                 memcmp(again.rgb, img.rgb, sizeof(float) * 48) == 0,
+          "decoding the bytes read gives the image");
+    rt_image_free(&again);
+    rt_image_free(&img);
+    free(raw);
+    CHECK(t, rt_image_load("m.bmp", mem, padded, 15, &img, NULL, NULL, NULL, err, sizeof err, warn, sizeof warn) == -2 &&
+                 strstr(err, "m.bmp: BMP image 4x4 has 16 texels, over the limit of 15"),
+          "budget from the header in memory: %s", err);
+    const char *p3 = "P3\n1 1\n255\n1 2 3\n";
+    size_t big = 4096;
+    char *many = calloc(1, big);
+    if (many) {
+        memcpy(many, p3, strlen(p3));
+        memset(many + strlen(p3), ' ', big - strlen(p3));
+        CHECK(t, rt_image_load("m.ppm", (unsigned char *)many, big, 0, &img, NULL, NULL, NULL, err, sizeof err, warn,
+                               sizeof warn) == -1 &&
+                     strstr(err, "bad PPM: 4096 bytes for 3 values"),
+              "P3 longer than its values can be: %s", err);
+    }
+    free(many);
+    free(mem);
+    free(bmp);
+}
+
 static void test_png_variants(tally *t)
 {
     static unsigned char png[80000];
@@ -1067,6 +1115,7 @@ int main(void)
     test_malformed(&t);
     test_texel_budget(&t);
     test_read_hostile_files(&t);
+    test_read_from_memory(&t);
     test_real_textures(&t);
     printf("%d passed, %d failed\n", t.passed, t.failed);
     return t.failed != 0;
