@@ -277,3 +277,52 @@ def test_progressive_display_shows_finished_rows_over_the_preview(tmp_path):
     rows = int(np.argmin(same_as_traced))  # the first row not yet ray traced
     assert 0 < rows < 120 and same_as_traced[:rows].all()
     assert same_as_preview[rows + 1:].all()  # below the finished tiles the preview still shows
+
+
+# ---- the specialised program built in the background takes over ----
+
+def _read_stats(path):
+    return dict(ln.split(" ", 1) for ln in path.read_text().splitlines())
+
+
+def test_background_build_takes_over_and_the_image_stays(tmp_path):
+    """--kernel auto in the window: the generic program renders at once; the model (its hooks
+    set so that specialising pays, and the launch boundary made to wait for the build, so the
+    swap happens mid-render however long the build takes) builds the specialised program on a
+    thread, and it takes over for the rest of the raytrace. The next raytrace starts with it,
+    kept on the device (no build, no load). All three images, and rt's with the generic
+    program alone, are bit-identical (the programs run the same code on the same values)."""
+    from test_first_image import _scene, _tmp_cache_with_generic
+
+    cache, _ = _tmp_cache_with_generic(tmp_path)  # the generic program only: the specialised one is built
+    scene = _scene(tmp_path, "x*x")
+    opts = ["-z", 64, 48, "-j", 9, "-r", 2]  # 27648 pixel-samples: launches of 4096, 8192, ... so > 2 launches
+    script = tmp_path / "script.txt"
+    script.write_text("\n".join([
+        "key r", "wait-render", f"save-image {tmp_path}/first.pfm", f"dump-stats {tmp_path}/first.txt",
+        f"save-ray {tmp_path}/cam.ray",
+        "key r", "wait-render", f"save-image {tmp_path}/second.pfm", f"dump-stats {tmp_path}/second.txt",
+        "quit"]) + "\n")
+    env = _env(RT_VIEW_SCRIPT=str(script), RT_CACHE_DIR=str(cache), RT_TEST_GAIN="100", RT_TEST_BUILD_SECONDS="0",
+               RT_TEST_WAIT_BUILD="1")
+    r = subprocess.run([*XVFB, str(RT), "-s", scene, *map(str, opts)], capture_output=True, text=True, timeout=900,
+                       env=env, stdin=subprocess.DEVNULL)
+    assert r.returncode == 0, r.stderr
+    first, second = _read_stats(tmp_path / "first.txt"), _read_stats(tmp_path / "second.txt")
+    assert re.match(r"generic, then specialised \(auto: .*\); specialised from launch \d+$", first["program"]), first
+    assert first["program_generic"] == "0" and int(first["launches"]) > 2  # it ended on the specialised program
+    # the log says the same, line by line: which program rendered each raytrace
+    logged = re.findall(r"elapsed time \S+, program (.*)", r.stderr)
+    assert logged == [first["program"], second["program"]], r.stderr
+    assert second["program"] == "specialised (auto: kept from an earlier render)", second
+    assert second["program_kept"] == "1" and second["program_generic"] == "0"
+    assert second["program_builds"] == first["program_builds"] == "1"  # the background build, once
+    assert second["scene_loads"] == "1"
+    a, b = read_pfm(tmp_path / "first.pfm"), read_pfm(tmp_path / "second.pfm")
+    g = run_rt("-I", "-Q", "-s", tmp_path / "cam.ray", "-d", tmp_path / "generic.pfm", *opts, "--kernel", "generic",
+               extra_env={"RT_CACHE_DIR": str(cache)})
+    assert g.returncode == 0, g.stderr
+    ref = read_pfm(tmp_path / "generic.pfm")
+    assert ref.std() > 0.01
+    for img in (a, b):
+        assert np.array_equal(img.view(np.uint32), ref.view(np.uint32))

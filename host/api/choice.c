@@ -199,6 +199,10 @@ void rt_program_consider(rt_program_choice *pc, double remaining)
 int rt_program_take_over(rt_program_choice *pc, int launch)
 {
     rt_program_build *b = pc->build;
+    if (b && env_number("RT_TEST_WAIT_BUILD", 0) > 0) { /* test hook: the take-over mid-render, however slow the build */
+        struct timespec nap = {0, 10 * 1000 * 1000};
+        while (atomic_load(&b->state) == 0) nanosleep(&nap, NULL);
+    }
     if (!b || atomic_load(&b->state) == 0) return 0;
     pc->build = NULL;
     size_t n = strlen(pc->why);

@@ -84,7 +84,9 @@ int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_program_store *store, r
 void rt_program_consider(rt_program_choice *pc, double remaining);
 
 /* At a launch boundary: 1 if the specialised program is ready and now in
- * pc->cur (its kernel's arguments must be set again), else 0. */
+ * pc->cur (its kernel's arguments must be set again), else 0.
+ * RT_TEST_WAIT_BUILD=1 (a test hook) waits here for a build that runs, so
+ * that it takes over mid-render however long it takes. */
 int rt_program_take_over(rt_program_choice *pc, int launch);
 
 /* Leaves the program in the store. A specialised build still running: waited for

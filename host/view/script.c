@@ -20,6 +20,7 @@
  *   save-window PATH                the window as drawn now (glReadPixels)
  *   save-mask PATH                  white where the preview covers a pixel (its depth buffer)
  *   dump-camera PATH                eye, dir, up, the frame and the angle, %.17g
+ *   dump-stats PATH                 the last finished raytrace: which kernel program, why, builds
  *   quit
  *
  * Blank lines and lines starting with # are skipped. A failing command
@@ -181,6 +182,18 @@ static int dump_camera(const rt_view *v, const char *path)
     return fclose(f);
 }
 
+/* The last finished raytrace's program (--kernel auto's choice and how it
+ * went) and the session's counts, one "name value" a line. */
+static int dump_stats(const rt_view *v, const char *path)
+{
+    const rt_render_stats *st = &v->worker.stats;
+    FILE *f = fopen(path, "w");
+    if (!f) return -1;
+    fprintf(f, "program %s\nprogram_generic %d\nprogram_kept %d\nprogram_builds %d\nscene_loads %d\nlaunches %d\n",
+            st->program, st->program_generic, st->program_kept, st->program_builds, st->scene_loads, st->launches);
+    return fclose(f);
+}
+
 static int menu_select(rt_view *v, view_script *s, char *path)
 {
     view_mouse_button(v, GLFW_MOUSE_BUTTON_RIGHT, GLFW_PRESS, 0, 4, 4);
@@ -272,6 +285,9 @@ static int run_line(rt_view *v, view_script *s, char *line)
         if (na < 1 || save_mask(v, args[0])) return fail(s, "save-mask %s failed", na ? args[0] : "");
     } else if (!strcmp(cmd, "dump-camera")) {
         if (na < 1 || dump_camera(v, args[0])) return fail(s, "dump-camera %s failed", na ? args[0] : "");
+    } else if (!strcmp(cmd, "dump-stats")) {
+        if (na < 1 || v->worker.started || dump_stats(v, args[0]))
+            return fail(s, "dump-stats %s failed (after wait-render)", na ? args[0] : "");
     } else if (!strcmp(cmd, "quit")) {
         v->quit = 1;
     } else {

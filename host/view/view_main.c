@@ -106,7 +106,7 @@ void view_poll_worker(rt_view *v)
     v->pixels_done = 0;
     update_pixels(v, v->image, (long)v->opts.width * v->opts.height);
     v->mode = MODE_IMAGE;
-    if (!v->opts.quiet) fprintf(stderr, "elapsed time %.2fs\n", wk->seconds);
+    if (!v->opts.quiet) fprintf(stderr, "elapsed time %.2fs, program %s\n", wk->seconds, wk->stats.program);
     fprintf(stderr, "done!\n");
     view_redraw(v);
 }
