@@ -2,7 +2,8 @@
 the time each needs to reach an RMSE against a converged reference, and how close the
 estimated error (RMS over pixels of the error image) comes to the measured RMSE. Renders
 through librt in this process (rtcl.Session.render_native_ex): times are render seconds
-(kernel launches, warm kernel cache), medians of --repeats. Writes bench/results/adaptive.json
+(kernel launches, warm kernel cache) and the process's CPU seconds during them, medians of
+--repeats, every configuration of a scene rendered once in each repeat, alternating. Writes bench/results/adaptive.json
 and prints the table of bench/adaptive_report.md.
 
     PYTHONPATH=python .venv/bin/python bench/adaptive_bench.py [--size 96 72] [--repeats 3]
@@ -31,14 +32,26 @@ SCENES = [
 TARGETS = (0.04, 0.02, 0.01, 0.005, 0.0025)
 
 
-def render(scene, opts, repeats):
-    with Session(scene, *opts) as s:
-        times, out = [], None
+def render_all(scene, configs, repeats):
+    """Renders each of configs {key: options} `repeats` times, the configurations
+    alternating within every repeat (so load from other work falls on all alike), each on
+    its own session (scene and program loaded once). Returns {key: ((img, err, spp, stats),
+    median render seconds, median render CPU seconds)}."""
+    sessions = {k: Session(scene, *o) for k, o in configs.items()}
+    times = {k: [] for k in configs}
+    cpu = {k: [] for k in configs}
+    out = {}
+    try:
         for _ in range(repeats):
-            img, err, spp, st = s.render_native_ex()
-            times.append(st.render_seconds)
-            out = (img, err, spp, st)
-    return out, statistics.median(times)
+            for k, s in sessions.items():
+                img, err, spp, st = s.render_native_ex()
+                times[k].append(st.render_seconds)
+                cpu[k].append(st.render_cpu_seconds)
+                out[k] = (img, err, spp, st)
+    finally:
+        for s in sessions.values():
+            s.close()
+    return {k: (out[k], statistics.median(times[k]), statistics.median(cpu[k])) for k in configs}
 
 
 def rmse(a, b):
@@ -58,30 +71,34 @@ def main(argv=None):
     for name, scene, base in SCENES:
         if a.scenes and name not in a.scenes:
             continue
-        (ref, _, _, _), _ = render(scene, size + base + ["-j", str(a.ref_j), "--seed", "99"], 1)
+        ref = render_all(scene, {"ref": size + base + ["-j", str(a.ref_j), "--seed", "99"]}, 1)["ref"][0][0]
         row = {"scene": name, "options": base, "uniform": {}, "adaptive": {}}
-        for j in (16, 64):
-            (img, err, _, st), t = render(scene, size + base + ["-j", str(j), "--error-image", "x.pfm"], a.repeats)
-            row["uniform"][j] = {"time": t, "rmse": rmse(img, ref), "est": float(np.sqrt(np.mean(err ** 2)))}
-        for cap in (64, 256):
-            for e in TARGETS:
-                (img, err, spp, st), t = render(scene, size + base + ["-j", str(cap), "--target-error", str(e)],
-                                                a.repeats)
-                row["adaptive"][f"{cap}/{e}"] = {"cap": cap, "target": e, "time": t, "rmse": rmse(img, ref),
-                                                 "est": float(np.sqrt(np.mean(np.minimum(err, 1) ** 2))),
-                                                 "spp": float(spp.mean())}
+        configs = {("u", j): size + base + ["-j", str(j), "--error-image", "x.pfm"] for j in (16, 64)}
+        configs.update({("a", cap, e): size + base + ["-j", str(cap), "--target-error", str(e)]
+                        for cap in (64, 256) for e in TARGETS})
+        res = render_all(scene, configs, a.repeats)
+        for key, ((img, err, spp, st), t, c) in res.items():
+            if key[0] == "u":
+                row["uniform"][key[1]] = {"time": t, "cpu": c, "rmse": rmse(img, ref),
+                                          "est": float(np.sqrt(np.mean(err ** 2)))}
+            else:
+                row["adaptive"][f"{key[1]}/{key[2]}"] = {"cap": key[1], "target": key[2], "time": t, "cpu": c,
+                                                         "rmse": rmse(img, ref),
+                                                         "est": float(np.sqrt(np.mean(np.minimum(err, 1) ** 2))),
+                                                         "spp": float(spp.mean())}
         for j in (16, 64):
             u = row["uniform"][j]
             ok = [p for p in row["adaptive"].values() if p["rmse"] <= u["rmse"]]
             best = min(ok, key=lambda p: p["time"]) if ok else None
-            row[f"vs_j{j}"] = {"adaptive": best, "time_ratio": best["time"] / u["time"] if best else None}
+            row[f"vs_j{j}"] = {"adaptive": best, "time_ratio": best["time"] / u["time"] if best else None,
+                               "cpu_ratio": best["cpu"] / u["cpu"] if best else None}
         rows.append(row)
         for j in (16, 64):
             u, v = row["uniform"][j], row[f"vs_j{j}"]
             b = v["adaptive"]
             print(f"{name:16s} -j {j:3d}: uniform {u['time']:.3f} s rmse {u['rmse']:.5f} (est {u['est']:.5f}); "
                   + (f"adaptive cap {b['cap']} E {b['target']}: {b['time']:.3f} s rmse {b['rmse']:.5f} "
-                     f"est {b['est']:.5f} spp {b['spp']:.1f} -> {v['time_ratio']:.2f}x" if b else "adaptive: none reaches it"),
+                     f"est {b['est']:.5f} spp {b['spp']:.1f} -> {v['time_ratio']:.2f}x (cpu {v['cpu_ratio']:.2f}x)" if b else "adaptive: none reaches it"),
                   flush=True)
     pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     pathlib.Path(a.out).write_text(json.dumps({"size": a.size, "repeats": a.repeats, "ref_j": a.ref_j,
