@@ -351,7 +351,8 @@ def choices_section():
     own reports, linked with the summary each opens with."""
     L = ["## 8. What the renderer chooses per scene", ""]
     for name, title in (("auto_report.md", "`--accel auto` and `--precision auto` (`bench/auto_bench.py`)"),
-                        ("adaptive_report.md", "Adaptive sampling (`bench/adaptive_bench.py`)")):
+                        ("adaptive_report.md", "Adaptive sampling (`bench/adaptive_bench.py`)"),
+                        ("pov_adaptive.md", "Adaptive sampling beside POV-Ray's +AM2 (`bench/pov_adaptive.py`)")):
         summary = [ln[len("Summary: "):] for ln in text(HERE / name).splitlines() if ln.startswith("Summary: ")]
         L += [f"### {title}", "", f"[{name}]({name})" + (": " + " ".join(summary) if summary else ""), ""]
     return L
@@ -367,7 +368,7 @@ def steps_section():
          "bench/setup.sh, builds, runs each step, then `bench/make_report.py`). Steps of the last run:", "",
          "| step | seconds | status | load average (1 min) at start, end | command |", "|---|---:|---|---|---|"]
     total = 0
-    order = ["stability", "tradeoff_sampling", "tradeoff_showcase", "spec", "pov", "embree", "accel", "sampler",
+    order = ["stability", "tradeoff_sampling", "tradeoff_showcase", "spec", "pov", "pov_adaptive", "embree", "accel", "sampler",
              "launch", "farm"]
     lines = [ln.split("\t") for ln in text(R / "steps.tsv").splitlines()]
     lines.sort(key=lambda p: order.index(p[0]) if p[0] in order else len(order))

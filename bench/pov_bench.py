@@ -57,9 +57,11 @@ def povray_version():
         return None
 
 
-def run_pov(pov, png, W, H, threads):
+def run_pov(pov, png, W, H, threads, aa=POV_AA):
+    """POV-Ray's trace seconds and camera samples a pixel for one render of `pov` into `png`
+    (8-bit, linear), with the anti-aliasing options `aa`."""
     cmd = ["povray", f"+I{pov}", f"+O{png}", f"+W{W}", f"+H{H}", "-D", "-V", "+FN8", f"+WT{threads}",
-           "File_Gamma=1.0", "Display_Gamma=1.0", *POV_AA]
+           "File_Gamma=1.0", "Display_Gamma=1.0", *aa]
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=pov.parent, timeout=900)
     if p.returncode:
         raise RuntimeError(f"{' '.join(cmd)}: {p.stderr[-2000:]}")

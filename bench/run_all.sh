@@ -48,6 +48,7 @@ if [ "${1:-}" != "--report" ]; then
        --sweep octree-depth=20,4 --repeats 3 --ref-budget 40 --out bench/tradeoff --max-error 0.01 --max-time 0.3
   step spec $PY bench/spec_bench.py --json "$R/spec.json" --cold 2 --warm 5
   step pov $PY bench/pov_bench.py --runs 5 --json "$R/pov.json" --png bench/pov_compare.png --keep "$R/pov"
+  step pov_adaptive $PY bench/pov_adaptive.py --size 160 120 --repeats 2 --json "$R/pov_adaptive.json" --png bench/pov_adaptive.png
   step embree $PY bench/embree_bench.py --repeats 5 --json "$R/embree.json"
   # the other benchmarks, at sizes that fit the budget (their full runs keep their own reports)
   mkdir -p "$R/accel"
