@@ -196,10 +196,16 @@ def test_real_x_events_drag_save_and_quit(tmp_path):
     """No test hook: a real pointer drag and real key presses (w, then q), the file name typed on stdin."""
     saved = tmp_path / "moved.ray"
     # (an asynchronous command reads /dev/null unless its stdin is given explicitly)
-    sh = (f'exec 3<&0\n"{RT}" -Q -s "{SHOWCASE}" -z 320 240 <&3 & pid=$!\n'
-          'wid=$(xdotool search --sync --name "hmc cs155 ray tracer" | head -1)\n'
-          'xdotool mousemove --window "$wid" 100 100 mousedown 1 mousemove --window "$wid" 120 100 mouseup 1\n'
-          'xdotool key w\nsleep 0.5\nxdotool key q\nwait $pid\n')
+    # Events, not delays: the keys go to the window once it is visible and has the focus, and
+    # q only after rt has said "done!" for the save (its stderr, in a file, echoed at the end).
+    log = tmp_path / "stderr.txt"
+    sh = (f'exec 3<&0\n"{RT}" -Q -s "{SHOWCASE}" -z 320 240 <&3 2>"{log}" & pid=$!\n'
+          'wid=$(xdotool search --sync --onlyvisible --name "hmc cs155 ray tracer" | head -1)\n'
+          'xdotool mousemove --window "$wid" 100 100 windowfocus --sync "$wid"\n'
+          'xdotool mousedown 1 mousemove --window "$wid" 120 100 mouseup 1\n'
+          'xdotool key w\n'
+          f'until grep -q "done!" "{log}" || ! kill -0 $pid 2>/dev/null; do sleep 0.1; done\n'
+          f'xdotool key q\nwait $pid\nrc=$?\ncat "{log}" >&2\nexit $rc\n')
     r = subprocess.run([*XVFB, "bash", "-c", sh], input=f"{saved}\n", capture_output=True, text=True, timeout=120,
                        env=_env())
     assert r.returncode == 0, r.stderr
