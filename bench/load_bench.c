@@ -1,8 +1,11 @@
-/* The host's load pipeline alone, phase by phase (no OpenCL): read + parse +
- * link (rt_scene_load), pack, acceleration build, leaf references. Prints
+/* The host's load pipeline alone, phase by phase (no OpenCL), as a batch
+ * render runs it (host/api/session.c with free_shapes): read + parse + link
+ * (rt_scene_load), pack, the shape tree freed, acceleration build. Prints
  * each phase's wall and CPU seconds, the file's MB/s, primitives a second of
- * the build, references per primitive and the peak resident memory after
- * each phase (getrusage), in bytes per primitive.
+ * the build, references per primitive, and the resident memory after each
+ * phase and its peak up to then (the peak of a phase is its transients:
+ * the file buffer while parsing, the build's temporaries), in bytes per
+ * primitive.
  *
  *   cc -O2 -Ihost -Ikernels -DCL_TARGET_OPENCL_VERSION=120 bench/load_bench.c build/librt.a \
  *      -lOpenCL -lpng -lm -lpthread -o /tmp/load_bench
@@ -16,6 +19,7 @@
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "accel/accel.h"
 #include "pack/pack.h"
@@ -35,11 +39,26 @@ static double peak_bytes(void)
     return 1024.0 * (double)u.ru_maxrss;
 }
 
+/* resident now (Linux /proc/self/statm: pages) */
+static double rss_bytes(void)
+{
+    long size = 0, res = 0;
+    FILE *f = fopen("/proc/self/statm", "r");
+    if (f) {
+        if (fscanf(f, "%ld %ld", &size, &res) != 2) res = 0;
+        fclose(f);
+    }
+    return (double)res * (double)sysconf(_SC_PAGESIZE);
+}
+
 typedef struct mark {
-    double wall, cpu, peak;
+    double wall, cpu, peak, rss;
 } mark;
 
-static mark now(void) { return (mark){clock_of(CLOCK_MONOTONIC), clock_of(CLOCK_PROCESS_CPUTIME_ID), peak_bytes()}; }
+static mark now(void)
+{
+    return (mark){clock_of(CLOCK_MONOTONIC), clock_of(CLOCK_PROCESS_CPUTIME_ID), peak_bytes(), rss_bytes()};
+}
 
 int main(int argc, char **argv)
 {
@@ -65,24 +84,25 @@ int main(int argc, char **argv)
     mark m1 = now();
     rt_packed p;
     rt_pack_opts po = {.light_radius = 0.1};
-    if (rt_pack_scene(s, &po, &d, &p)) return 2;
+    if (rt_pack_scene_freeing(s, &po, &d, &p)) return 2;
     mark m2 = now();
+    rt_scene_free_shapes(s);
+    mark m3 = now();
     rt_accel_tree t;
     if (rt_accel_build(p.bounds, p.nobjects, &p.scene_bounds, kind, 20, 4, &t)) return 1;
-    mark m3 = now();
-    rt_ref *r = rt_pack_refs(&p, t.leaf_prims, t.nleaf_prims);
-    if (!r) return 1;
     mark m4 = now();
     double n = p.nobjects > 0 ? p.nobjects : 1;
-    printf("%s: %d primitives, %.1f MB, %s\n", argv[1], p.nobjects, mb, kind == RT_ACCEL_BBOX ? "bbox" : "octree");
-    printf("  load (read, parse, link) %.3f s wall, %.3f s cpu: %.1f MB/s wall, %.1f MB/s cpu; peak %.0f B/prim\n",
-           m1.wall - m0.wall, m1.cpu - m0.cpu, mb / (m1.wall - m0.wall), mb / (m1.cpu - m0.cpu), m1.peak / n);
-    printf("  pack %.3f s wall, %.3f s cpu; peak %.0f B/prim\n", m2.wall - m1.wall, m2.cpu - m1.cpu, m2.peak / n);
-    printf("  accel %.3f s wall, %.3f s cpu: %.2f Mprims/s wall; %.2f refs/prim, %d nodes; peak %.0f B/prim\n",
-           m3.wall - m2.wall, m3.cpu - m2.cpu, n / (m3.wall - m2.wall) / 1e6, t.nleaf_prims / n, t.nnodes,
-           m3.peak / n);
-    printf("  refs %.3f s wall, %.3f s cpu; peak %.0f B/prim\n", m4.wall - m3.wall, m4.cpu - m3.cpu, m4.peak / n);
-    free(r);
+    printf("%s: %d primitives, %.1f MB, %s; before loading %.0f B/prim resident\n", argv[1], p.nobjects, mb,
+           kind == RT_ACCEL_BBOX ? "bbox" : "octree", m0.rss / n);
+    printf("  load (read, parse, link) %.3f s wall, %.3f s cpu: %.1f MB/s wall, %.1f MB/s cpu; %.0f B/prim, peak %.0f\n",
+           m1.wall - m0.wall, m1.cpu - m0.cpu, mb / (m1.wall - m0.wall), mb / (m1.cpu - m0.cpu), m1.rss / n,
+           m1.peak / n);
+    printf("  pack %.3f s wall, %.3f s cpu; %.0f B/prim, peak %.0f\n", m2.wall - m1.wall, m2.cpu - m1.cpu, m2.rss / n,
+           m2.peak / n);
+    printf("  shapes freed %.3f s wall; %.0f B/prim, peak %.0f\n", m3.wall - m2.wall, m3.rss / n, m3.peak / n);
+    printf("  accel %.3f s wall, %.3f s cpu: %.2f Mprims/s wall; %.2f refs/prim, %d nodes; %.0f B/prim, peak %.0f\n",
+           m4.wall - m3.wall, m4.cpu - m3.cpu, n / (m4.wall - m3.wall) / 1e6, t.nleaf_prims / n, t.nnodes,
+           m4.rss / n, m4.peak / n);
     rt_accel_free(&t);
     rt_packed_free(&p);
     rt_scene_free(s);

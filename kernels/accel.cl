@@ -57,25 +57,37 @@ static RT_INLINE bool accel_try(const scene_t *S, int i, real3 o, real3 d, real 
     return accel_keep(hit, found, t, nn, id);
 }
 
-/* accel_try for a leaf's reference: a plain sphere or triangle from the
- * copy of its geometry in the reference (the very test prim_hit makes). */
-static RT_INLINE bool accel_try_ref(const scene_t *S, __global const rt_ref *r, real3 o, real3 d, real tmin,
-                                    real tmax0, hit_t *hit, uint *tests)
+/* How a leaf's reference is tested: a sphere or a triangle without a
+ * transform or a cut-out map from its geometry d[] (the very test prim_hit
+ * makes), anything else through prim_hit. */
+#define RT_REF_OTHER 0
+#define RT_REF_SPHERE 1
+#define RT_REF_TRIANGLE 2
+static RT_INLINE int ref_kind(__global const rt_prim *p)
+{
+    if (p->xform >= 0 || (p->flags & RT_PF_CUTOUT)) return RT_REF_OTHER;
+    return p->type == RT_PRIM_SPHERE ? RT_REF_SPHERE : p->type == RT_PRIM_TRIANGLE ? RT_REF_TRIANGLE : RT_REF_OTHER;
+}
+
+/* accel_try for a leaf's reference to primitive i. */
+static RT_INLINE bool accel_try_ref(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
+                                    uint *tests)
 {
     real t;
     real3 nn;
     bool found;
-    switch (r->kind) {
+    __global const rt_prim *p = S->prims + i;
+    switch (ref_kind(p)) {
 #ifdef RT_HAS_SPHERE
-    case RT_REF_SPHERE: found = sphere_hit(r->g, o, d, tmin, tmax0, &t, &nn); break;
+    case RT_REF_SPHERE: found = sphere_hit(p->d, o, d, tmin, tmax0, &t, &nn); break;
 #endif
 #ifdef RT_HAS_TRIANGLE
-    case RT_REF_TRIANGLE: found = triangle_hit(r->g, o, d, tmin, tmax0, &t, &nn); break;
+    case RT_REF_TRIANGLE: found = triangle_hit(p->d, o, d, tmin, tmax0, &t, &nn); break;
 #endif
-    default: return accel_try(S, r->prim, o, d, tmin, tmax0, hit, tests);
+    default: return accel_try(S, i, o, d, tmin, tmax0, hit, tests);
     }
     (*tests)++;
-    return accel_keep(hit, found, t, nn, r->prim);
+    return accel_keep(hit, found, t, nn, i);
 }
 
 #ifndef RT_NODE_STACK
@@ -186,15 +198,14 @@ static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o
                                  hit_t *hit, bool any_hit, uint *tests, mailbox_t *mb)
 {
     for (int j = 0; j < count; j++) {
-        __global const rt_ref *r = S->refs + first + j;
+        int i = S->refs[first + j];
 #if defined(RT_ACCEL_OCTREE) || defined(RT_ACCEL_ANY)
         if (ACCEL_OCTREE(S->frame)) {
-            int i = r->prim;
             if (MAILBOX_SEEN(*mb, i)) continue;
             MAILBOX_PUSH(*mb, i);
         }
 #endif
-        if (accel_try_ref(S, r, o, d, tmin, tmax0, hit, tests) && any_hit) return true;
+        if (accel_try_ref(S, i, o, d, tmin, tmax0, hit, tests) && any_hit) return true;
     }
     return false;
 }

@@ -25,7 +25,7 @@ rtcl = pytest.importorskip("rtcl")
 
 RT_STAT_STACK_OVERFLOW = 6
 NODE_BYTES = 48  # sizeof(rt_node), kernels/layout.h
-REF_BYTES = 48  # sizeof(rt_ref): a leaf reference with its copy of a plain sphere or triangle
+REF_BYTES = 4  # sizeof(rt_ref): a leaf reference is the object's index
 
 
 def _gen():

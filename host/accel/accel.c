@@ -9,13 +9,18 @@
 #include <float.h>
 #include <pthread.h>
 #include <stdatomic.h>
+#include <stdint.h>
 #include <math.h>
 #include <stdlib.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 #include <string.h>
 #include <time.h>
 #include <unistd.h>
 
 #include "accel/build.h"
+#include "util/aligned.h"
 #include "util/clock.h"
 
 /* Node boxes grow by this fraction of their coordinates' magnitude and of
@@ -29,8 +34,8 @@
 
 static int build_single_leaf(int n, const rt_bounds *scene, rt_accel_tree *out)
 {
-    out->nodes = calloc(1, sizeof(rt_node));
-    out->leaf_prims = malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    out->nodes = rt_calloc_aligned(1, sizeof(rt_node));
+    out->leaf_prims = rt_alloc_aligned(sizeof(int) * (size_t)(n > 0 ? n : 1));
     if (!out->nodes || !out->leaf_prims) return -1;
     memcpy(out->nodes[0].lo, scene->lo, sizeof scene->lo);
     memcpy(out->nodes[0].hi, scene->hi, sizeof scene->hi);
@@ -123,6 +128,20 @@ static int tree_shape(rt_accel_tree *t)
     return 0;
 }
 
+/* Moves *p (bytes) to an RT_HOST_ALIGN-aligned array unless it is one, so a
+ * CPU device uses it in place (host/cl/launch.c); once the build's
+ * temporaries are freed. Returns 0, or -1 (memory; *p is kept). */
+static int realign(void **p, size_t bytes)
+{
+    if ((uintptr_t)*p % RT_HOST_ALIGN == 0) return 0;
+    void *q = rt_alloc_aligned(bytes);
+    if (!q) return -1;
+    memcpy(q, *p, bytes);
+    free(*p);
+    *p = q;
+    return 0;
+}
+
 int rt_accel_build(const rt_bounds *bounds, int n, const rt_bounds *scene, rt_accel kind, int max_depth, int leaf_size,
                    rt_accel_tree *out)
 {
@@ -147,7 +166,15 @@ int rt_accel_build(const rt_bounds *bounds, int n, const rt_bounds *scene, rt_ac
         return -1;
     }
     pad_boxes(out);
+    if (realign((void **)&out->nodes, sizeof(rt_node) * (size_t)out->nnodes) ||
+        realign((void **)&out->leaf_prims, sizeof(int) * (size_t)(out->nleaf_prims > 0 ? out->nleaf_prims : 1))) {
+        rt_accel_free(out);
+        return -1;
+    }
     out->bytes = sizeof(rt_node) * (size_t)out->nnodes + sizeof(int) * (size_t)out->nleaf_prims;
+#ifdef __GLIBC__
+    malloc_trim(0); /* the temporaries' pages, in the builder threads' heaps too, go back now */
+#endif
     out->build_seconds = rt_now() - t0;
     return 0;
 }

@@ -25,6 +25,7 @@
 #include <string.h>
 
 #include "accel/build.h"
+#include "util/aligned.h"
 
 /* SAH bins: 32 gave 1.06x the camera-ray rate of 16 on the 100k-triangle soup
  * (interleaved runs); 64 no more */
@@ -365,7 +366,7 @@ int rt_bvh_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int lea
     fbox box, cb;
     bounds_of(B.items, 0, n, &box, &cb);
     if (new_nodes(&B, 1) < 0 || build(&B, 0, 0, n, 0, &box, &cb) || run_tasks(&B)) goto fail;
-    refs = malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    refs = rt_alloc_aligned(sizeof(int) * (size_t)(n > 0 ? n : 1));
     if (!refs) goto fail;
     for (int j = 0; j < n; j++) refs[j] = B.items[j].id;
     free(B.items);

@@ -51,6 +51,7 @@
 #include <string.h>
 
 #include "accel/build.h"
+#include "util/aligned.h"
 
 #define RT_OCT_REF_FACTOR 8
 #define RT_OCT_MIN_AXIS_RATIO 0.25
@@ -67,9 +68,14 @@ typedef struct obox {
     double lo[3], hi[3];
 } obox;
 
+/* A node's list of primitives is a range of one shared array: of the
+ * level being split (cur), of its children's level (next), or, once it is a
+ * leaf, of the finished leaves' lists (leaves). One array a level instead of
+ * a block a node: a million objects' build held 290 bytes an object, most of
+ * it the allocator's. */
 typedef struct onode {
     obox box; /* tight */
-    int *prims;
+    size_t off; /* its list's first entry */
     int n;
     int depth;
     int first_child, nchildren;
@@ -96,6 +102,10 @@ typedef struct octree_builder {
     int nnodes, cap;
     size_t refs, max_refs;
     int max_depth, leaf_size;
+    int *cur, *next;    /* the lists of the level being split, of its children */
+    size_t nnext;
+    int *leaves;        /* the lists of the leaves so far */
+    size_t nleaves, cap_leaves;
     int *out_prims;
     int nout;
 } octree_builder;
@@ -103,15 +113,23 @@ typedef struct octree_builder {
 /* The split a node would get, worked out from the node alone (rules 0 and
  * 1), so the nodes of one level are analysed in parallel; rule 2 and the
  * children's slots are then decided in node order, as a serial breadth-first
- * build would, so the tree does not depend on the thread count. */
+ * build would, so the tree does not depend on the thread count. A level is
+ * analysed RT_OCT_BATCH nodes at a time (a plan is 470 bytes: a whole
+ * level of a million objects' octree at once held 190 MB of them); what
+ * the fill needs of a committed split is a fill_plan. */
+#define RT_OCT_BATCH 16384
 typedef struct split_plan {
     int split; /* rules 0 and 1 allow it */
     int count[8];
     obox tight[8];
     size_t sum;
     uint8_t *mask; /* the set of octants of each primitive of the node */
-    int slot[8];   /* children's node indices, -1 for empty octants; set when split */
 } split_plan;
+
+typedef struct fill_plan {
+    uint8_t *mask;   /* the split plan's, NULL: no split */
+    uint8_t present; /* octants with a child (children in octant order from first_child) */
+} fill_plan;
 
 static int push_node(octree_builder *B, const onode *nd)
 {
@@ -138,8 +156,9 @@ static int analyse(const octree_builder *B, const onode *ndp, split_plan *pl)
      * sides of any plane, so they say nothing about where to cut) */
     obox sb;
     box_empty(&sb);
+    const int *prims = B->cur + nd.off;
     for (int j = 0; j < nd.n; j++) {
-        const rt_bounds *b = &B->bounds[nd.prims[j]];
+        const rt_bounds *b = &B->bounds[prims[j]];
         for (int k = 0; k < 3; k++)
             if (!((double)b->lo[k] <= nd.box.lo[k] && (double)b->hi[k] >= nd.box.hi[k])) {
                 sb.lo[k] = dmin(sb.lo[k], dmax((double)b->lo[k], nd.box.lo[k]));
@@ -183,7 +202,7 @@ static int analyse(const octree_builder *B, const onode *ndp, split_plan *pl)
         for (int o = 0; o < 8; o++) *((o >> k) & 1 ? &high_of[k] : &low_of[k]) |= (uint8_t)(1u << o);
     }
     for (int j = 0; j < nd.n; j++) {
-        const rt_bounds *b = &B->bounds[nd.prims[j]];
+        const rt_bounds *b = &B->bounds[prims[j]];
         unsigned m = valid;
         for (int k = 0; k < 3; k++)
             if ((axes >> k) & 1)
@@ -213,8 +232,9 @@ static int analyse(const octree_builder *B, const onode *ndp, split_plan *pl)
     return 0;
 }
 
-/* Rule 2 and the children's nodes of node i, in node order. Returns 0 or -1. */
-static int commit(octree_builder *B, int i, split_plan *pl)
+/* Rule 2 and the children's nodes of node i, in node order; a split hands
+ * its mask to *fp. Returns 0 or -1. */
+static int commit(octree_builder *B, int i, split_plan *pl, fill_plan *fp)
 {
     onode nd = B->nodes[i];
     if (!pl->split) return 0;
@@ -224,47 +244,47 @@ static int commit(octree_builder *B, int i, split_plan *pl)
     }
     int first = B->nnodes, nch = 0;
     for (int o = 0; o < 8; o++) {
-        pl->slot[o] = -1;
         if (!pl->count[o]) continue;
-        onode c = {.box = pl->tight[o], .n = 0, .depth = nd.depth + 1, .first_child = -1, .nchildren = 0};
-        c.prims = malloc(sizeof(int) * (size_t)pl->count[o]);
-        if (!c.prims || push_node(B, &c)) {
-            free(c.prims);
-            return -1;
-        }
-        pl->slot[o] = first + nch++;
+        onode c = {.box = pl->tight[o], .off = B->nnext, .n = 0, .depth = nd.depth + 1, .first_child = -1,
+                   .nchildren = 0};
+        if (push_node(B, &c)) return -1;
+        B->nnext += (size_t)pl->count[o];
+        fp->present |= (uint8_t)(1u << o);
+        nch++;
     }
     onode *p = &B->nodes[i];
     p->first_child = first;
     p->nchildren = nch;
     B->refs = B->refs - (size_t)nd.n + pl->sum;
+    fp->mask = pl->mask;
+    pl->mask = NULL;
     return 0;
 }
 
 /* Pass 2: the children's lists of a committed split (children are distinct
  * per parent, so parents fill theirs in parallel). */
-static void fill(octree_builder *B, int i, split_plan *pl)
+static void fill(octree_builder *B, int i, fill_plan *fp)
 {
     onode *nd = &B->nodes[i];
-    if (pl->split)
+    const int *prims = B->cur + nd->off;
+    if (fp->mask)
         for (int j = 0; j < nd->n; j++)
-            for (unsigned r = pl->mask[j]; r; r &= r - 1) {
-                onode *c = &B->nodes[pl->slot[__builtin_ctz(r)]];
-                c->prims[c->n++] = nd->prims[j];
+            for (unsigned r = fp->mask[j]; r; r &= r - 1) {
+                unsigned below = fp->present & ((1u << __builtin_ctz(r)) - 1);
+                onode *c = &B->nodes[nd->first_child + __builtin_popcount(below)];
+                B->next[c->off + (size_t)c->n++] = prims[j];
             }
-    if (pl->split) {
-        free(nd->prims);
-        nd->prims = NULL;
-    }
-    free(pl->mask);
-    pl->mask = NULL;
+    free(fp->mask);
+    fp->mask = NULL;
 }
 
-/* One breadth-first level: nodes [i0, i1). */
+/* One breadth-first level: plans for the batch from node i0, fills for the
+ * level from node f0. */
 typedef struct level_job {
     octree_builder *B;
     split_plan *plans;
-    int i0;
+    fill_plan *fills;
+    int i0, f0;
     int failed;
 } level_job;
 
@@ -277,21 +297,58 @@ static void analyse_one(void *ctx, int k)
 static void fill_one(void *ctx, int k)
 {
     level_job *J = ctx;
-    fill(J->B, J->i0 + k, &J->plans[k]);
+    fill(J->B, J->f0 + k, &J->fills[k]);
+}
+
+/* Appends node i's list to the leaves' lists. Returns 0 or -1. */
+static int keep_leaf(octree_builder *B, int i)
+{
+    onode *nd = &B->nodes[i];
+    if (B->nleaves + (size_t)nd->n > B->cap_leaves) {
+        size_t cap = B->cap_leaves ? 2 * B->cap_leaves : 4096;
+        while (cap < B->nleaves + (size_t)nd->n) cap *= 2;
+        int *p = realloc(B->leaves, sizeof(int) * cap);
+        if (!p) return -1;
+        B->leaves = p;
+        B->cap_leaves = cap;
+    }
+    memcpy(B->leaves + B->nleaves, B->cur + nd->off, sizeof(int) * (size_t)nd->n);
+    nd->off = B->nleaves;
+    B->nleaves += (size_t)nd->n;
+    return 0;
 }
 
 static int split_level(octree_builder *B, int i0, int i1)
 {
-    level_job J = {.B = B, .i0 = i0};
-    J.plans = calloc((size_t)(i1 - i0), sizeof *J.plans);
-    if (!J.plans) return -1;
-    rt_parallel_for(i1 - i0, analyse_one, &J);
-    int r = J.failed ? -1 : 0;
-    for (int i = i0; i < i1 && r == 0; i++) r = commit(B, i, &J.plans[i - i0]);
-    if (r == 0)
-        rt_parallel_for(i1 - i0, fill_one, &J);
-    for (int k = 0; k < i1 - i0; k++) free(J.plans[k].mask);
+    int n = i1 - i0, r = 0;
+    level_job J = {.B = B, .f0 = i0};
+    J.plans = calloc((size_t)(n < RT_OCT_BATCH ? n : RT_OCT_BATCH), sizeof *J.plans);
+    J.fills = calloc((size_t)n, sizeof *J.fills);
+    if (!J.plans || !J.fills) r = -1;
+    B->nnext = 0;
+    for (int b0 = i0; b0 < i1 && r == 0; b0 += RT_OCT_BATCH) {
+        int b1 = i1 - b0 > RT_OCT_BATCH ? b0 + RT_OCT_BATCH : i1;
+        J.i0 = b0;
+        rt_parallel_for(b1 - b0, analyse_one, &J);
+        if (J.failed) r = -1;
+        for (int i = b0; i < b1 && r == 0; i++) {
+            r = commit(B, i, &J.plans[i - b0], &J.fills[i - i0]);
+            if (r == 0 && !J.fills[i - i0].mask) r = keep_leaf(B, i);
+        }
+        for (int k = 0; k < b1 - b0; k++) {
+            free(J.plans[k].mask);
+            J.plans[k].mask = NULL;
+        }
+    }
+    if (r == 0 && !(B->next = malloc(sizeof(int) * (B->nnext ? B->nnext : 1)))) r = -1;
+    if (r == 0) rt_parallel_for(n, fill_one, &J);
+    for (int k = 0; J.fills && k < n; k++) free(J.fills[k].mask);
     free(J.plans);
+    free(J.fills);
+    /* the children's lists become the level to split */
+    free(B->cur);
+    B->cur = B->next;
+    B->next = NULL;
     return r;
 }
 
@@ -303,10 +360,8 @@ static void emit(octree_builder *B, rt_node *out, int i)
     rt_node *r = &out[i];
     r->first_prim = B->nout;
     if (nd->first_child < 0) {
-        memcpy(B->out_prims + B->nout, nd->prims, sizeof(int) * (size_t)nd->n);
+        memcpy(B->out_prims + B->nout, B->leaves + nd->off, sizeof(int) * (size_t)nd->n);
         B->nout += nd->n;
-        free(nd->prims);
-        nd->prims = NULL;
     } else {
         for (int c = 0; c < nd->nchildren; c++) emit(B, out, nd->first_child + c);
     }
@@ -319,35 +374,31 @@ int rt_octree_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int 
     (void)scene;
     octree_builder B = {.bounds = bounds, .max_depth = max_depth, .leaf_size = leaf_size};
     B.max_refs = (size_t)RT_OCT_REF_FACTOR * (size_t)n + 4096;
-    onode root = {.n = n, .depth = 0, .first_child = -1, .nchildren = 0};
-    root.prims = malloc(sizeof(int) * (size_t)n);
+    onode root = {.off = 0, .n = n, .depth = 0, .first_child = -1, .nchildren = 0};
+    B.cur = malloc(sizeof(int) * (size_t)n);
     int r = -1;
-    if (!root.prims) {
-        free(root.prims);
-        goto done;
-    }
+    if (!B.cur) goto done;
     box_empty(&root.box);
     for (int j = 0; j < n; j++) {
-        root.prims[j] = j;
+        B.cur[j] = j;
         for (int k = 0; k < 3; k++) {
             root.box.lo[k] = dmin(root.box.lo[k], bounds[j].lo[k]);
             root.box.hi[k] = dmax(root.box.hi[k], bounds[j].hi[k]);
         }
     }
     B.refs = (size_t)n;
-    if (push_node(&B, &root)) {
-        free(root.prims);
-        goto done;
-    }
+    if (push_node(&B, &root)) goto done;
     /* breadth first: the budget of rule 2 is spent level by level */
     for (int i0 = 0; i0 < B.nnodes;) {
         int i1 = B.nnodes;
         if (split_level(&B, i0, i1)) goto done;
         i0 = i1;
     }
+    free(B.cur); /* the last level's lists: none, every node there stayed a leaf */
+    B.cur = NULL;
 
-    out->nodes = calloc((size_t)B.nnodes, sizeof(rt_node));
-    out->leaf_prims = malloc(sizeof(int) * (B.refs > 0 ? B.refs : 1));
+    out->nodes = rt_calloc_aligned((size_t)B.nnodes, sizeof(rt_node));
+    out->leaf_prims = rt_alloc_aligned(sizeof(int) * (B.refs > 0 ? B.refs : 1));
     if (!out->nodes || !out->leaf_prims) goto done;
     B.out_prims = out->leaf_prims;
     for (int i = 0; i < B.nnodes; i++) {
@@ -361,7 +412,9 @@ int rt_octree_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int 
     out->nleaf_prims = B.nout;
     r = 0;
 done:
-    for (int i = 0; i < B.nnodes; i++) free(B.nodes[i].prims);
+    free(B.cur);
+    free(B.next);
+    free(B.leaves);
     free(B.nodes);
     return r;
 }

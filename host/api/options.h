@@ -50,6 +50,10 @@ typedef struct rt_options {
     double target_error;      /* --target-error, 0 = off (uniform sampling) */
     const char *error_image;  /* --error-image */
     const char *sample_image; /* --sample-image */
+    /* not on the command line: the session frees the scene's shape tree
+     * once packed (rt's batch render sets it; then an option change that
+     * packs again, --accel, --precision, --light-radius, --octree-*, fails) */
+    int free_shapes;
 } rt_options;
 
 #define RT_PRECISION_AUTO 2

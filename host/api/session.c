@@ -22,8 +22,7 @@ struct rt_session {
     rt_diag diag;
     rt_scene *scene;
     rt_packed packed;
-    rt_accel_tree accel;
-    rt_ref *refs; /* the leaves' references (kernels/layout.h) */
+    rt_accel_tree accel; /* its leaf_prims are the kernel's leaf references (kernels/layout.h rt_ref) */
     rt_frame frame;
     /* the program rtcl builds (a CPU device; generic or specialised as
      * --kernel says; rt_session_render decides for its device), its build
@@ -43,6 +42,7 @@ struct rt_session {
     int cl_open;
     rt_program_store programs; /* the programs built on cl, kept for the renders to come */
     int scene_loads, program_builds; /* programs built, not loaded from the cache */
+    char *path; /* the scene file (NULL: a text), read again where freed shapes must be packed again */
 };
 
 
@@ -159,6 +159,48 @@ static int take_options(rt_session *s, const rt_options *o)
     return 0;
 }
 
+static int pack_const(rt_scene *sc, const rt_pack_opts *po, rt_diag *d, rt_packed *out)
+{
+    return rt_pack_scene(sc, po, d, out);
+}
+
+/* Reads the scene (src: a file or a text), replacing the one there is. */
+static int load_scene(rt_session *s, const rt_source *src, char *err, size_t errlen)
+{
+    rt_scene_free(s->scene);
+    s->scene = NULL;
+    rt_load_opts lo = {.max_include_depth = 32,
+                       .max_texels = (unsigned long long)s->opts.max_texels,
+                       .max_scene_texels = (unsigned long long)s->opts.max_scene_texels,
+                       .max_memory = rt_memory_budget(&s->opts),
+                       .keep_bytes = src->keep_files};
+    rt_memory_file *mem = NULL;
+    if (src->files) { /* even an empty table: then every file is missing */
+        mem = calloc(src->nfiles ? src->nfiles : 1, sizeof *mem);
+        if (!mem) {
+            snprintf(err, errlen, "out of memory");
+            return 2;
+        }
+        for (size_t i = 0; i < src->nfiles; i++)
+            mem[i] = (rt_memory_file){src->files[i].path, src->files[i].data, src->files[i].len};
+        lo.files = mem, lo.nfiles = src->nfiles;
+    }
+    int rc = 0;
+    if (src->path) {
+        rc = rt_scene_load(src->path, &lo, &s->diag, &s->scene);
+    } else {
+        /* the text's relative includes and maps resolve in base_dir */
+        char name[RT_PATH_MAX + 16];
+        const char *dir = src->base_dir && src->base_dir[0] ? src->base_dir : NULL;
+        snprintf(name, sizeof name, "%s%s<string>", dir ? dir : "", dir && dir[strlen(dir) - 1] != '/' ? "/" : "");
+        rc = rt_scene_load_string(src->text, src->len, name, &lo, &s->diag, &s->scene);
+    }
+    free(mem);
+    if (rc) return 2;
+    s->scene_loads++;
+    return 0;
+}
+
 /* Packs the loaded scene and builds its hierarchy (again, when options
  * that shape them changed). */
 static int pack_and_build(rt_session *s)
@@ -166,23 +208,33 @@ static int pack_and_build(rt_session *s)
     double t = rt_now();
     rt_packed_free(&s->packed);
     rt_accel_free(&s->accel);
-    free(s->refs);
-    s->refs = NULL;
     memset(&s->packed, 0, sizeof s->packed);
     memset(&s->accel, 0, sizeof s->accel);
     s->opts.accel = s->req.accel, s->opts.double_precision = s->req.double_precision;
     s->accel_reason[0] = s->precision_reason[0] = 0;
     rt_pack_opts po = {.light_radius = s->opts.light_radius, .max_memory = rt_memory_budget(&s->opts)};
-    if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
+    /* free_shapes: each shape freed once packed, so the model and the
+     * primitives are never held whole at once (a file can be read again) */
+    int consume = s->opts.free_shapes && s->path;
+    if ((consume ? rt_pack_scene_freeing : pack_const)(s->scene, &po, &s->diag, &s->packed)) return 2;
     if (s->opts.double_precision == RT_PRECISION_AUTO) {
         int rebase = choose_precision(s);
         if (rebase) { /* pack again, camera-relative */
             rt_packed_free(&s->packed);
             po.rebase = 1;
             memcpy(po.origin, s->scene->camera.eye, sizeof po.origin);
-            if (rt_pack_scene(s->scene, &po, &s->diag, &s->packed)) return 2;
+            if (s->scene->shapes_freed) { /* the same file again, for its shapes */
+                rt_source again = {.path = s->path};
+                char why[256] = "";
+                if (load_scene(s, &again, why, sizeof why)) {
+                    if (why[0]) rt_diag_error(&s->diag, NULL, 0, 0, "%s", why);
+                    return 2;
+                }
+            }
+            if ((consume ? rt_pack_scene_freeing : pack_const)(s->scene, &po, &s->diag, &s->packed)) return 2;
         }
     }
+    if (s->opts.free_shapes) rt_scene_free_shapes(s->scene); /* before the build, whose temporaries are large */
     s->parse_seconds += rt_now() - t;
     if (s->opts.accel == RT_ACCEL_AUTO) {
         /* rays: camera samples, and a shadow ray per light per sample for a start */
@@ -195,11 +247,6 @@ static int pack_and_build(rt_session *s)
     }
     if (rt_accel_build(s->packed.bounds, s->packed.nobjects, &s->packed.scene_bounds, s->opts.accel,
                        s->opts.octree_depth, s->opts.octree_leaf, &s->accel)) {
-        rt_diag_error(&s->diag, NULL, 0, 0, "out of memory building the acceleration structure");
-        return 2;
-    }
-    s->refs = rt_pack_refs(&s->packed, s->accel.leaf_prims, s->accel.nleaf_prims);
-    if (!s->refs) {
         rt_diag_error(&s->diag, NULL, 0, 0, "out of memory building the acceleration structure");
         return 2;
     }
@@ -241,35 +288,12 @@ int rt_session_open(rt_session **out, const rt_options *opts, const rt_source *s
     }
     *out = s;
     double t_load = rt_now();
-    rt_load_opts lo = {.max_include_depth = 32,
-                       .max_texels = (unsigned long long)s->opts.max_texels,
-                       .max_scene_texels = (unsigned long long)s->opts.max_scene_texels,
-                       .max_memory = rt_memory_budget(&s->opts),
-                       .keep_bytes = src->keep_files};
-    rt_memory_file *mem = NULL;
-    if (src->files) { /* even an empty table: then every file is missing */
-        mem = calloc(src->nfiles ? src->nfiles : 1, sizeof *mem);
-        if (!mem) {
-            snprintf(err, errlen, "out of memory");
-            return 2;
-        }
-        for (size_t i = 0; i < src->nfiles; i++)
-            mem[i] = (rt_memory_file){src->files[i].path, src->files[i].data, src->files[i].len};
-        lo.files = mem, lo.nfiles = src->nfiles;
+    /* a file read again where freed shapes must be packed again: not one given in memory */
+    if (src->path && !src->files && !(s->path = strdup(src->path))) {
+        snprintf(err, errlen, "out of memory");
+        return 2;
     }
-    int rc = 0;
-    if (src->path) {
-        rc = rt_scene_load(src->path, &lo, &s->diag, &s->scene);
-    } else {
-        /* the text's relative includes and maps resolve in base_dir */
-        char name[RT_PATH_MAX + 16];
-        const char *dir = src->base_dir && src->base_dir[0] ? src->base_dir : NULL;
-        snprintf(name, sizeof name, "%s%s<string>", dir ? dir : "", dir && dir[strlen(dir) - 1] != '/' ? "/" : "");
-        rc = rt_scene_load_string(src->text, src->len, name, &lo, &s->diag, &s->scene);
-    }
-    free(mem);
-    if (rc) return 2;
-    s->scene_loads++;
+    if (load_scene(s, src, err, errlen)) return 2;
     s->parse_seconds = rt_now() - t_load;
     char why[2400];
     const char *outs[3] = {s->opts.dest, s->opts.error_image, s->opts.sample_image};
@@ -302,6 +326,10 @@ int rt_session_set_options(rt_session *s, const rt_options *o, char *err, size_t
     const char *outs[3] = {o->dest, o->error_image, o->sample_image};
     for (int i = 0; i < 3; i++)
         if (dest_is_input(s, outs[i], err, errlen)) return 2;
+    if (repack && s->scene->shapes_freed) {
+        snprintf(err, errlen, "the scene's shapes were freed once packed (free_shapes): these options need it packed again");
+        return 2;
+    }
     rt_accel kind = s->opts.accel;
     int precision = s->opts.double_precision;
     if (take_options(s, o)) {
@@ -325,9 +353,8 @@ void rt_session_close(rt_session *s)
     if (s->scene) rt_scene_free(s->scene);
     rt_packed_free(&s->packed);
     rt_accel_free(&s->accel);
-    free(s->refs);
     rt_diag_free(&s->diag);
-    free(s->source), free(s->dest), free(s->device);
+    free(s->source), free(s->dest), free(s->device), free(s->path);
     free(s);
 }
 
@@ -390,7 +417,7 @@ int rt_session_buffer(const rt_session *s, const char *name, const void **data, 
     B("materials", p->materials, p->nmaterials, rt_dev_material)
     B("lights", p->lights, p->nlights, rt_dev_light)
     B("nodes", s->accel.nodes, s->accel.nnodes, rt_node)
-    B("leaf_refs", s->refs, s->accel.nleaf_prims, rt_ref)
+    B("leaf_refs", s->accel.leaf_prims, s->accel.nleaf_prims, rt_ref)
     B("leaf_prims", s->accel.leaf_prims, s->accel.nleaf_prims, int)
     B("frame", &s->frame, 1, rt_frame)
     B("textures", p->textures, p->ntextures, rt_dev_texture)

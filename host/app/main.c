@@ -163,6 +163,7 @@ int main(int argc, char **argv)
         }
 
     rt_session *s = NULL;
+    o.free_shapes = 1; /* one render: the packed scene is all it needs */
     int r = rt_session_open(&s, &o, NULL, err, sizeof err);
     if (s)
         for (int i = 0; i < rt_session_ndiag(s); i++) fprintf(stderr, "%s\n", rt_session_diag(s, i));

@@ -572,6 +572,24 @@ static int adaptive(render_run *R, char *err, size_t errlen)
     return 0;
 }
 
+/* A large scene buffer on a CPU device that shares the host's memory is
+ * the caller's array itself (CL_MEM_USE_HOST_PTR: PoCL then makes no copy
+ * of a million objects' primitives, nodes and references) when the array
+ * is aligned to the device's base address alignment (CL_DEVICE_MEM_BASE_ADDR_ALIGN,
+ * 128 bytes on PoCL; host/util/aligned.h); else, and on a GPU, a copy.
+ * The arrays stay unchanged while a render runs (the session is not
+ * changed during one). Returns that alignment in bytes, or 0: copies only. */
+#define RT_IN_PLACE_BYTES ((size_t)1 << 16)
+static size_t in_place_alignment(const rt_cl *cl)
+{
+    cl_bool unified = CL_FALSE;
+    cl_uint bits = 0;
+    if (!cl->is_cpu || clGetDeviceInfo(cl->device, CL_DEVICE_HOST_UNIFIED_MEMORY, sizeof unified, &unified, NULL) ||
+        !unified || clGetDeviceInfo(cl->device, CL_DEVICE_MEM_BASE_ADDR_ALIGN, sizeof bits, &bits, NULL) || bits < 8)
+        return 0;
+    return bits / 8;
+}
+
 int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *cfg, float *rgb, rt_launch_stats *stats,
                      char *err, size_t errlen)
 {
@@ -596,6 +614,7 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
     long cap = R->cap;
     cl_int e;
     size_t total_bytes = 0;
+    size_t in_place = in_place_alignment(clp);
     for (int i = 0; i < NBUF; i++) {
         const void *data = cfg->bufs[i].data;
         size_t bytes = cfg->bufs[i].bytes;
@@ -605,7 +624,9 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
                      cfg->bufs[i].name, bytes, (unsigned long long)clp->max_alloc);
             goto fail;
         }
-        L->bufs[i] = clCreateBuffer(clp->ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, bytes, (void *)data, &e);
+        int use = in_place && bytes >= RT_IN_PLACE_BYTES && (uintptr_t)data % in_place == 0;
+        L->bufs[i] = clCreateBuffer(clp->ctx, CL_MEM_READ_ONLY | (use ? CL_MEM_USE_HOST_PTR : CL_MEM_COPY_HOST_PTR),
+                                    bytes, (void *)data, &e);
         CL_CHECK(e, "clCreateBuffer (scene)");
     }
     if (total_bytes > clp->global_mem) {

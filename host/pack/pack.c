@@ -1,6 +1,7 @@
 #define _DEFAULT_SOURCE
 #include "pack/pack.h"
 #include "pack/maps.h"
+#include "util/aligned.h"
 
 #include <float.h>
 #include <limits.h>
@@ -14,6 +15,7 @@ _Static_assert(sizeof(rt_dev_material) == 96, "rt_dev_material layout");
 _Static_assert(sizeof(rt_dev_light) == 96, "rt_dev_light layout");
 _Static_assert(sizeof(rt_frame) == 176, "rt_frame layout");
 _Static_assert(sizeof(rt_node) == 48, "rt_node layout");
+_Static_assert(sizeof(rt_ref) == sizeof(int), "rt_ref: the hierarchy's leaf_prims are the references");
 _Static_assert(sizeof(rt_csg_node) == 32, "rt_csg_node layout");
 _Static_assert(sizeof(rt_dev_texture) == 16, "rt_dev_texture layout");
 _Static_assert(sizeof(rt_dev_pattern) == 32, "rt_dev_pattern layout");
@@ -778,7 +780,35 @@ static void count_expansion(const rt_scene *sc, rt_shape *const *items, int n, i
     }
 }
 
+/* The top-level items; consume: free each once packed (rt_pack_scene_freeing). */
+static int pack_top(packer *pk, const rt_scene *scene, rt_scene *consume, const rt_mat4 *id)
+{
+    if (!consume) return pack_items(pk, scene, scene->shapes, scene->nshapes, id, 0);
+    for (int i = 0; i < scene->nshapes; i++) {
+        int r = pack_item(pk, scene, scene->shapes[i], id, 0);
+        if (r) return r;
+        rt_scene_free_shape(consume, i);
+    }
+    return 0;
+}
+
+static int pack_scene(const rt_scene *scene, rt_scene *consume, const rt_pack_opts *opts, rt_diag *diag,
+                      rt_packed *out);
+
 int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag, rt_packed *out)
+{
+    return pack_scene(scene, NULL, opts, diag, out);
+}
+
+int rt_pack_scene_freeing(rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag, rt_packed *out)
+{
+    int r = pack_scene(scene, scene, opts, diag, out);
+    rt_scene_free_shapes(scene);
+    return r;
+}
+
+static int pack_scene(const rt_scene *scene, rt_scene *consume, const rt_pack_opts *opts, rt_diag *diag,
+                      rt_packed *out)
 {
     memset(out, 0, sizeof *out);
     packer pk = {.out = out, .diag = diag};
@@ -809,9 +839,21 @@ int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag
                       need / 1048576, ex.prims, opts->max_memory / 1048576);
         return 2;
     }
+    /* the primitives at their final number (a CSG object adds one more,
+     * which grow reallocates for), aligned so a CPU device reads them in place */
+    if (ex.prims > 0) {
+        out->prims = rt_alloc_aligned(sizeof(rt_prim) * (size_t)ex.prims);
+        out->bounds = malloc(sizeof(rt_bounds) * (size_t)ex.prims);
+        if (!out->prims || !out->bounds) {
+            rt_packed_free(out);
+            rt_diag_error(diag, scene->path, 0, 0, "out of memory");
+            return 2;
+        }
+        pk.cap_prims = (int)ex.prims;
+    }
     rt_mat4 id;
     rt_mat4_identity(&id);
-    int r = material_offset(&pk, scene) < 0 ? 2 : pack_items(&pk, scene, scene->shapes, scene->nshapes, &id, 0);
+    int r = material_offset(&pk, scene) < 0 ? 2 : pack_top(&pk, scene, consume, &id);
     out->nobjects = out->nprims;
     int cap_csg_nodes = 0;
     for (int i = 0; !r && i < pk.ncsg; i++) r = csg_pack(&pk, &pk.csg[i], &cap_csg_nodes);
@@ -863,22 +905,4 @@ void rt_packed_free(rt_packed *p)
     free(p->csg_nodes);
     rt_pack_maps_free(p);
     memset(p, 0, sizeof *p);
-}
-
-rt_ref *rt_pack_refs(const rt_packed *p, const int *leaf_prims, int n)
-{
-    rt_ref *r = calloc(n > 0 ? (size_t)n : 1, sizeof *r);
-    if (!r) return NULL;
-    for (int j = 0; j < n; j++) {
-        const rt_prim *q = &p->prims[leaf_prims[j]];
-        r[j].prim = leaf_prims[j];
-        int plain = q->xform < 0 && !(q->flags & RT_PF_CUTOUT);
-        r[j].kind = !plain ? RT_REF_OTHER
-                    : q->type == RT_PRIM_SPHERE ? RT_REF_SPHERE
-                    : q->type == RT_PRIM_TRIANGLE ? RT_REF_TRIANGLE
-                                                  : RT_REF_OTHER;
-        int ng = r[j].kind == RT_REF_SPHERE ? 4 : r[j].kind == RT_REF_TRIANGLE ? 9 : 0;
-        memcpy(r[j].g, q->d, sizeof(float) * (size_t)ng);
-    }
-    return r;
 }

@@ -68,10 +68,11 @@ typedef struct rt_pack_opts {
 
 /* Returns 0, or 2 with an error in diag (e.g. too many primitives). */
 int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag, rt_packed *out);
+/* The same, freeing the scene's shapes as they are packed, then the rest of
+ * its shape tree (rt_scene_free_shape, rt_scene_free_shapes): the model and
+ * the primitives are never held whole at once. The scene cannot be packed
+ * again (after a failure neither). */
+int rt_pack_scene_freeing(rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag, rt_packed *out);
 void rt_packed_free(rt_packed *p);
-
-/* The leaves' references (kernels/layout.h rt_ref) for leaf_prims[0 .. n):
- * a malloc'd array, or NULL when out of memory. */
-rt_ref *rt_pack_refs(const rt_packed *p, const int *leaf_prims, int n);
 
 #endif

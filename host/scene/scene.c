@@ -10,6 +10,9 @@
 #include <string.h>
 #include <sys/stat.h>
 #include <unistd.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include "image/image.h"
 #include "scene/parser.h"
@@ -263,6 +266,39 @@ void rt_include_clear(rt_include *inc)
 {
     rt_scene_free(inc->scene);
     inc->scene = NULL;
+}
+
+static void free_shapes(rt_scene *s)
+{
+    for (int i = 0; i < s->nshapes; i++) rt_shape_free(s->shapes[i]);
+    free(s->shapes);
+    s->shapes = NULL;
+    s->nshapes = 0;
+    for (int i = 0; i < s->nmacros; i++) rt_macro_clear(&s->macros[i]);
+    for (int i = 0; i < s->nincludes; i++)
+        if (s->includes[i].scene) free_shapes(s->includes[i].scene);
+    s->shapes_freed = 1;
+}
+
+void rt_scene_free_shapes(rt_scene *s)
+{
+    if (!s || (s->shapes_freed && !s->shapes)) return;
+    free_shapes(s);
+#ifdef __GLIBC__
+    malloc_trim(0); /* a million small blocks: their pages go back now, not only for reuse */
+#endif
+}
+
+void rt_scene_free_shape(rt_scene *s, int i)
+{
+    rt_shape *sh = s->shapes[i];
+    if (!sh || sh->kind > RT_SHAPE_TORUS) return;
+    rt_shape_free(sh);
+    s->shapes[i] = NULL;
+    s->shapes_freed = 1;
+#ifdef __GLIBC__
+    if (++s->nfreed % 65536 == 0) malloc_trim(0); /* freed blocks stay resident until trimmed */
+#endif
 }
 
 void rt_scene_free(rt_scene *s)

@@ -213,6 +213,8 @@ struct rt_scene {
     rt_input_file *inputs; int ninputs;
     /* root only: bytes the model holds (shapes, map images), for the memory estimate */
     double model_bytes;
+    int shapes_freed; /* rt_scene_free_shapes, _free_shape: shapes are gone, the rest of the scene kept */
+    long nfreed;      /* shapes freed one by one */
 
     struct rt_names *names; /* interned shape, material and reference names (scene.c) */
 };
@@ -265,6 +267,17 @@ int rt_scene_load_string(const char *text, size_t len, const char *name, const r
                          rt_diag *diag, rt_scene **out);
 
 void rt_scene_free(rt_scene *scene);
+
+/* Frees the shape tree (shapes, macros' shapes, those of included scenes)
+ * and gives the memory back to the system, once it is packed and nothing
+ * will pack it again (a batch render: a million spheres' model is 170
+ * bytes each); the camera, lights, materials, maps and input files stay. */
+void rt_scene_free_shapes(rt_scene *scene);
+/* Frees top-level shape i once packed, when it is a primitive (nothing else
+ * refers to one; groups, CSG and instances wait for rt_scene_free_shapes),
+ * leaving NULL: so a million spheres' model goes back to the system while
+ * their primitives are made. The scene then counts as shapes_freed. */
+void rt_scene_free_shape(rt_scene *scene, int i);
 
 /* The input of `scene` that `path` names, if it exists and is one (same
  * device and inode, so ./x, ../d/x and links all match); else NULL. */
