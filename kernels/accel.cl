@@ -57,37 +57,53 @@ static RT_INLINE bool accel_try(const scene_t *S, int i, real3 o, real3 d, real 
     return accel_keep(hit, found, t, nn, id);
 }
 
-/* How a leaf's reference is tested: a sphere or a triangle without a
- * transform or a cut-out map from its geometry d[] (the very test prim_hit
- * makes), anything else through prim_hit. */
-#define RT_REF_OTHER 0
-#define RT_REF_SPHERE 1
-#define RT_REF_TRIANGLE 2
-static RT_INLINE int ref_kind(__global const rt_prim *p)
+/* A leaf's reference j (layout.h rt_ref): its object's index, how it is
+ * tested and the geometry tested (RT_REF_SPHERE, _TRIANGLE: the very test
+ * prim_hit makes), from the reference's copy or, with slim references,
+ * from the primitive itself. */
+typedef struct ref_t {
+    int prim, kind;
+    __global const float *g;
+} ref_t;
+
+static RT_INLINE ref_t ref_at(const scene_t *S, int j)
 {
-    if (p->xform >= 0 || (p->flags & RT_PF_CUTOUT)) return RT_REF_OTHER;
-    return p->type == RT_PRIM_SPHERE ? RT_REF_SPHERE : p->type == RT_PRIM_TRIANGLE ? RT_REF_TRIANGLE : RT_REF_OTHER;
+    ref_t r;
+    if (S->frame->flags & RT_FRAME_SLIM_REFS) {
+        r.prim = ((__global const int *)S->refs)[j];
+        __global const rt_prim *p = S->prims + r.prim;
+        r.kind = p->xform >= 0 || (p->flags & RT_PF_CUTOUT) ? RT_REF_OTHER
+                 : p->type == RT_PRIM_SPHERE              ? RT_REF_SPHERE
+                 : p->type == RT_PRIM_TRIANGLE            ? RT_REF_TRIANGLE
+                                                          : RT_REF_OTHER;
+        r.g = p->d;
+    } else {
+        __global const rt_ref *q = S->refs + j;
+        r.prim = q->prim;
+        r.kind = q->kind;
+        r.g = q->g;
+    }
+    return r;
 }
 
-/* accel_try for a leaf's reference to primitive i. */
-static RT_INLINE bool accel_try_ref(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
+/* accel_try for a leaf's reference. */
+static RT_INLINE bool accel_try_ref(const scene_t *S, ref_t r, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
                                     uint *tests)
 {
     real t;
     real3 nn;
     bool found;
-    __global const rt_prim *p = S->prims + i;
-    switch (ref_kind(p)) {
+    switch (r.kind) {
 #ifdef RT_HAS_SPHERE
-    case RT_REF_SPHERE: found = sphere_hit(p->d, o, d, tmin, tmax0, &t, &nn); break;
+    case RT_REF_SPHERE: found = sphere_hit(r.g, o, d, tmin, tmax0, &t, &nn); break;
 #endif
 #ifdef RT_HAS_TRIANGLE
-    case RT_REF_TRIANGLE: found = triangle_hit(p->d, o, d, tmin, tmax0, &t, &nn); break;
+    case RT_REF_TRIANGLE: found = triangle_hit(r.g, o, d, tmin, tmax0, &t, &nn); break;
 #endif
-    default: return accel_try(S, i, o, d, tmin, tmax0, hit, tests);
+    default: return accel_try(S, r.prim, o, d, tmin, tmax0, hit, tests);
     }
     (*tests)++;
-    return accel_keep(hit, found, t, nn, i);
+    return accel_keep(hit, found, t, nn, r.prim);
 }
 
 #ifndef RT_NODE_STACK
@@ -198,14 +214,14 @@ static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o
                                  hit_t *hit, bool any_hit, uint *tests, mailbox_t *mb)
 {
     for (int j = 0; j < count; j++) {
-        int i = S->refs[first + j];
+        ref_t r = ref_at(S, first + j);
 #if defined(RT_ACCEL_OCTREE) || defined(RT_ACCEL_ANY)
         if (ACCEL_OCTREE(S->frame)) {
-            if (MAILBOX_SEEN(*mb, i)) continue;
-            MAILBOX_PUSH(*mb, i);
+            if (MAILBOX_SEEN(*mb, r.prim)) continue;
+            MAILBOX_PUSH(*mb, r.prim);
         }
 #endif
-        if (accel_try_ref(S, i, o, d, tmin, tmax0, hit, tests) && any_hit) return true;
+        if (accel_try_ref(S, r, o, d, tmin, tmax0, hit, tests) && any_hit) return true;
     }
     return false;
 }

@@ -148,6 +148,8 @@ typedef struct rt_frame {
 /* Camera rays as packets (RT_PACKET lanes) in a program with RT_PACKET_ANY,
  * which is built with the packet code and decides per render. */
 #define RT_FRAME_PACKETS 64
+/* leaf_refs are rt_i32 object indices, not rt_ref records (see rt_ref) */
+#define RT_FRAME_SLIM_REFS 128
 
 /* Maps (extensions.md 4, 8.5). An image: texels[offset .. offset + width *
  * height) of the scene's one texel buffer, 3 floats (RGB) per texel, row 0
@@ -217,12 +219,24 @@ typedef struct rt_node {
     rt_i32 pad[2];
 } rt_node; /* 48 bytes */
 
-/* A leaf's reference to a top-level object: its index in prims (the
- * hierarchy's leaf_prims as they are). A plain sphere or triangle is tested
- * from the primitive's own geometry (kernels/accel.cl ref_kind): 4 bytes a
- * reference instead of a copy of the geometry in each, which a million
- * objects' octree repeats 2.7 times. */
-typedef rt_i32 rt_ref; /* 4 bytes */
+/* A leaf's reference to a top-level object (host/pack/pack.c rt_pack_refs):
+ * its index in prims and, for an untransformed sphere or triangle without a
+ * cut-out map, a copy of its geometry (d[0..3] or d[0..8]), so that a
+ * leaf's tests read consecutive memory instead of one primitive record
+ * each (kernels/accel.cl, packet.cl). RT_REF_OTHER: test prims[prim].
+ * With RT_FRAME_SLIM_REFS (a large scene, host/api/session.c) a reference
+ * is the object's index alone (rt_i32: the hierarchy's leaf_prims as they
+ * are) and the kernels read the kind and the geometry from prims: 4 bytes
+ * instead of 48, for a render 1.0-1.7x as long. */
+#define RT_REF_OTHER 0
+#define RT_REF_SPHERE 1
+#define RT_REF_TRIANGLE 2
+typedef struct rt_ref {
+    rt_f32 g[9];
+    rt_i32 prim;
+    rt_i32 kind;
+    rt_i32 pad;
+} rt_ref; /* 48 bytes */
 
 /* CSG tree node (extensions.md 5; kernels/csg.cl). A CSG object's nodes are
  * csg_nodes[first_node .. root] (the root last) in evaluation order: every

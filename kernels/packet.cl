@@ -233,9 +233,8 @@ static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_nod
 {
     int first = nd->first_prim, count = nd->nprims;
     for (int j = 0; j < count; j++) {
-        int i = S->refs[first + j];
-        __global const rt_prim *r = S->prims + i;
-        int kind = ref_kind(r);
+        ref_t r = ref_at(S, first + j);
+        int kind = r.kind, i = r.prim;
         if (kind == RT_REF_OTHER) {
             packet_refs_scalar(S, P, first + j, 1, m, o, d, hit, st, tests, mb, false);
             continue;
@@ -243,10 +242,10 @@ static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_nod
         lanef t = (lanef)(0);
         lanei h = (lanei)(0);
 #ifdef RT_HAS_SPHERE
-        if (kind == RT_REF_SPHERE) h = sphere_lanes(r->d, P, &t);
+        if (kind == RT_REF_SPHERE) h = sphere_lanes(r.g, P, &t);
 #endif
 #ifdef RT_HAS_TRIANGLE
-        if (kind == RT_REF_TRIANGLE) h = triangle_lanes(r->d, P, &t);
+        if (kind == RT_REF_TRIANGLE) h = triangle_lanes(r.g, P, &t);
 #endif
         P->tests += m;
         lanei better = h & m & ((t < P->ht) | ((t == P->ht) & ((lanei)(i) < P->hp)));

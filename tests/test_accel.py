@@ -25,7 +25,7 @@ rtcl = pytest.importorskip("rtcl")
 
 RT_STAT_STACK_OVERFLOW = 6
 NODE_BYTES = 48  # sizeof(rt_node), kernels/layout.h
-REF_BYTES = 4  # sizeof(rt_ref): a leaf reference is the object's index
+REF_BYTES = 48  # sizeof(rt_ref): a leaf reference with its copy of a plain sphere or triangle (small scenes)
 
 
 def _gen():
@@ -110,6 +110,27 @@ def render(path, *opts):
 def assert_same(a, b, what):
     diff = np.argwhere(np.any(a != b, axis=-1))
     assert len(diff) == 0, f"{what}: {len(diff)} pixels differ, first at {diff[:5].tolist()}"
+
+
+@pytest.mark.parametrize("accel", ["bbox", "octree"])
+def test_slim_references_render_the_same_image(tmp_path, monkeypatch, accel):
+    """Slim leaf references (the object's index alone, a large scene's: layout.h
+    RT_FRAME_SLIM_REFS) and the 48-byte ones with their copy of the geometry test the
+    same primitives with the same code: the same image bit for bit on a random scene
+    of every kind (transformed ones among them), on the packet path (float) and the
+    scalar one (double); the stats count each format's bytes."""
+    path = tmp_path / "random.ray"
+    path.write_text(random_scene(4))
+    for precision in ("float", "double"):
+        imgs = {}
+        for slim, ref_bytes in (("0", REF_BYTES), ("1", 4)):
+            monkeypatch.setenv("RT_TEST_SLIM_REFS", slim)
+            img, st = render(path, "-z", 48, 48, "-r", 2, "--accel", accel, "--precision", precision)
+            assert st.accel_bytes == NODE_BYTES * st.accel_nodes + ref_bytes * st.accel_refs
+            assert st.prim_tests > 0 and st.rays > 0
+            imgs[slim] = img
+        assert_same(imgs["1"], imgs["0"], f"slim references, {precision}")
+        assert imgs["0"].max() > 0  # something is drawn
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])

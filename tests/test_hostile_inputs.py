@@ -448,6 +448,31 @@ def test_memory_budget_counts_instancing_before_packing(tmp_path):
     assert size < 256 << 20
 
 
+@pytest.mark.parametrize("accel", ["octree", "bbox"])
+def test_peak_memory_of_a_batch_render_stays_lean(tmp_path, accel):
+    """The whole process's peak resident memory rendering 216,000 spheres (the benchmark
+    generator's scene), less that of one sphere's render (the OpenCL runtime, the program
+    and the image: the same in both), a sphere: measured 173 bytes with the octree and 158
+    with the bounding-box tree (bench/speed_report.md section 3). The bound, 250, leaves
+    20 MB for allocator and thread-count differences and fails on each saving it guards:
+    scene buffers copied by OpenCL again (+130 with the octree), the shape tree kept
+    through the build (+170), 48-byte leaf references (+117 with the octree)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("gen_scenes", ROOT / "bench" / "gen_scenes.py")
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    n = 216000
+    peaks = {}
+    for count in (1, n):
+        scene = tmp_path / f"s{count}.ray"
+        gen.write("spheres", count, scene)
+        size, rc, err = max_rss_of("-s", scene, "-d", tmp_path / "o.png", "-z", 32, 24, "--accel", accel)
+        assert rc == 0, err
+        peaks[count] = size
+    per_sphere = (peaks[n] - peaks[1]) / n
+    assert 120 < per_sphere < 250, per_sphere  # below 120: not the packed primitive and bounds, not measured
+
+
 # ---- names ----
 
 def test_100000_chained_macros_fail_with_the_nesting_error(tmp_path):

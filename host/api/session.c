@@ -22,7 +22,8 @@ struct rt_session {
     rt_diag diag;
     rt_scene *scene;
     rt_packed packed;
-    rt_accel_tree accel; /* its leaf_prims are the kernel's leaf references (kernels/layout.h rt_ref) */
+    rt_accel_tree accel;
+    rt_ref *refs; /* the leaves' references (kernels/layout.h); NULL: slim, accel.leaf_prims are */
     rt_frame frame;
     /* the program rtcl builds (a CPU device; generic or specialised as
      * --kernel says; rt_session_render decides for its device), its build
@@ -201,6 +202,26 @@ static int load_scene(rt_session *s, const rt_source *src, char *err, size_t err
     return 0;
 }
 
+/* Slim leaf references (kernels/layout.h RT_FRAME_SLIM_REFS: the object's
+ * index alone) once the 48-byte ones with their copy of the geometry would
+ * take RT_SLIM_REFS_BYTES: a large scene's memory before its speed (bench/
+ * speed_report.md section 3: renders 1.0-1.7x as long). RT_TEST_SLIM_REFS=0
+ * or 1 (a test hook) decides instead. */
+#define RT_SLIM_REFS_BYTES ((double)(32 << 20))
+static int slim_refs(const rt_accel_tree *t)
+{
+    const char *e = getenv("RT_TEST_SLIM_REFS");
+    if (e && (e[0] == '0' || e[0] == '1') && !e[1]) return e[0] == '1';
+    return (double)sizeof(rt_ref) * t->nleaf_prims >= RT_SLIM_REFS_BYTES;
+}
+
+/* The frame (kernels/layout.h) of the scene, the hierarchy and the options. */
+static void make_frame(rt_session *s)
+{
+    rt_make_frame(s->scene, &s->packed, &s->opts, s->accel.nnodes, &s->frame);
+    if (!s->refs) s->frame.flags |= RT_FRAME_SLIM_REFS;
+}
+
 /* Packs the loaded scene and builds its hierarchy (again, when options
  * that shape them changed). */
 static int pack_and_build(rt_session *s)
@@ -208,6 +229,8 @@ static int pack_and_build(rt_session *s)
     double t = rt_now();
     rt_packed_free(&s->packed);
     rt_accel_free(&s->accel);
+    free(s->refs);
+    s->refs = NULL;
     memset(&s->packed, 0, sizeof s->packed);
     memset(&s->accel, 0, sizeof s->accel);
     s->opts.accel = s->req.accel, s->opts.double_precision = s->req.double_precision;
@@ -250,6 +273,10 @@ static int pack_and_build(rt_session *s)
         rt_diag_error(&s->diag, NULL, 0, 0, "out of memory building the acceleration structure");
         return 2;
     }
+    if (!slim_refs(&s->accel) && !(s->refs = rt_pack_refs(&s->packed, s->accel.leaf_prims, s->accel.nleaf_prims))) {
+        rt_diag_error(&s->diag, NULL, 0, 0, "out of memory building the acceleration structure");
+        return 2;
+    }
     return 0;
 }
 
@@ -264,7 +291,7 @@ static int configure(rt_session *s)
         rt_diag_error(&s->diag, NULL, 0, 0, "kernel build options too long");
         return 2;
     }
-    rt_make_frame(s->scene, &s->packed, &s->opts, s->accel.nnodes, &s->frame);
+    make_frame(s);
     return 0;
 }
 
@@ -353,6 +380,7 @@ void rt_session_close(rt_session *s)
     if (s->scene) rt_scene_free(s->scene);
     rt_packed_free(&s->packed);
     rt_accel_free(&s->accel);
+    free(s->refs);
     rt_diag_free(&s->diag);
     free(s->source), free(s->dest), free(s->device), free(s->path);
     free(s);
@@ -417,7 +445,8 @@ int rt_session_buffer(const rt_session *s, const char *name, const void **data, 
     B("materials", p->materials, p->nmaterials, rt_dev_material)
     B("lights", p->lights, p->nlights, rt_dev_light)
     B("nodes", s->accel.nodes, s->accel.nnodes, rt_node)
-    B("leaf_refs", s->accel.leaf_prims, s->accel.nleaf_prims, rt_ref)
+    if (!s->refs) B("leaf_refs", s->accel.leaf_prims, s->accel.nleaf_prims, rt_i32)
+    B("leaf_refs", s->refs, s->accel.nleaf_prims, rt_ref)
     B("leaf_prims", s->accel.leaf_prims, s->accel.nleaf_prims, int)
     B("frame", &s->frame, 1, rt_frame)
     B("textures", p->textures, p->ntextures, rt_dev_texture)
@@ -487,7 +516,8 @@ int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *s
     stats->accel_refs = s->accel.nleaf_prims;
     stats->accel_prims = s->packed.nobjects;
     /* what the device holds of the hierarchy: nodes and references */
-    stats->accel_bytes = (double)(sizeof(rt_node) * (size_t)s->accel.nnodes + sizeof(rt_ref) * (size_t)s->accel.nleaf_prims);
+    stats->accel_bytes = (double)(sizeof(rt_node) * (size_t)s->accel.nnodes +
+                                  (s->refs ? sizeof(rt_ref) : sizeof(rt_i32)) * (size_t)s->accel.nleaf_prims);
     stats->accel_build_seconds = s->accel.build_seconds;
     stats->parse_seconds = s->parse_seconds;
     if (!s->cl_open) {
@@ -587,7 +617,7 @@ int rt_session_set_camera(rt_session *s, const double eye[3], const double dir[3
     c.half_angle = half_angle;
     if (rt_camera_basis(dir, up, c.fdir, c.fright, c.fup) != RT_BASIS_OK) return -1;
     s->scene->camera = c;
-    rt_make_frame(s->scene, &s->packed, &s->opts, s->accel.nnodes, &s->frame);
+    make_frame(s);
     return 0;
 }
 

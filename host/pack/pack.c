@@ -15,7 +15,7 @@ _Static_assert(sizeof(rt_dev_material) == 96, "rt_dev_material layout");
 _Static_assert(sizeof(rt_dev_light) == 96, "rt_dev_light layout");
 _Static_assert(sizeof(rt_frame) == 176, "rt_frame layout");
 _Static_assert(sizeof(rt_node) == 48, "rt_node layout");
-_Static_assert(sizeof(rt_ref) == sizeof(int), "rt_ref: the hierarchy's leaf_prims are the references");
+_Static_assert(sizeof(rt_ref) == 48, "rt_ref layout");
 _Static_assert(sizeof(rt_csg_node) == 32, "rt_csg_node layout");
 _Static_assert(sizeof(rt_dev_texture) == 16, "rt_dev_texture layout");
 _Static_assert(sizeof(rt_dev_pattern) == 32, "rt_dev_pattern layout");
@@ -905,4 +905,22 @@ void rt_packed_free(rt_packed *p)
     free(p->csg_nodes);
     rt_pack_maps_free(p);
     memset(p, 0, sizeof *p);
+}
+
+rt_ref *rt_pack_refs(const rt_packed *p, const int *leaf_prims, int n)
+{
+    rt_ref *r = rt_calloc_aligned(n > 0 ? (size_t)n : 1, sizeof *r);
+    if (!r) return NULL;
+    for (int j = 0; j < n; j++) {
+        const rt_prim *q = &p->prims[leaf_prims[j]];
+        r[j].prim = leaf_prims[j];
+        int plain = q->xform < 0 && !(q->flags & RT_PF_CUTOUT);
+        r[j].kind = !plain ? RT_REF_OTHER
+                    : q->type == RT_PRIM_SPHERE ? RT_REF_SPHERE
+                    : q->type == RT_PRIM_TRIANGLE ? RT_REF_TRIANGLE
+                                                  : RT_REF_OTHER;
+        int ng = r[j].kind == RT_REF_SPHERE ? 4 : r[j].kind == RT_REF_TRIANGLE ? 9 : 0;
+        memcpy(r[j].g, q->d, sizeof(float) * (size_t)ng);
+    }
+    return r;
 }

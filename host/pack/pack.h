@@ -73,6 +73,10 @@ int rt_pack_scene(const rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag
  * the primitives are never held whole at once. The scene cannot be packed
  * again (after a failure neither). */
 int rt_pack_scene_freeing(rt_scene *scene, const rt_pack_opts *opts, rt_diag *diag, rt_packed *out);
+
+/* The leaves' references (kernels/layout.h rt_ref) for leaf_prims[0 .. n):
+ * an RT_HOST_ALIGN-aligned array (util/aligned.h), or NULL when out of memory. */
+rt_ref *rt_pack_refs(const rt_packed *p, const int *leaf_prims, int n);
 void rt_packed_free(rt_packed *p);
 
 #endif

@@ -224,11 +224,11 @@ static const char *human_bytes(double b, char buf[32])
 
 /* The memory estimate, checked as each shape is read: its model and what it
  * will cost as a primitive on the way to the image (RT_BYTES_PER_PRIM). */
-static int over_memory_budget(parser *p, const rt_token *t)
+static int over_memory_budget(parser *p, rt_shape_kind kind, const rt_token *t)
 {
     rt_loader *ld = p->ld;
     ld->nshapes++;
-    ld->root->model_bytes += (double)sizeof(rt_shape) + 2 * sizeof(rt_shape *);
+    ld->root->model_bytes += (double)RT_SHAPE_SIZE(kind) + RT_SHAPE_OVERHEAD;
     double need = ld->root->model_bytes + ld->nshapes * RT_BYTES_PER_PRIM;
     if (!ld->max_memory || need <= ld->max_memory) return 0;
     char a[32], b[32];
@@ -240,7 +240,7 @@ static int over_memory_budget(parser *p, const rt_token *t)
 
 static rt_shape *new_shape(parser *p, rt_shape_kind kind, const rt_token *t, shape_list dst)
 {
-    if (over_memory_budget(p, t)) return NULL;
+    if (over_memory_budget(p, kind, t)) return NULL;
     rt_shape *s = calloc(1, RT_SHAPE_SIZE(kind));
     if (!s || list_push(dst, s) != 0) {
         free(s);

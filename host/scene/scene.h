@@ -245,12 +245,19 @@ typedef struct rt_load_opts {
     int keep_bytes;
 } rt_load_opts;
 
-/* Memory a primitive costs from the packed arrays to the image (packed
- * primitive and bounds, the acceleration structure and its build, device
- * buffers), beyond its scene model: measured, 300,000 spheres with the
- * octree peaked at 1307 bytes a sphere above an empty scene, 730 of them the
- * model (sizeof(rt_shape) and its pointers). */
-#define RT_BYTES_PER_PRIM 600.0
+/* The memory estimate (rt_load_opts.max_memory): a shape item's model is
+ * RT_SHAPE_SIZE of its kind and RT_SHAPE_OVERHEAD (the allocator's header
+ * and rounding, its pointer in a list); a primitive costs RT_BYTES_PER_PRIM
+ * beyond it from the packed arrays to the image (packed primitive 96 and
+ * bounds 24, the acceleration build and its result, the references). Both
+ * are counted as if held at once, as a session that keeps its model holds
+ * them; rt's batch render frees the model as it packs (rt_pack_scene_freeing),
+ * so its peak is lower. Measured, whole process above an empty scene's
+ * (bench/speed_report.md section 3): 1M spheres 335 bytes a sphere in an rtcl
+ * session (estimate 176 + 300 = 476), 170-200 in a batch render; 300k
+ * triangles 410 in a session (estimate 248 + 300 = 548), 185 in a batch render. */
+#define RT_SHAPE_OVERHEAD 24.0
+#define RT_BYTES_PER_PRIM 300.0
 /* Each texel of a map is held twice as float RGB: the scene's image, the packed atlas */
 #define RT_BYTES_PER_TEXEL 24.0
 
