@@ -353,19 +353,43 @@ static int split_level(octree_builder *B, int i0, int i1)
 }
 
 /* Depth-first emission of the leaf references, so every subtree's
- * references are one contiguous range (see build.h). Depth <= 20. */
-static void emit(octree_builder *B, rt_node *out, int i)
+ * references are one contiguous range (see build.h); a node's off and n
+ * become its range. Depth <= 20. */
+static void emit(octree_builder *B, int i)
 {
     onode *nd = &B->nodes[i];
-    rt_node *r = &out[i];
-    r->first_prim = B->nout;
+    int first = B->nout;
     if (nd->first_child < 0) {
         memcpy(B->out_prims + B->nout, B->leaves + nd->off, sizeof(int) * (size_t)nd->n);
         B->nout += nd->n;
     } else {
-        for (int c = 0; c < nd->nchildren; c++) emit(B, out, nd->first_child + c);
+        for (int c = 0; c < nd->nchildren; c++) emit(B, nd->first_child + c);
     }
-    r->nprims = B->nout - r->first_prim;
+    nd->off = (size_t)first;
+    nd->n = B->nout - first;
+}
+
+/* The nodes as rt_node, written over the builder's own array (rt_node i
+ * ends before onode i + 1 begins, and onode i is read whole first), which
+ * then shrinks: no second array of nodes beside the first. */
+static rt_node *to_rt_nodes(octree_builder *B)
+{
+    _Static_assert(sizeof(rt_node) <= sizeof(onode), "rt_node fits over onode");
+    for (int i = 0; i < B->nnodes; i++) {
+        onode nd = B->nodes[i];
+        rt_node o;
+        memset(&o, 0, sizeof o);
+        for (int k = 0; k < 3; k++) o.lo[k] = (float)nd.box.lo[k], o.hi[k] = (float)nd.box.hi[k];
+        o.first_child = nd.first_child;
+        o.nchildren = nd.nchildren;
+        o.first_prim = (int)nd.off;
+        o.nprims = nd.n;
+        memcpy((char *)B->nodes + sizeof(rt_node) * (size_t)i, &o, sizeof o);
+    }
+    rt_node *out = realloc(B->nodes, sizeof(rt_node) * (size_t)(B->nnodes > 0 ? B->nnodes : 1));
+    if (!out) out = (rt_node *)(void *)B->nodes; /* a shrink that failed: the array as it is */
+    B->nodes = NULL;
+    return out;
 }
 
 int rt_octree_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int max_depth, int leaf_size,
@@ -397,18 +421,14 @@ int rt_octree_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int 
     free(B.cur); /* the last level's lists: none, every node there stayed a leaf */
     B.cur = NULL;
 
-    out->nodes = rt_calloc_aligned((size_t)B.nnodes, sizeof(rt_node));
     out->leaf_prims = rt_alloc_aligned(sizeof(int) * (B.refs > 0 ? B.refs : 1));
-    if (!out->nodes || !out->leaf_prims) goto done;
+    if (!out->leaf_prims) goto done;
     B.out_prims = out->leaf_prims;
-    for (int i = 0; i < B.nnodes; i++) {
-        rt_node *o = &out->nodes[i];
-        for (int k = 0; k < 3; k++) o->lo[k] = (float)B.nodes[i].box.lo[k], o->hi[k] = (float)B.nodes[i].box.hi[k];
-        o->first_child = B.nodes[i].first_child;
-        o->nchildren = B.nodes[i].nchildren;
-    }
-    emit(&B, out->nodes, 0);
+    emit(&B, 0);
+    free(B.leaves);
+    B.leaves = NULL;
     out->nnodes = B.nnodes;
+    out->nodes = to_rt_nodes(&B); /* rt_accel_build aligns it, once the build's bounds are freed */
     out->nleaf_prims = B.nout;
     r = 0;
 done:
