@@ -460,6 +460,8 @@ def test_peak_memory_of_a_batch_render_stays_lean(tmp_path, monkeypatch, accel):
     thread-count differences and fails on each saving it guards: scene buffers copied by
     OpenCL again (+130 with the octree), the shape tree kept through the build (+170),
     slim references not honoured (+117 with the octree)."""
+    if os.environ.get("RT_BIN") or os.environ.get("RTCL_LIB"):
+        pytest.skip("another rt (tests/sanitize.sh's ASan build): its peak is the sanitizer's shadow memory and quarantine")
     monkeypatch.setenv("RT_TEST_SLIM_REFS", "1")
     import importlib.util
     spec = importlib.util.spec_from_file_location("gen_scenes", ROOT / "bench" / "gen_scenes.py")
