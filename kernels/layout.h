@@ -227,7 +227,7 @@ typedef struct rt_node {
  * With RT_FRAME_SLIM_REFS (a large scene, host/api/session.c) a reference
  * is the object's index alone (rt_i32: the hierarchy's leaf_prims as they
  * are) and the kernels read the kind and the geometry from prims: 4 bytes
- * instead of 48, for a render 1.0-1.7x as long. */
+ * instead of 48, for a render 1.2-1.5x as long (bench/speed_report.md 3). */
 #define RT_REF_OTHER 0
 #define RT_REF_SPHERE 1
 #define RT_REF_TRIANGLE 2

@@ -205,7 +205,7 @@ static int load_scene(rt_session *s, const rt_source *src, char *err, size_t err
 /* Slim leaf references (kernels/layout.h RT_FRAME_SLIM_REFS: the object's
  * index alone) once the 48-byte ones with their copy of the geometry would
  * take RT_SLIM_REFS_BYTES: a large scene's memory before its speed (bench/
- * speed_report.md section 3: renders 1.0-1.7x as long). RT_TEST_SLIM_REFS=0
+ * speed_report.md section 3: renders 1.2-1.5x as long). RT_TEST_SLIM_REFS=0
  * or 1 (a test hook) decides instead. */
 #define RT_SLIM_REFS_BYTES ((double)(32 << 20))
 static int slim_refs(const rt_accel_tree *t)
