@@ -444,8 +444,29 @@ def test_memory_budget_counts_instancing_before_packing(tmp_path):
                   + "#macro_instance a\n" * 1000)
     size, rc, err = max_rss_of("-s", scene, "-d", tmp_path / "o.png", "-z", 8, 8, "--max-memory", "64M")
     assert rc == 2, err
-    assert "(1000000 primitives after instancing), over the memory budget of 64 MiB (--max-memory" in err
+    assert "(1000000 primitives after instancing; 0 MiB of it the image's buffers), over the memory budget of " \
+           "64 MiB (--max-memory" in err
     assert size < 256 << 20
+
+
+def test_memory_budget_counts_the_image(tmp_path):
+    """A scene of one sphere and a large image: the render's buffers a pixel (options.h
+    RT_PIXEL_*: 16 bytes; 16 + 84 + 65 with adaptive sampling) are in the estimate, checked
+    before any of them is allocated, for the CLI and for a session whose size is changed."""
+    scene = write(tmp_path / "s.ray", HEAD + MATERIAL + "#sphere -m m -- 0 0 0 1\n")
+    out = tmp_path / "o.png"
+    r = rt("-s", scene, "-d", out, "-z", 4096, 4096, "--max-memory", "200M")  # 4096^2 x 16 = 256 MiB
+    assert r.returncode == 2 and "256 MiB of it the image's buffers" in r.stderr, r.stderr
+    # 1024^2 x 165 = 165 MiB with adaptive sampling, 16 MiB without
+    r = rt("-s", scene, "-d", out, "-z", 1024, 1024, "--target-error", "0.01", "--max-memory", "100M")
+    assert r.returncode == 2 and "165 MiB of it the image's buffers" in r.stderr, r.stderr
+    assert not out.exists()
+    import rtcl
+    with rtcl.Session(scene, "-z", "8", "8", "--max-memory", "100M") as s:
+        with pytest.raises(ValueError, match="1024 x 1024 image"):
+            s.set_options(size=(1024, 1024), target_error=0.01)
+        s.set_options(size=(16, 16), target_error=0.01)  # a small image still fits
+        assert s.render().image.shape == (16, 16, 3)
 
 
 @pytest.mark.parametrize("accel", ["octree", "bbox"])

@@ -337,6 +337,13 @@ double rt_memory_budget(const rt_options *o)
     return pages > 0 && size > 0 ? RT_DEFAULT_MEMORY_FRACTION * (double)pages * (double)size : 0;
 }
 
+double rt_image_bytes(const rt_options *o)
+{
+    int adaptive = o->target_error > 0, moments = adaptive || o->error_image || o->sample_image;
+    return (double)o->width * (double)o->height *
+           (RT_PIXEL_BYTES + (moments ? RT_PIXEL_MOMENT_BYTES : 0) + (adaptive ? RT_PIXEL_ADAPTIVE_BYTES : 0));
+}
+
 int rt_options_check_batch(const rt_options *o, char *err, size_t errlen)
 {
     if (!o->source) {

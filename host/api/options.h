@@ -88,6 +88,16 @@ int rt_options_check_batch(const rt_options *o, char *err, size_t errlen);
 #define RT_DEFAULT_MEMORY_FRACTION 0.5
 double rt_memory_budget(const rt_options *o);
 
+/* What a render keeps for each of its pixels, in bytes, times the pixels:
+ * the float image and the 8-bit copy written out; with moments (an error or
+ * sample image, adaptive sampling) the kernel's sums, the sample count and
+ * the two float images; adaptive sampling's active byte, neighbourhood
+ * floor and round sums (host/cl/launch.c). Part of the memory estimate. */
+#define RT_PIXEL_BYTES 16.0
+#define RT_PIXEL_MOMENT_BYTES 84.0
+#define RT_PIXEL_ADAPTIVE_BYTES 65.0
+double rt_image_bytes(const rt_options *o);
+
 /* The usage text (rt --help). */
 const char *rt_usage(void);
 

@@ -235,7 +235,9 @@ static int pack_and_build(rt_session *s)
     memset(&s->accel, 0, sizeof s->accel);
     s->opts.accel = s->req.accel, s->opts.double_precision = s->req.double_precision;
     s->accel_reason[0] = s->precision_reason[0] = 0;
-    rt_pack_opts po = {.light_radius = s->opts.light_radius, .max_memory = rt_memory_budget(&s->opts)};
+    rt_pack_opts po = {.light_radius = s->opts.light_radius,
+                       .max_memory = rt_memory_budget(&s->opts),
+                       .image_bytes = rt_image_bytes(&s->opts)};
     /* free_shapes: each shape freed once packed, so the model and the
      * primitives are never held whole at once (a file can be read again) */
     int consume = s->opts.free_shapes && s->path;
@@ -355,6 +357,14 @@ int rt_session_set_options(rt_session *s, const rt_options *o, char *err, size_t
         if (dest_is_input(s, outs[i], err, errlen)) return 2;
     if (repack && s->scene->shapes_freed) {
         snprintf(err, errlen, "the scene's shapes were freed once packed (free_shapes): these options need it packed again");
+        return 2;
+    }
+    double need = s->scene->model_bytes + s->packed.nprims * RT_BYTES_PER_PRIM + rt_image_bytes(o),
+           budget = rt_memory_budget(o);
+    if (budget > 0 && need > budget) { /* the pack's estimate, with the new image size */
+        snprintf(err, errlen, "the scene needs about %.0f MiB from file to image (%.0f MiB of it the %d x %d image's "
+                 "buffers), over the memory budget of %.0f MiB (--max-memory raises the budget)",
+                 need / 1048576, rt_image_bytes(o) / 1048576, o->width, o->height, budget / 1048576);
         return 2;
     }
     rt_accel kind = s->opts.accel;

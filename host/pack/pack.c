@@ -831,12 +831,12 @@ static int pack_scene(const rt_scene *scene, rt_scene *consume, const rt_pack_op
             return 2;
         }
     }
-    double need = scene->model_bytes + ex.prims * RT_BYTES_PER_PRIM;
+    double need = scene->model_bytes + ex.prims * RT_BYTES_PER_PRIM + opts->image_bytes;
     if (opts->max_memory > 0 && need > opts->max_memory) {
         rt_diag_error(diag, scene->path, 0, 0,
-                      "the scene needs about %.0f MiB from file to image (%.0f primitives after instancing), over "
-                      "the memory budget of %.0f MiB (--max-memory raises the budget)",
-                      need / 1048576, ex.prims, opts->max_memory / 1048576);
+                      "the scene needs about %.0f MiB from file to image (%.0f primitives after instancing; %.0f MiB "
+                      "of it the image's buffers), over the memory budget of %.0f MiB (--max-memory raises the budget)",
+                      need / 1048576, ex.prims, opts->image_bytes / 1048576, opts->max_memory / 1048576);
         return 2;
     }
     /* the primitives at their final number (a CSG object adds one more,

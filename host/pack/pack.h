@@ -64,6 +64,7 @@ typedef struct rt_pack_opts {
     double origin[3];    /* in double, before the float conversion: --precision auto's camera-relative float */
     int max_prims;       /* expansion limit (macro/include instancing) */
     double max_memory;   /* bytes, 0 = none: the scene's model_bytes + RT_BYTES_PER_PRIM per expanded primitive */
+    double image_bytes;  /* the render's buffers, counted in the estimate beside the scene's */
 } rt_pack_opts;
 
 /* Returns 0, or 2 with an error in diag (e.g. too many primitives). */
