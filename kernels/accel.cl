@@ -36,7 +36,7 @@
  * in another order, give identical images. */
 
 /* Keeps hit (t, n) of primitive id if nearer than *hit, or as near and of a smaller id. */
-static RT_INLINE bool accel_keep(hit_t *hit, bool found, real t, real3 n, int id)
+static RT_HOT bool accel_keep(hit_t *hit, bool found, real t, real3 n, int id)
 {
     if (!found || !(t < hit->t || (t == hit->t && id < hit->prim))) return false;
     hit->t = t;
@@ -46,7 +46,7 @@ static RT_INLINE bool accel_keep(hit_t *hit, bool found, real t, real3 n, int id
 }
 
 /* Tests primitive i over the ray's own interval and keeps its hit if nearer. */
-static RT_INLINE bool accel_try(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
+static RT_HOT bool accel_try(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
                                 uint *tests)
 {
     real t;
@@ -66,7 +66,7 @@ typedef struct ref_t {
     __global const float *g;
 } ref_t;
 
-static RT_INLINE ref_t ref_at(const scene_t *S, int j)
+static RT_HOT ref_t ref_at(const scene_t *S, int j)
 {
     ref_t r;
     if (S->frame->flags & RT_FRAME_SLIM_REFS) {
@@ -87,8 +87,8 @@ static RT_INLINE ref_t ref_at(const scene_t *S, int j)
 }
 
 /* accel_try for a leaf's reference. */
-static RT_INLINE bool accel_try_ref(const scene_t *S, ref_t r, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
-                                    uint *tests)
+static RT_HOT bool accel_try_ref(const scene_t *S, ref_t r, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
+                                 uint *tests)
 {
     real t;
     real3 nn;
@@ -210,7 +210,7 @@ static RT_INLINE bool node_enter(__global const rt_node *nd, real3 o, real3 inv,
 static RT_INLINE real3 slab_inv(real3 d) { return clamp(R(1) / d, (real3)(-RT_REAL_MAX), (real3)(RT_REAL_MAX)); }
 
 /* Tests refs[first, first + count). True when any-hit mode found a blocker. */
-static RT_INLINE bool accel_refs(const scene_t *S, int first, int count, real3 o, real3 d, real tmin, real tmax0,
+static RT_HOT bool accel_refs(const scene_t *S, int first, int count, real3 o, real3 d, real tmin, real tmax0,
                                  hit_t *hit, bool any_hit, uint *tests, mailbox_t *mb)
 {
     for (int j = 0; j < count; j++) {

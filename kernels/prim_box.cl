@@ -9,7 +9,7 @@
  * tn <= tmin (origin inside). Outward normal: -sign(d_k) e_k on the entry
  * face, +sign(d_k) e_k on the exit face. */
 
-static RT_INLINE bool box_hit(const __global float *g, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
+static RT_HOT bool box_hit(const __global float *g, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
 {
     real lo[3], hi[3];
     real oo[3] = {o.x, o.y, o.z}, dd[3] = {d.x, d.y, d.z};

@@ -11,12 +11,12 @@
  *    root is a difference of nearly equal numbers. */
 
 /* The normal p - c at a hit th of the ray, outward (unnormalised). */
-static RT_INLINE real3 sphere_normal(const __global float *g, real3 o, real3 d, real th)
+static RT_HOT real3 sphere_normal(const __global float *g, real3 o, real3 d, real th)
 {
     return fma((real3)(th), d, o - ld3(g));
 }
 
-static RT_INLINE bool sphere_hit(const __global float *g, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
+static RT_HOT bool sphere_hit(const __global float *g, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
 {
     /* the arithmetic is spelled out, not fused by the compiler, so that
      * packet.cl's sphere_lanes, the same operations on lanes, gives the same bits */

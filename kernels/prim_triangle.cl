@@ -15,13 +15,13 @@
  * one of them and a ray on either side hits exactly the one on its side. */
 
 /* The geometric normal (v1 - v0) x (v2 - v0). */
-static RT_INLINE real3 triangle_normal(const __global float *g)
+static RT_HOT real3 triangle_normal(const __global float *g)
 {
     real3 v0 = ld3(g), v1 = ld3(g + 3), v2 = ld3(g + 6);
     return cross(v1 - v0, v2 - v0);
 }
 
-static RT_INLINE bool triangle_hit(const __global float *g, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
+static RT_HOT bool triangle_hit(const __global float *g, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
 {
 #pragma OPENCL FP_CONTRACT OFF
     real dd[3] = {d.x, d.y, d.z};

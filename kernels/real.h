@@ -31,6 +31,24 @@ typedef float4 real4;
 #define RT_INLINE inline
 #endif
 
+/* The intersection path of one ray (traversal step, primitive dispatch, the
+ * common shapes): always inlined. The compiler inlines a static function
+ * used once whatever its size, but in the generic program most of these
+ * have several callers (each hierarchy kind, packets, CSG) and stayed
+ * calls, 1.3x the intersection time of a specialised program. */
+#define RT_HOT inline __attribute__((always_inline))
+/* The rare, large hit tests (cylinder, cone, torus, CSG objects), in the
+ * generic program: not inlined. Their setup depends on the ray alone, and
+ * inlined into a loop over primitives it is hoisted out of the loop, so
+ * every ray of every scene paid for it, with such objects or without (an
+ * eighth of the render of a two-object scene). A specialised program holds
+ * them only where the scene has them. */
+#ifdef RT_GENERIC
+#define RT_RARE __attribute__((noinline))
+#else
+#define RT_RARE
+#endif
+
 static RT_INLINE real3 ld3(const __global float *p) { return (real3)(p[0], p[1], p[2]); }
 
 #endif

@@ -49,14 +49,63 @@ static RT_INLINE real3 xf_normal(__global const float *m, real3 n)
 
 #include "maps.cl"
 
+/* Nearest hit in (tmin, tmax) of the shape of primitive p (geometry g),
+ * ray o + t d in its own space; *n unnormalised, in that space. */
+static RT_HOT bool shape_hit(__global const rt_prim *p, __global const float *g, real3 o, real3 d, real tmin,
+                                real tmax, real *t, real3 *n)
+{
+    switch (p->type) {
+#ifdef RT_HAS_SPHERE
+    case RT_PRIM_SPHERE: return sphere_hit(g, o, d, tmin, tmax, t, n);
+#endif
+#ifdef RT_HAS_TRIANGLE
+    case RT_PRIM_TRIANGLE: return triangle_hit(g, o, d, tmin, tmax, t, n);
+#endif
+#ifdef RT_HAS_BOX
+    case RT_PRIM_BOX: return box_hit(g, o, d, tmin, tmax, t, n);
+#endif
+#ifdef RT_HAS_CYLINDER
+    case RT_PRIM_CYLINDER: return cylinder_hit(g, p->flags, o, d, tmin, tmax, t, n);
+#endif
+#ifdef RT_HAS_CONE
+    case RT_PRIM_CONE: return cone_hit(g, p->flags, o, d, tmin, tmax, t, n);
+#endif
+#ifdef RT_HAS_TORUS
+    case RT_PRIM_TORUS: return torus_hit(g, o, d, tmin, tmax, t, n);
+#endif
+    default: return false;
+    }
+}
+
+#ifdef RT_CUTOUT
+/* The search past a cut-out hit at *t: on along the ray within the
+ * primitive, at most RT_CUT_LOOPS more times. Not inlined, and the loop is
+ * here only: in a loop around the dispatch the compiler hoists every shape's
+ * setup that depends on o and d alone (the torus's square roots and
+ * division, the cone's) out of the loop, so every test of any primitive
+ * paid for all of them. */
+static __attribute__((noinline)) bool cut_search(const scene_t *S, __global const rt_prim *p, real3 o, real3 d,
+                                                 real tmax, real *t, real3 *n)
+{
+    for (int cut = 0;; cut++) {
+        if (cut == RT_CUT_LOOPS) {
+            (*S->loop_limit)++;
+            return false;
+        }
+        real tmin = *t + *t * RT_CUT_ADVANCE;
+        if (!shape_hit(p, p->d, o, d, tmin, tmax, t, n)) return false;
+        if (!map_cut(S, p, o + *t * d, *n)) return true;
+    }
+}
+#endif
+
 /* Nearest hit of primitive i (not a CSG object) in (tmin, tmax); *n
  * unnormalised world normal. A cut-out point (RT_PF_CUTOUT, maps.cl) is no
- * hit: the search goes on past it within the primitive. */
-static RT_INLINE bool prim_surface_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t,
+ * hit: the search goes on past it within the primitive (cut_search). */
+static RT_HOT bool prim_surface_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t,
                                        real3 *n)
 {
     __global const rt_prim *p = S->prims + i;
-    __global const float *g = p->d;
 #ifdef RT_HAS_XFORM
     __global const float *m = 0;
     if (p->xform >= 0) {
@@ -65,40 +114,9 @@ static RT_INLINE bool prim_surface_hit(const scene_t *S, int i, real3 o, real3 d
         d = xf_vector(m, d);
     }
 #endif
-    bool h = false;
+    bool h = shape_hit(p, p->d, o, d, tmin, tmax, t, n);
 #ifdef RT_CUTOUT
-    for (int cut = 0;; cut++) {
-#endif
-    switch (p->type) {
-#ifdef RT_HAS_SPHERE
-    case RT_PRIM_SPHERE: h = sphere_hit(g, o, d, tmin, tmax, t, n); break;
-#endif
-#ifdef RT_HAS_TRIANGLE
-    case RT_PRIM_TRIANGLE: h = triangle_hit(g, o, d, tmin, tmax, t, n); break;
-#endif
-#ifdef RT_HAS_BOX
-    case RT_PRIM_BOX: h = box_hit(g, o, d, tmin, tmax, t, n); break;
-#endif
-#ifdef RT_HAS_CYLINDER
-    case RT_PRIM_CYLINDER: h = cylinder_hit(g, p->flags, o, d, tmin, tmax, t, n); break;
-#endif
-#ifdef RT_HAS_CONE
-    case RT_PRIM_CONE: h = cone_hit(g, p->flags, o, d, tmin, tmax, t, n); break;
-#endif
-#ifdef RT_HAS_TORUS
-    case RT_PRIM_TORUS: h = torus_hit(g, o, d, tmin, tmax, t, n); break;
-#endif
-    default: break;
-    }
-#ifdef RT_CUTOUT
-    if (!h || !(p->flags & RT_PF_CUTOUT) || !map_cut(S, p, o + *t * d, *n)) break;
-    h = false;
-    if (cut == RT_CUT_LOOPS) {
-        (*S->loop_limit)++;
-        break;
-    }
-    tmin = *t + *t * RT_CUT_ADVANCE;
-    }
+    if (h && (p->flags & RT_PF_CUTOUT) && map_cut(S, p, o + *t * d, *n)) h = cut_search(S, p, o, d, tmax, t, n);
 #endif
 #ifdef RT_HAS_XFORM
     if (h && m) *n = xf_normal(m, *n);
@@ -113,7 +131,7 @@ static bool csg_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real t
 /* Nearest hit of top-level object i in (tmin, tmax); *n unnormalised world
  * normal; *id the primitive whose surface was hit (i itself, or for a CSG
  * object the member, csg.cl). */
-static RT_INLINE bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n,
+static RT_HOT bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n,
                                int *id)
 {
 #ifdef RT_HAS_CSG

@@ -109,12 +109,15 @@ def test_cost_model_long_render_specialises_short_stays_generic(tmp_path):
     assert m.group(3).startswith("generic (auto:") and "less than a 1e+09 s build" in m.group(3), m.group(0)
     assert "0 renders to come" in m.group(3)
 
-    # old entries (400 KB each, old times) and a 1 MB limit: writing the new program evicts them
+    # old entries (2 MB each, old times) and a limit of the generic program's size and 1.5 MB
+    # more (a specialised program of this scene is well under that): writing the new program
+    # evicts every old one and keeps the generic one, used since
     for i in range(4):
         old = cache / f"{i:016x}.bin"
-        old.write_bytes(b"\0" * 400_000)
+        old.write_bytes(b"\0" * 2_000_000)
         os.utime(old, (1_000_000 + i, 1_000_000 + i))
-    env.update(RT_TEST_BUILD_SECONDS="1e-6", RT_CACHE_LIMIT_MB="1")
+    limit_mb = ((cache / (key + ".bin")).stat().st_size + 1_500_000) / 2**20
+    env.update(RT_TEST_BUILD_SECONDS="1e-6", RT_CACHE_LIMIT_MB=f"{limit_mb:.3f}")
     img, m, _ = _render(path, tmp_path / "a.pfm", *opts, env=env)
     assert m.group(3).startswith("generic, then specialised (auto:") and "1 renders to come" in m.group(3), m.group(0)
     assert np.array_equal(img.view(np.uint32), gen.view(np.uint32))

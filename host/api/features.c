@@ -146,7 +146,11 @@ void rt_make_frame(const rt_scene *s, const rt_packed *p, const rt_options *o, i
     f->nprims = p->nobjects; /* what RT_ACCEL_NONE tests: the top-level objects */
     f->nlights = p->nlights;
     f->nnodes = nnodes;
-    f->flags = (o->color_shadows ? RT_FRAME_COLOR_SHADOWS : 0) |
+    /* colour shadows only where something lets light through, as the
+     * specialised program compiles them (rt_kernel_config_specialised):
+     * elsewhere a shadow ray is an any-hit query, not a walk of nearest hits */
+    int transmit = p->features.any_transmit || p->features.any_alpha;
+    f->flags = (o->color_shadows && transmit ? RT_FRAME_COLOR_SHADOWS : 0) |
                (o->sampler == RT_SAMPLER_STRATIFIED ? RT_FRAME_STRATIFIED : 0) | (o->bump ? RT_FRAME_BUMP : 0);
     if (o->error_image || o->sample_image || o->target_error > 0) f->flags |= RT_FRAME_MOMENTS;
     if (o->target_error > 0) {

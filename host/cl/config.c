@@ -28,6 +28,7 @@ int rt_cl_config_defines(const rt_kernel_config *c, char *buf, size_t n)
     size_t len = 0;
     int r = 0;
     buf[0] = 0;
+    if (c->generic) r |= add(buf, n, &len, "RT_GENERIC", 0);
     for (int k = 0; k < RT_KF_COUNT; k++)
         if (c->features & (1u << k)) r |= add(buf, n, &len, feature_define[k], 0);
     if (c->ray_stack > 0) r |= add(buf, n, &len, "RT_RAY_STACK=%d", c->ray_stack);
