@@ -47,7 +47,7 @@ static RT_HOT bool accel_keep(hit_t *hit, bool found, real t, real3 n, int id)
 
 /* Tests primitive i over the ray's own interval and keeps its hit if nearer. */
 static RT_HOT bool accel_try(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
-                                uint *tests)
+                             uint *tests)
 {
     real t;
     real3 nn;
@@ -211,7 +211,7 @@ static RT_INLINE real3 slab_inv(real3 d) { return clamp(R(1) / d, (real3)(-RT_RE
 
 /* Tests refs[first, first + count). True when any-hit mode found a blocker. */
 static RT_HOT bool accel_refs(const scene_t *S, int first, int count, real3 o, real3 d, real tmin, real tmax0,
-                                 hit_t *hit, bool any_hit, uint *tests, mailbox_t *mb)
+                              hit_t *hit, bool any_hit, uint *tests, mailbox_t *mb)
 {
     for (int j = 0; j < count; j++) {
         ref_t r = ref_at(S, first + j);

@@ -149,7 +149,7 @@ static int csg_eval(const scene_t *S, int first, int root, real3 p, const int *g
 }
 
 static RT_RARE bool csg_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n,
-                           int *id)
+                            int *id)
 {
     int root = as_int(S->prims[i].d[0]);
     __global const rt_csg_node *R = S->csg_nodes + root;

@@ -23,8 +23,8 @@
 #define CONE_SLACK (R(8) * FLT_EPSILON)
 #endif
 
-static RT_INLINE RT_RARE bool cone_hit(const __global float *g, int flags, real3 o, real3 d, real tmin, real tmax, real *t,
-                               real3 *n)
+static RT_INLINE RT_RARE bool cone_hit(const __global float *g, int flags, real3 o, real3 d, real tmin, real tmax,
+                                       real *t, real3 *n)
 {
     real r = fabs((real)g[3]), h = (real)g[4];
     real dd = dot(d, d);

@@ -18,8 +18,8 @@
 #define CYLINDER_SLACK (R(8) * FLT_EPSILON)
 #endif
 
-static RT_INLINE RT_RARE bool cylinder_hit(const __global float *g, int flags, real3 o, real3 d, real tmin, real tmax, real *t,
-                                   real3 *n)
+static RT_INLINE RT_RARE bool cylinder_hit(const __global float *g, int flags, real3 o, real3 d, real tmin, real tmax,
+                                           real *t, real3 *n)
 {
     real r = fabs((real)g[3]), len = (real)g[4];
     real z0 = fmin(R(0), len), z1 = fmax(R(0), len);

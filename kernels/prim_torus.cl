@@ -109,7 +109,8 @@ static RT_INLINE torus_real torus_root(torus_real3 p0, torus_real3 dn, torus_rea
     return x;
 }
 
-static RT_INLINE RT_RARE bool torus_hit(const __global float *g, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n)
+static RT_INLINE RT_RARE bool torus_hit(const __global float *g, real3 o, real3 d, real tmin, real tmax, real *t,
+                                        real3 *n)
 {
     torus_real Rr = fabs(TORUS_K(g[3])), rr = fabs(TORUS_K(g[4]));
     if (!(rr > TORUS_K(0))) return false;

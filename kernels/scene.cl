@@ -52,7 +52,7 @@ static RT_INLINE real3 xf_normal(__global const float *m, real3 n)
 /* Nearest hit in (tmin, tmax) of the shape of primitive p (geometry g),
  * ray o + t d in its own space; *n unnormalised, in that space. */
 static RT_HOT bool shape_hit(__global const rt_prim *p, __global const float *g, real3 o, real3 d, real tmin,
-                                real tmax, real *t, real3 *n)
+                             real tmax, real *t, real3 *n)
 {
     switch (p->type) {
 #ifdef RT_HAS_SPHERE
@@ -103,7 +103,7 @@ static __attribute__((noinline)) bool cut_search(const scene_t *S, __global cons
  * unnormalised world normal. A cut-out point (RT_PF_CUTOUT, maps.cl) is no
  * hit: the search goes on past it within the primitive (cut_search). */
 static RT_HOT bool prim_surface_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t,
-                                       real3 *n)
+                                    real3 *n)
 {
     __global const rt_prim *p = S->prims + i;
 #ifdef RT_HAS_XFORM
@@ -132,7 +132,7 @@ static bool csg_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real t
  * normal; *id the primitive whose surface was hit (i itself, or for a CSG
  * object the member, csg.cl). */
 static RT_HOT bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n,
-                               int *id)
+                            int *id)
 {
 #ifdef RT_HAS_CSG
     if (S->prims[i].type == RT_PRIM_CSG) return csg_hit(S, i, o, d, tmin, tmax, t, n, id);

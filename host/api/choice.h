@@ -3,8 +3,8 @@
  * The generic program holds every feature and is built once per device and
  * precision (rt --warm-cache, ./setup.sh), so a scene never waits for a
  * compiler. A specialised program, the least code for the scene, renders
- * the same bits a little faster (bench/REPORT.md: 1.04x median), after a
- * build of seconds. Auto: a cached specialised program is free, so it is
+ * the same bits faster (bench/REPORT.md section 9: 1.12x in the median),
+ * after a build of seconds. Auto: a cached specialised program is free, so it is
  * used; else the generic program starts, and after its first launches the
  * cost model weighs the render time left times the gain, for this render
  * and as many more as there were before it (renders of the same feature
@@ -23,8 +23,9 @@
 #include "cl/cl.h"
 
 /* Render-time gain of a specialised program over the generic one assumed
- * by the cost model: the median of bench/first_image.py (bench/REPORT.md
- * section 9, 1.02x to 1.34x); RT_TEST_GAIN sets it. */
+ * by the cost model: about the measured median (bench/REPORT.md section 9:
+ * 1.19x in CPU seconds at 160x120, 1.12x in render time at 480x360);
+ * RT_TEST_GAIN sets it. */
 #define RT_SPECIALISED_GAIN 1.17
 /* Renders of the same scene to come that an interactive session (the view)
  * counts on */
