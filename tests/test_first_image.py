@@ -79,6 +79,36 @@ def test_new_feature_set_renders_with_no_build(tmp_path):
     assert np.array_equal(img.view(np.uint32), spec.view(np.uint32))
 
 
+def test_opaque_scene_colour_shadows_are_any_hit_in_both_programs(tmp_path):
+    """-k in a scene where nothing lets light through: the specialised program compiles no
+    colour shadows, and the generic program takes the same any-hit shadow queries (the frame's
+    flag is off), so both test as many primitives, not a nearest-hit walk per shadow ray in
+    one of them (fewer tests: a shadow query stops at its first blocker)."""
+    path = tmp_path / "opaque.ray"
+    path.write_text("""#version HMCCS155FALL2005
+#camera 0 1.5 9   0 -0.1 -1   0 1 0   25
+#background 0.1 0.1 0.15
+#ambient 0.2 0.2 0.2
+#light_point -- 1 1 1   3 6 5   1 0 0
+#material -n red -- 0.2 0 0  0.8 0.1 0.1  0 0 0  0 0 0  0 0 1
+#box -m red -- 0 -0.6 0   10 0.2 10
+#sphere -m red -- -1 0.6 0   0.8
+#sphere -m red -- 1 0.6 0.5   0.8
+#sphere -m red -- 0 2.4 0.2   0.5
+#rayfile_end
+""")
+    opts = ("-z", 48, 36, "-h", 1, "-k", "--accel", "none")
+    tests = re.compile(r"primitive tests per ray (\S+) mean, (\d+) max")
+    gen, mg, eg = _render(path, tmp_path / "g.pfm", *opts, "--kernel", "generic")
+    spec, ms, es = _render(path, tmp_path / "s.pfm", *opts, "--kernel", "specialised")
+    assert mg.group(3).startswith("generic") and "RT_COLOR_SHADOWS" not in ms.group(4), ms.group(0)
+    assert np.array_equal(gen.view(np.uint32), spec.view(np.uint32))
+    tg, ts = tests.search(eg).groups(), tests.search(es).groups()
+    assert tg == ts, (tg, ts)
+    # the shadow rays here do stop early: a nearest-hit walk would test all 4 for each one
+    assert float(ts[0]) < 4, ts
+
+
 def _tmp_cache_with_generic(tmp_path):
     """A cache folder holding just the generic float program (copied from the suite's cache),
     so auto mode finds the generic program and no specialised one."""
