@@ -35,8 +35,15 @@ typedef float4 real4;
  * common shapes): always inlined. The compiler inlines a static function
  * used once whatever its size, but in the generic program most of these
  * have several callers (each hierarchy kind, packets, CSG) and stayed
- * calls, 1.3x the intersection time of a specialised program. */
+ * calls, 1.3x the intersection time of a specialised program. Not forced
+ * without optimisation (-cl-opt-disable, as tests/oclgrind.sh builds): the
+ * forced inliner then emits llvm.experimental.noalias.scope.decl, which
+ * Oclgrind cannot run. */
+#ifdef __OPTIMIZE__
 #define RT_HOT inline __attribute__((always_inline))
+#else
+#define RT_HOT inline
+#endif
 /* The rare, large hit tests (cylinder, cone, torus, CSG objects), in the
  * generic program: not inlined. Their setup depends on the ray alone, and
  * inlined into a loop over primitives it is hoisted out of the loop, so
