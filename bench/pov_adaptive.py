@@ -12,7 +12,7 @@ Time: POV-Ray's "Trace Time" on all threads (+WT), rt's render seconds (librt in
 kernel launches, warm kernel cache); medians of --repeats, every configuration of a scene
 once in each repeat, alternating. rt's points: --target-error 0.04 .. 0.0025 (cap -j 256)
 and uniform -j 1, 4, 16; POV-Ray's: +AM2 +R3 +J with thresholds +A0.3 .. +A0.01 (its
-adaptive method 2), and +AM0-free uniform +AM1 +A0.0 +R1..3. Hard shadows (-h 1, POV-Ray
+adaptive method 2), and uniform supersampling +AM1 +A0.0 +R1..3 +J. Hard shadows (-h 1, POV-Ray
 point lights), coloured shadows (-k), depth -r as in bench/scenes.py. Writes
 bench/results/pov_adaptive.json and bench/pov_adaptive.png, prints the table.
 

@@ -7,7 +7,7 @@
 Each scene is converted by rtcl.to_pov and rendered by both at the suite's size and
 recursion depth with one centred camera ray per pixel (rt's default; POV-Ray without
 anti-aliasing, -A) and hard shadows (rt's default -h; POV-Ray point lights), POV-Ray on
-all threads (+WT), rt with its defaults (octree, specialised kernel). Times are the wall
+all threads (+WT), rt with its defaults (--accel auto, --kernel auto, --precision auto). Times are the wall
 clock of the whole process (parse, build, render, write a PNG), warm caches: each
 command runs once before the timed runs (rt's kernel binary is then in the cache,
 RT_CACHE_DIR). --runs alternating runs (POV-Ray, rt, POV-Ray, rt, ...), medians.

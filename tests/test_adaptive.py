@@ -256,11 +256,14 @@ def test_every_feature_adaptive(name, opts, tmp_path):
     r = run_rt("-I", "-Q", "-s", scene, "-d", ref, *base, "-j", "128", "--seed", "9")
     assert r.returncode == 0, r.stderr
     conv = np.clip(read_pfm(ref), 0, 1)
-    # |diff| within 5 estimated errors plus the reference's own noise (128 samples: about a
-    # quarter of a 32-sample pixel's error at the cap, so 0.02 covers it) on all but 2% of
-    # the pixels: the ones that stopped at the minimum on a lucky start, whose estimate is low.
+    # |diff| within 5 estimated errors plus a term for the reference's own noise: the
+    # reference takes 128 samples (x -f), 4 to 16 times an adaptive pixel's, so its error is
+    # at most half a capped pixel's (inside the 5 errors) and about 0.02 x sqrt(8/128) = 0.005
+    # where a pixel met the target at the minimum (0.02 is 4x that). Measured: 0 of the 432
+    # pixels outside it in each case; 1% (4 pixels) is left for a lucky start, a pixel whose
+    # two rounds and neighbourhood all missed a feature (the estimate is low there).
     diff = np.abs(np.clip(img, 0, 1) - conv).max(axis=-1)
-    assert np.mean(diff > 5 * err + 0.02) <= 0.02, np.mean(diff > 5 * err + 0.02)
+    assert np.mean(diff > 5 * err + 0.02) <= 0.01, np.mean(diff > 5 * err + 0.02)
     split = tmp_path / "split"
     split.mkdir()
     r = run_rt("-I", "-Q", "-s", scene, "-d", split / "img.pfm", "--error-image", split / "err.pfm", *base,

@@ -546,8 +546,9 @@ static int adaptive(render_run *R, char *err, size_t errlen)
             return 1;
         }
         if (trace_pass(R, lo, hi, stopped, err, errlen)) return 1;
-        if (R->stats->interrupted) break;
-        for (long p = 0; p < R->total; p++) { /* this round's sums */
+        /* this round's sums; a tile adds a whole round to its pixels or nothing,
+         * so after an interrupt (--partial) a pixel's rounds still match its count */
+        for (long p = 0; p < R->total; p++) {
             if (!R->act[p]) continue;
             const int64_t *m = R->img + (size_t)RT_OUT_MOMENTS * (size_t)p;
             for (int c = 0; c < 3; c++) {
@@ -555,6 +556,7 @@ static int adaptive(render_run *R, char *err, size_t errlen)
                 R->rq[3 * p + c] += x * x, R->prev[3 * p + c] = m[3 + c];
             }
         }
+        if (R->stats->interrupted) break;
         if (r + 1 == cfg->min_rounds) neighbourhood_pool(R->img, R->rq, R->W, R->H, r + 1, R->pool);
         for (long p = 0; p < R->total; p++) {
             if (!R->act[p]) continue;
