@@ -39,8 +39,17 @@ global   ambient_light = #ambient, background = #background, max_trace_level = d
          (POV-Ray counts the camera ray as level 1), adc_bailout = rt's -c (0: 1/255, POV's
          default, as 0 is not allowed), assumed_gamma 1 (linear, as rt; write the image
          with File_Gamma=1).
-Not converted (notes say so): CSG members, maps and procedural textures, focal blur,
-fisheye, soft-shadow light radii (rt -h 1 is compared).
+csg      each CSG object (rt_csg_node tree) as POV-Ray CSG of its members, each member with
+         its own material and matrix (POV-Ray, like rt, shades a CSG surface with the member
+         that made it): union -> merge (rt's union is one solid: no inner surfaces),
+         intersection, difference, xor -> merge of the two differences (POV-Ray has no xor;
+         A xor B = (A - B) u (B - A), whose surfaces are exactly xor's), inv -> the operand
+         with `inverse`; an empty operand is folded away (A u 0 = A - 0 = A, A n 0 = 0 - A = 0).
+         Differences POV-Ray's: a triangle member has no inside there (rt: the side behind
+         its normal), an open cylinder or cone is POV-Ray's open one (rt: closed solids for
+         the inside tests); the notes say when such members occur.
+Not converted (notes say so): maps and procedural textures, focal blur, fisheye,
+soft-shadow light radii (rt -h 1 is compared).
 """
 import math
 import sys
@@ -63,10 +72,16 @@ FRAME = np.dtype([("eye", "<f4", 4), ("dir", "<f4", 4), ("right", "<f4", 4), ("u
                   ("width", "<i4"), ("height", "<i4"), ("depth", "<i4"), ("seed", "<i4"), ("jitter", "<i4"),
                   ("shadow_rays", "<i4"), ("blur_rays", "<i4"), ("nprims", "<i4"), ("nlights", "<i4"),
                   ("nnodes", "<i4"), ("flags", "<i4"), ("round", "<i4")])
+CSG_NODE = np.dtype([("op", "<i4"), ("child", "<i4", 2), ("first_node", "<i4"), ("first_prim", "<i4"),
+                     ("nprims", "<i4"), ("loop", "<i4"), ("pad", "<i4")])
+assert CSG_NODE.itemsize == 32
 assert PRIM.itemsize == 96 and XFORM.itemsize == 64 and MATERIAL.itemsize == 96 and LIGHT.itemsize == 96
 assert FRAME.itemsize == 176
-SPHERE, TRIANGLE, BOX, CYLINDER, CONE, TORUS = range(6)
+SPHERE, TRIANGLE, BOX, CYLINDER, CONE, TORUS, CSG = range(7)
 PF_CLOSED = 1
+CSG_UNION, CSG_INTERSECTION, CSG_DIFFERENCE, CSG_XOR, CSG_INV = range(5)
+CSG_OP_MASK = 7
+CSG_EMPTY = -1
 
 
 def v(x):
@@ -80,7 +95,9 @@ def read(session):
         return np.frombuffer(b[:len(b) // dt.itemsize * dt.itemsize], dt)
 
     frame = arr("frame", FRAME)[0]
-    return {"frame": frame, "prims": arr("prims", PRIM), "xforms": arr("xforms", XFORM),
+    prims = arr("prims", PRIM)
+    csg = arr("csg_nodes", CSG_NODE) if np.any(prims["type"] == CSG) else np.zeros(0, CSG_NODE)
+    return {"frame": frame, "prims": prims, "xforms": arr("xforms", XFORM), "csg_nodes": csg,
             "materials": arr("materials", MATERIAL), "lights": arr("lights", LIGHT)[:int(frame["nlights"])]}
 
 
@@ -162,6 +179,66 @@ def material_text(m):
     return tex + inter
 
 
+def prim_text(P, p):
+    """One primitive as a POV-Ray object with its material and matrix (None: a type not converted)."""
+    t = int(p["type"])
+    d = p["d"]
+    closed = bool(int(p["flags"]) & PF_CLOSED)
+    if t == SPHERE:
+        obj = f"sphere {{ {v(d[0:3])}, {abs(float(d[3])):.9g}"
+    elif t == BOX:
+        obj = f"box {{ {v(d[0:3])}, {v(d[3:6])}"
+    elif t == CYLINDER:
+        b = np.array(d[0:3], np.float64)
+        obj = f"cylinder {{ {v(b)}, {v(b + [0, 0, float(d[4])])}, {float(d[3]):.9g}{'' if closed else ' open'}"
+    elif t == CONE:
+        b = np.array(d[0:3], np.float64)
+        obj = (f"cone {{ {v(b)}, {float(d[3]):.9g}, {v(b + [0, 0, float(d[4])])}, 0"
+               f"{'' if closed else ' open'}")
+    elif t == TORUS:
+        obj = (f"torus {{ {float(d[3]):.9g}, {float(d[4]):.9g} rotate x*90 translate {v(d[0:3])}")
+    elif t == TRIANGLE:
+        obj = f"triangle {{ {v(d[0:3])}, {v(d[3:6])}, {v(d[6:9])}"
+    else:
+        return None
+    xf = f" {object_to_world(P['xforms'][int(p['xform'])])}" if int(p["xform"]) >= 0 else ""
+    return f"{obj} {material_text(P['materials'][int(p['material'])])}{xf} }}"
+
+
+def csg_text(P, node, notes):
+    """The CSG tree under csg_nodes[node] as POV-Ray CSG (None: the empty set)."""
+    def child(c):
+        if c >= 0:
+            return csg_text(P, c, notes)
+        if c == CSG_EMPTY:
+            return None
+        p = P["prims"][-2 - c]
+        t = int(p["type"])
+        if t == TRIANGLE:
+            notes.add("CSG: a triangle member has no inside in POV-Ray (rt: the side behind its normal)")
+        elif t in (CYLINDER, CONE) and not int(p["flags"]) & PF_CLOSED:
+            notes.add("CSG: open cylinders and cones are open in POV-Ray (rt: closed solids inside the tree)")
+        obj = prim_text(P, p)
+        if obj is None:
+            notes.add(f"CSG: member primitive type {t} not converted")
+        return obj
+
+    nd = P["csg_nodes"][node]
+    op = int(nd["op"]) & CSG_OP_MASK
+    a, b = child(int(nd["child"][0])), child(int(nd["child"][1]))
+    if op == CSG_INV:
+        return None if a is None else f"object {{ {a} inverse }}"
+    if op == CSG_INTERSECTION:
+        return None if a is None or b is None else f"intersection {{ {a} {b} }}"
+    if op == CSG_DIFFERENCE:
+        return a if a is None or b is None else f"difference {{ {a} {b} }}"
+    if a is None or b is None:  # union, xor with the empty set
+        return a if b is None else b
+    if op == CSG_XOR:
+        return f"merge {{ difference {{ {a} {b} }} difference {{ {b} {a} }} }}"
+    return f"merge {{ {a} {b} }}"
+
+
 def convert(scene, *options):
     """(POV-Ray SDL text, notes) for a RAY scene and rt options (size, depth, -c)."""
     with Session(str(scene), *[str(o) for o in options]) as s:
@@ -216,41 +293,28 @@ def convert(scene, *options):
             notes.append(f"light {i}: soft shadows (radius {float(L['pos'][3]):g}) not converted")
     mats = P["materials"]
     tris = {}
-    skipped_csg = 0
+    csg_notes = set()
     for p in P["prims"]:
         if int(p["csg"]) >= 0:
-            skipped_csg += 1
-            continue
+            continue  # a CSG member: written inside its object (csg_text)
         t = int(p["type"])
-        d = p["d"]
-        mat = int(p["material"])
         if t == TRIANGLE:
-            tris.setdefault(mat, []).append(d[:9])
+            tris.setdefault(int(p["material"]), []).append(p["d"][:9])
             continue
-        closed = bool(int(p["flags"]) & PF_CLOSED)
-        if t == SPHERE:
-            obj = f"sphere {{ {v(d[0:3])}, {abs(float(d[3])):.9g}"
-        elif t == BOX:
-            obj = f"box {{ {v(d[0:3])}, {v(d[3:6])}"
-        elif t == CYLINDER:
-            b = np.array(d[0:3], np.float64)
-            obj = f"cylinder {{ {v(b)}, {v(b + [0, 0, float(d[4])])}, {float(d[3]):.9g}{'' if closed else ' open'}"
-        elif t == CONE:
-            b = np.array(d[0:3], np.float64)
-            obj = (f"cone {{ {v(b)}, {float(d[3]):.9g}, {v(b + [0, 0, float(d[4])])}, 0"
-                   f"{'' if closed else ' open'}")
-        elif t == TORUS:
-            obj = (f"torus {{ {float(d[3]):.9g}, {float(d[4]):.9g} rotate x*90 translate {v(d[0:3])}")
-        else:
+        if t == CSG:
+            obj = csg_text(P, int(p["d"].view("<i4")[0]), csg_notes)
+            if obj is not None:
+                out.append(obj)
+            continue
+        obj = prim_text(P, p)
+        if obj is None:
             notes.append(f"primitive type {t} not converted")
             continue
-        xf = f" {object_to_world(P['xforms'][int(p['xform'])])}" if int(p["xform"]) >= 0 else ""
-        out.append(f"{obj} {material_text(mats[mat])}{xf} }}")
+        out.append(obj)
     for mat, ts in tris.items():
         body = " ".join(f"triangle {{ {v(t[0:3])}, {v(t[3:6])}, {v(t[6:9])} }}" for t in ts)
         out.append(f"mesh {{ {body} {material_text(mats[mat])} }}")
-    if skipped_csg:
-        notes.append(f"{skipped_csg} CSG member primitives not converted")
+    notes += sorted(csg_notes)
     if any(int(m["maps"][0]) >= 0 or int(m["pattern"]) >= 0 for m in mats):
         notes.append("texture maps / procedural patterns not converted")
     notes += [f"rt: {w}" for w in warnings]
