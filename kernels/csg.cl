@@ -9,7 +9,10 @@
  *   evaluated for the points just before and just after t (csg_eval); if the
  *   two differ, t is on the boundary of the solid and is the hit; otherwise
  *   the ray is cast on from just past t (lo = t + tol). The loop is bounded
- *   (below).
+ *   (below). A ray that misses the object's padded box has no event that
+ *   could be a hit and is answered at once; a member's hit past the new lo
+ *   found by an earlier pass is reused rather than recomputed, with the same
+ *   bits (csg_cacheable).
  *
  * Classification. A member hit at the event is inside its solid just after t
  * when the ray enters it (d . n < 0, n its outward normal) and just before
@@ -148,9 +151,54 @@ static int csg_eval(const scene_t *S, int first, int root, real3 p, const int *g
     return (int)(stk & 3UL);
 }
 
+/* Does the ray meet the object's box (d[1..6], padded by the host: pack.c
+ * csg_kernel_box) within (tmin, tmax)? Every boundary point lies in it, so a
+ * ray that misses it has no hit and no event that could be one. The
+ * widening covers the rounding of the entry and exit distances. */
+#ifdef RT_DOUBLE
+#define RT_CSG_BOX_REL R(1e-12)
+#else
+#define RT_CSG_BOX_REL R(1e-5)
+#endif
+#define CSG_MIN(a, b) ((a) < (b) ? (a) : (b)) /* a compare and a select (fmin: three) */
+#define CSG_MAX(a, b) ((a) > (b) ? (a) : (b))
+static RT_INLINE bool csg_box_enter(__global const float *b, real3 o, real3 d, real tmin, real tmax)
+{
+    real3 inv = clamp(R(1) / d, (real3)(-RT_REAL_MAX), (real3)(RT_REAL_MAX)); /* no 0 * inf */
+    real3 t0 = ((real3)(b[0], b[1], b[2]) - o) * inv, t1 = ((real3)(b[3], b[4], b[5]) - o) * inv;
+    real3 n3 = CSG_MIN(t0, t1), f3 = CSG_MAX(t0, t1);
+    real tn = CSG_MAX(CSG_MAX(n3.x, n3.y), n3.z), tf = CSG_MIN(CSG_MIN(f3.x, f3.y), f3.z);
+    tn -= fabs(tn) * RT_CSG_BOX_REL;
+    tf += fabs(tf) * RT_CSG_BOX_REL;
+    /* a NaN (inf - inf of an overflowed distance) takes the bound: the ray enters */
+    return CSG_MAX(tn, tmin) <= CSG_MIN(tf, tmax);
+}
+
+/* Members whose nearest hit csg_hit remembers between events (the first
+ * RT_CSG_CACHE of an object). A member's hit in (lo, tmax) is the smallest
+ * of a set of roots that does not depend on lo for the sphere, box,
+ * triangle, cylinder and cone tests (each picks the first root past lo), so
+ * while the remembered hit is past the next lo it is what a new test would
+ * return, bit for bit, and a member with no hit past some lo has none past a
+ * larger one. Not the torus (its solver brackets roots within the interval)
+ * nor a cut-out member (its search steps on from each cut point). */
+#ifndef RT_CSG_CACHE
+#define RT_CSG_CACHE 8
+#endif
+
+static RT_INLINE bool csg_cacheable(const scene_t *S, int m)
+{
+    __global const rt_prim *q = S->prims + m;
+#ifdef RT_CUTOUT
+    if (q->flags & RT_PF_CUTOUT) return false;
+#endif
+    return q->type != RT_PRIM_TORUS;
+}
+
 static RT_RARE bool csg_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n,
                             int *id)
 {
+    if (!csg_box_enter(S->prims[i].d + 1, o, d, tmin, tmax)) return false;
     int root = as_int(S->prims[i].d[0]);
     __global const rt_csg_node *R = S->csg_nodes + root;
     int first = R->first_prim, end = R->first_prim + R->nprims, first_node = R->first_node;
@@ -161,6 +209,11 @@ static RT_RARE bool csg_hit(const scene_t *S, int i, real3 o, real3 d, real tmin
     real so = fmax(fmax(ao.x, ao.y), ao.z);
     real eps = (real)S->frame->eps;
     real lo = tmin + (RT_CSG_REL * (so + fabs(tmin) * dl) + eps) / dl;
+    /* bit k of known: member first + k's nearest hit past an earlier lo is
+     * remembered; of had: it has one, ct[k] at cn[k] (csg_cacheable) */
+    uint known = 0, had = 0;
+    real ct[RT_CSG_CACHE];
+    real3 cn[RT_CSG_CACHE];
     for (int it = 0;; it++) {
         int gid[RT_CSG_GROUP], gent[RT_CSG_GROUP];
         real gt[RT_CSG_GROUP];
@@ -170,7 +223,29 @@ static RT_RARE bool csg_hit(const scene_t *S, int i, real3 o, real3 d, real tmin
         for (int m = first; m < end; m++) {
             real tm;
             real3 nm;
-            if (!prim_surface_hit(S, m, o, d, lo, tmax, &tm, &nm)) continue;
+            int c = m - first;
+            uint bit = c < RT_CSG_CACHE ? 1u << c : 0u;
+            if (known & bit) {
+                if (!(had & bit)) continue; /* no hit past an earlier lo */
+                if (ct[c] > lo) {
+                    tm = ct[c], nm = cn[c];
+                } else if (!prim_surface_hit(S, m, o, d, lo, tmax, &tm, &nm)) {
+                    had &= ~bit;
+                    continue;
+                } else {
+                    ct[c] = tm, cn[c] = nm;
+                }
+            } else {
+                bool hm = prim_surface_hit(S, m, o, d, lo, tmax, &tm, &nm);
+                if (bit && csg_cacheable(S, m)) {
+                    known |= bit;
+                    if (hm) {
+                        had |= bit;
+                        ct[c] = tm, cn[c] = nm;
+                    }
+                }
+                if (!hm) continue;
+            }
             if (tm < best) {
                 best = tm;
                 reach = best + (RT_CSG_REL * (so + best * dl) + eps) / dl;

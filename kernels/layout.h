@@ -49,7 +49,8 @@ typedef float rt_f32;
  *   cylinder b.xyz r len
  *   cone     b.xyz r h
  *   torus    c.xyz R r
- *   csg      d[0] = the root node's index as int bits (kernel: as_int), rest 0
+ *   csg      d[0] = the root node's index as int bits (kernel: as_int), d[1..6] the
+ *            object's box lo.xyz hi.xyz, padded (csg_hit tests it first), rest 0
  *
  * The top-level objects come first (rt_frame.nprims of them: what the
  * acceleration structure holds); the member primitives of CSG objects follow

@@ -623,6 +623,23 @@ static int csg_emit(csg_builder *B, int i, int *cap)
 }
 
 /* Packs the members and the tree of the CSG object whose top-level prim is c->prim. */
+/* The box csg_hit tests a ray against before its members (d[1..6]: lo, hi):
+ * the visible box padded outward by RT_CSG_BOX_PAD of its magnitude and
+ * extent (as the hierarchy pads its nodes, accel.c), so a ray that reaches
+ * a boundary point of the object always enters it; an empty object's box is
+ * a point at the origin (it holds no boundary either way). */
+#define RT_CSG_BOX_PAD (1.0 / 65536.0)
+static void csg_kernel_box(const csg_box *v, float *d)
+{
+    for (int k = 0; k < 3; k++) {
+        double lo = v->empty ? 0.0 : v->lo[k], hi = v->empty ? 0.0 : v->hi[k];
+        double pad = RT_CSG_BOX_PAD * (fmax(fabs(lo), fabs(hi)) + (hi - lo));
+        lo = fmax(lo - pad, -FLT_MAX), hi = fmin(hi + pad, FLT_MAX);
+        d[k] = nextafterf((float)lo, -FLT_MAX);
+        d[3 + k] = nextafterf((float)hi, FLT_MAX);
+    }
+}
+
 static int csg_pack(packer *pk, const csg_pending *c, int *cap_nodes)
 {
     csg_builder B = {.pk = pk};
@@ -650,6 +667,7 @@ static int csg_pack(packer *pk, const csg_pending *c, int *cap_nodes)
             b->lo[k] = v->empty ? 0.0f : (float)v->lo[k];
             b->hi[k] = v->empty ? 0.0f : (float)v->hi[k];
         }
+        csg_kernel_box(v, &p->d[1]);
     }
     free(B.t);
     return r;
