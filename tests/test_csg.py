@@ -568,6 +568,14 @@ def test_packing_top_level_objects_and_bounds(tmp_path):
     bounds = np.frombuffer(s.buffer("bounds"), np.float32).reshape(-1, 6)
     assert np.allclose(bounds[0], [0.4, -0.5, -0.5, 1.0, 0.5, 0.5], atol=1e-5)  # sphere n box
     assert np.allclose(bounds[2], [2.5, -0.5, -0.5, 3.5, 0.5, 0.5], atol=1e-5)  # box - sphere: the box
+    # the box csg_hit tests first (d[1..6]): the bounds padded outward by 2^-16 of the
+    # magnitude plus the extent, and a float ulp (pack.c csg_kernel_box)
+    kbox = np.frombuffer(s.buffer("prims"), np.float32).reshape(-1, 24)[[0, 2], 9:15]
+    for k, i in zip(kbox, (0, 2)):
+        lo, hi = bounds[i, :3].astype(np.float64), bounds[i, 3:].astype(np.float64)
+        pad = (np.maximum(abs(lo), abs(hi)) + (hi - lo)) / 65536 + 1e-6
+        assert np.all(k[:3] < lo) and np.all(k[:3] >= lo - pad), (k, lo)
+        assert np.all(k[3:] > hi) and np.all(k[3:] <= hi + pad), (k, hi)
     nodes = np.frombuffer(s.buffer("csg_nodes"), np.int32).reshape(-1, 8)
     assert len(nodes) == 2 and list(nodes[:, 0]) == [1, 2]  # intersection, difference
     assert list(nodes[:, 4:6].ravel()) == [3, 2, 5, 2]  # each root's members
