@@ -10,12 +10,14 @@ anti-aliasing, -A) and hard shadows (rt's default -h; POV-Ray point lights), POV
 all threads (+WT), rt with its defaults (--accel auto, --kernel auto, --precision auto). Times are the wall
 clock of the whole process (parse, build, render, write a PNG), warm caches: each
 command runs once before the timed runs (rt's kernel binary is then in the cache,
-RT_CACHE_DIR). --runs alternating runs (POV-Ray, rt, POV-Ray, rt, ...), medians.
+RT_CACHE_DIR). --runs alternating runs (POV-Ray, rt, POV-Ray, rt, ...), medians; the CPU
+seconds of each (user + system, every thread) beside the wall clock.
 """
 import argparse
 import json
 import os
 import pathlib
+import resource
 import statistics
 import subprocess
 import sys
@@ -36,10 +38,16 @@ def rt_binary():
     return pathlib.Path(os.environ.get("RT_BIN", ROOT / "build" / "rt"))
 
 
+CPU = []  # CPU seconds (user + system, all threads) of each timed() command, in order
+
+
 def timed(cmd, cwd=None):
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=1800)
     dt = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    CPU.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
     if p.returncode:
         raise RuntimeError(f"{' '.join(map(str, cmd))}: exit {p.returncode}: {p.stderr[-1500:]}")
     return dt
@@ -80,17 +88,21 @@ def main(argv=None):
             rt_cmd = [str(rt_binary()), "-I", "-Q", "-s", str(scene), "-d", str(tmp / (name + ".png")), *opts]
             timed(pov_cmd, cwd=tmp)  # warm-up: file cache, rt's kernel binary
             timed(rt_cmd)
-            pt, rtt = [], []
+            pt, rtt, pc, rc = [], [], [], []
             for _ in range(a.runs):
                 pt.append(timed(pov_cmd, cwd=tmp))
+                pc.append(CPU[-1])
                 rtt.append(timed(rt_cmd))
+                rc.append(CPU[-1])
             row = {"scene": name, "options": " ".join(opts), "depth": depth, "pov_s": statistics.median(pt),
                    "rt_s": statistics.median(rtt), "pov_runs": pt, "rt_runs": rtt, "notes": notes,
-                   "bytes": scene.stat().st_size}
+                   "pov_cpu_s": statistics.median(pc), "rt_cpu_s": statistics.median(rc), "pov_cpu_runs": pc,
+                   "rt_cpu_runs": rc, "bytes": scene.stat().st_size}
             row["ratio"] = row["pov_s"] / row["rt_s"]
             rows.append(row)
             print(f"suite: {name}: POV-Ray {row['pov_s']:.2f} s, rt {row['rt_s']:.2f} s, "
-                  f"POV-Ray/rt {row['ratio']:.2f} (whole process, warm, medians of {a.runs})", flush=True)
+                  f"POV-Ray/rt {row['ratio']:.2f} (whole process, warm, medians of {a.runs}); CPU seconds "
+                  f"POV-Ray {row['pov_cpu_s']:.2f}, rt {row['rt_cpu_s']:.2f}", flush=True)
     out = {"what": "whole-process wall time, warm caches, alternating runs, medians", "threads_pov": threads,
            "runs": a.runs, "rows": rows}
     pathlib.Path(a.json).write_text(json.dumps(out, indent=1))
