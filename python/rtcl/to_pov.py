@@ -33,8 +33,9 @@ material pigment rgb CD (rgbf <CD, kt> when kt > 0: POV-Ray's filter tints the
          POV-Ray) with phong_size = rt's exponent, reflection CS (a colour), no
          conserve_energy; interior ior = refind. Not reproduced: rt's light through the
          back of transparent surfaces (kt x ED behind), POV-Ray's (1 - filter) on
-         ambient, and POV-Ray's Fresnel-free but still different handling of total
-         internal reflection (it reflects; rt drops ET).
+         ambient, POV-Ray's Fresnel-free but still different handling of total
+         internal reflection (it reflects; rt drops ET), and its shadow rays, which
+         pass through transparent surfaces filtered (as rt -k; rt's default stops).
 global   ambient_light = #ambient, background = #background, max_trace_level = depth + 1
          (POV-Ray counts the camera ray as level 1), adc_bailout = rt's -c (0: 1/255, POV's
          default, as 0 is not allowed), assumed_gamma 1 (linear, as rt; write the image
