@@ -29,7 +29,7 @@ SCENES = [
     ("10.pointLight", EXT / "hmc-rayFiles-2015" / "10.pointLight.ray", ["-h", "8", "--light-radius", "0.5"]),
     ("12.spot", EXT / "hmc-rayFiles-2015" / "12.spot.ray", ["-h", "8", "--light-radius", "0.5"]),
 ]
-TARGETS = (0.04, 0.02, 0.01, 0.005, 0.0025)
+TARGETS = (0.08, 0.04, 0.02, 0.01, 0.005, 0.0025)
 
 
 def render_all(scene, configs, repeats):

@@ -10,7 +10,7 @@ rtcl.to_pov lists, so neither is the other's reference): rt -j 256 (another seed
 (both written linear; 8-bit quantisation adds the same 1/255/sqrt(12) = 0.0011 to both).
 Time: POV-Ray's "Trace Time" on all threads (+WT), rt's render seconds (librt in this process,
 kernel launches, warm kernel cache); medians of --repeats, every configuration of a scene
-once in each repeat, alternating. rt's points: --target-error 0.04 .. 0.0025 (cap -j 256)
+once in each repeat, alternating. rt's points: --target-error 0.16 .. 0.0025 (cap -j 256)
 and uniform -j 1, 4, 16; POV-Ray's: +AM2 +R3 +J with thresholds +A0.3 .. +A0.01 (its
 adaptive method 2), and uniform supersampling +AM1 +A0.0 +R1..3 +J. Hard shadows (-h 1, POV-Ray
 point lights), coloured shadows (-k), depth -r as in bench/scenes.py. Writes
@@ -39,7 +39,7 @@ from pov_bench import povray_version, run_pov  # noqa: E402
 from rtcl import Session, to_8bit  # noqa: E402
 from rtcl.to_pov import convert  # noqa: E402
 
-RT_TARGETS = (0.04, 0.02, 0.01, 0.005, 0.0025)
+RT_TARGETS = (0.16, 0.08, 0.04, 0.02, 0.01, 0.005, 0.0025)
 RT_UNIFORM = (1, 4, 16)
 POV_THRESHOLDS = (0.3, 0.1, 0.03, 0.01)
 POV_REF = ("+AM1", "+A0.0", "+R9", "+J")

@@ -8,7 +8,8 @@ import rtcl
 from rtcl import renderer
 from rtutil import read_pfm, run_rt
 
-MIN_SAMPLES = 8  # two rounds of 4 (host/api/options.h RT_ADAPTIVE_*)
+MIN_SAMPLES = 4  # two rounds of 2 (host/api/options.h RT_ADAPTIVE_*)
+GATE_SAMPLES = 8  # the half-covered pixel's gate at target 0.05 (host/cl/launch.c neighbourhood_pool)
 
 # The right half of the view (x > 0) is an emissive quad of 0.75 on a background of 0.25,
 # no lights: every pixel is flat but the middle column of an odd-width image, whose
@@ -54,35 +55,40 @@ def render_rt(scene, out, *opts):
 
 def test_half_covered_pixel_error_is_analytic(scenes, tmp_path):
     img, err, spp, stderr = render_rt(scenes / "half.ray", tmp_path, "-z", "21", "5", "--target-error", "0.05")
-    # Stratified (the default sampler): a round is an aligned block of 4 points of a scrambled
-    # (0,2)-sequence, one in each quadrant of the pixel, so exactly 2 of every round's samples
-    # see 0.75 and 2 see 0.25 in the edge pixel. Every round sum is the same: the estimate
-    # (from the spread of round sums) is exactly 0, and so is the true error of the mean
-    # (0.5, exact). Its neighbours' floor pools those zero spreads: every pixel stops at the
-    # minimum with an estimate of exactly 0.
-    assert np.all(spp == MIN_SAMPLES)
+    # Stratified (the default sampler): a round is an aligned block of 2 or 4 points of a
+    # scrambled (0,2)-sequence, one in each half (each quadrant) of the pixel, so exactly half
+    # of every round's samples see 0.75 and half 0.25 in the edge pixel. Every round mean is the
+    # same: the estimate (from the spread of round means) is exactly 0, and so is the true error
+    # of the mean (0.5, exact). Its neighbours' floor pools those zero spreads. The edge column's
+    # mean differs from its neighbours' by 0.25, over the minimum's 4 samples 0.0625, above the
+    # target: the gate (0.25 / n at most 0.05) sends columns 9-11 to 8 samples (the edge could
+    # have been a sliver the first 4 missed); every other pixel stops at the minimum, and every
+    # estimate is exactly 0.
+    gated = np.zeros(21, bool)
+    gated[9:12] = True
+    assert np.all(spp[:, gated] == GATE_SAMPLES) and np.all(spp[:, ~gated] == MIN_SAMPLES)
     assert np.all(err == 0)
     assert np.all(img[:, :10] == 0.25) and np.all(img[:, 11:] == 0.75) and np.all(img[:, 10] == 0.5)
     assert "stats: estimated error" in stderr and "8 max" in stderr
 
 
 def test_half_covered_pixel_error_random_sampler(scenes, tmp_path):
-    # Independent samples (--sampler random): a round of 4 holds B ~ Binomial(4, 1/2) samples
-    # of 0.75 and the rest 0.25, so a round's sum has variance 0.5^2 * Var(B) = 0.25 and the
-    # estimate of it from R rounds is unbiased. A target no pixel can reach sends the edge
-    # column to the cap (16 rounds of 4), where the estimated error e gives the estimated
-    # round-sum variance 16 e^2 * R (e = sqrt(s^2 / R) / 4). Flat pixels still stop at the
-    # minimum: their estimate is exactly 0 (but for the edge's neighbours, whose floor pools
-    # the edge's spread). Over 41 rows each s^2 has 15 degrees of freedom (relative standard
-    # deviation sqrt(2/15) = 0.37), their mean 0.057: 25% is over 4 of those.
+    # Independent samples (--sampler random): each sample is 0.75 or 0.25 with probability 1/2,
+    # a per-sample variance of 0.25^2, which the estimate (the spread of round means weighted by
+    # their sizes, over R - 1 rounds) is unbiased for. A target no pixel can reach sends the edge
+    # column to the cap (64 samples: R = 14 rounds of 2, 2, 4 x 7, 8 x 4), where the estimated
+    # error e gives the estimated per-sample variance 64 e^2; 4 times it is a round of 4's
+    # variance, 0.25. Flat pixels stop at the minimum: their estimate is exactly 0 (but for the
+    # edge's neighbours, whose floor pools the edge's spread and whose gate sees its contrast).
+    # Over 41 rows each estimate has about 13 degrees of freedom (relative standard deviation
+    # about sqrt(2/13) = 0.39), their mean 0.06: 25% is over 4 of those.
     img, err, spp, _ = render_rt(scenes / "half.ray", tmp_path, "-z", "21", "41", "--sampler", "random",
                                  "--target-error", "1e-6", "-j", "64")
-    # A lucky start: both first rounds of an edge pixel hold as many bright samples
-    # (probability sum_b P(B = b)^2 = 70/256) and so do the other edge pixels of its
-    # neighbourhood (3 of them: 0.27^3 = 2%, about 1 of 41 rows): it stops at the minimum.
+    # No lucky start: the column's mean differs from its neighbours' by about 0.25, and the gate
+    # holds it until 0.25 / n is at most the target (the cap).
     capped = spp[:, 10] == 64
-    assert np.all(capped | (spp[:, 10] == MIN_SAMPLES)) and capped.sum() >= 37
-    s2 = 16 * err[capped, 10].astype(np.float64) ** 2 * 16
+    assert np.all(capped)
+    s2 = 4 * 64 * err[:, 10].astype(np.float64) ** 2
     assert abs(s2.mean() / 0.25 - 1) < 0.25, s2.mean()
     far = np.ones(21, bool)
     far[9:12] = False
@@ -230,7 +236,8 @@ def test_tradeoff_sweeps_target_error(scenes):
         img, info = r.render(["-z", "21", "5", "--target-error", "0.05"])
     finally:
         r.close()
-    assert info["camera_rays"] == 21 * 5 * 8  # every pixel at the minimum (test_half_covered_pixel_error_is_analytic)
+    # every pixel at the minimum but the gated edge columns (test_half_covered_pixel_error_is_analytic)
+    assert info["camera_rays"] == 18 * 5 * MIN_SAMPLES + 3 * 5 * GATE_SAMPLES
 
 
 ROOT_SCENES = pytest.importorskip("pathlib").Path(__file__).resolve().parents[1] / "scenes"

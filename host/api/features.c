@@ -1,5 +1,6 @@
 #define _DEFAULT_SOURCE
 #include "api/features.h"
+#include "cl/launch.h"
 #include "pack/maps.h"
 
 #include <math.h>
@@ -154,13 +155,15 @@ void rt_make_frame(const rt_scene *s, const rt_packed *p, const rt_options *o, i
                (o->sampler == RT_SAMPLER_STRATIFIED ? RT_FRAME_STRATIFIED : 0) | (o->bump ? RT_FRAME_BUMP : 0);
     if (o->error_image || o->sample_image || o->target_error > 0) f->flags |= RT_FRAME_MOMENTS;
     if (o->target_error > 0) {
-        /* adaptive: the cap's samples in rounds, each a stratified set of its
-         * own (its sub-pixel grid; lens samples unstratified), so every
-         * whole round is an unbiased estimate; the cap is a whole number of
-         * rounds */
+        /* adaptive: the cap's samples in rounds of the schedule
+         * (rt_adaptive_count: 2, 4, 6, 8, 12, 16, 24, ... samples), the
+         * cap, at most RT_MAX_SAMPLES (the exact sums' range), rounded down
+         * to one of its counts (kernels: every sample from the pixel's
+         * sequences, rng_sequence) */
         int cap = (f->jitter > 1 ? f->jitter : 1) * f->blur_rays;
+        if (cap > RT_MAX_SAMPLES) cap = RT_MAX_SAMPLES;
         f->round = cap < RT_ADAPTIVE_ROUND ? cap : RT_ADAPTIVE_ROUND;
-        f->jitter = cap / f->round * f->round;
+        f->jitter = cap < RT_ADAPTIVE_ROUND ? cap : (int)rt_adaptive_count(rt_adaptive_rounds(cap) - 1);
         f->blur_rays = 1;
     }
     f->flags |= (o->accel == RT_ACCEL_NONE ? RT_FRAME_NO_ACCEL : 0) | (o->accel == RT_ACCEL_OCTREE ? RT_FRAME_OCTREE : 0) |

@@ -63,9 +63,10 @@ typedef struct rt_options {
 #define RT_MAX_PIXELS (1 << 28)
 #define RT_MAX_SAMPLES 4096
 #define RT_MAX_DEPTH 64
-/* Adaptive sampling (--target-error): samples a round, rounds at least, and
- * the cap of samples a pixel when -j is not given */
-#define RT_ADAPTIVE_ROUND 4
+/* Adaptive sampling (--target-error): the first rounds' samples (rounds then
+ * grow: host/cl/launch.c rt_adaptive_count), rounds at least, and the cap of
+ * samples a pixel when -j is not given */
+#define RT_ADAPTIVE_ROUND 2
 #define RT_ADAPTIVE_MIN_ROUNDS 2
 #define RT_ADAPTIVE_DEFAULT_CAP 64
 

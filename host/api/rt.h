@@ -175,6 +175,10 @@ int rt_session_render_ex(rt_session *s, float *rgb, float *error_image, float *s
  * (kernels/layout.h RT_FRAME_MOMENTS); Python's renderer runs the same rounds. */
 void rt_session_adaptive(const rt_session *s, double *target_error, int *round, int *min_rounds, int *moments);
 
+/* Adaptive sampling's schedule (host/cl/launch.h): samples after rounds
+ * 0 .. r (2, 4, 6, 8, 12, 16, 24, 32, ...). */
+long rt_adaptive_count(int r);
+
 /* rt_pixel_error (host/cl/launch.h): a pixel's error from its moments. */
 double rt_pixel_error(const int64_t *moments, long n);
 

@@ -237,39 +237,87 @@ double rt_pixel_error(const int64_t *m, long n)
     return worst;
 }
 
-/* Adaptive sampling's estimate works on whole rounds: a round's samples are
- * an aligned block of a stratified sequence (kernels/rng.cl rng_sequence),
- * so its sum X_r is one independent-enough replicate, while the samples
- * within it are not independent (stratified: their spread overstates the
- * error). From R rounds of k samples, S = sum X_r and Q = sum X_r^2 per
- * channel (units of 2^-RT_MOMENT_BITS, exact in int64: R Q - S^2 <= 2^56
- * for R <= 1024 rounds of 4), the standard error of the pixel's mean is
- * sqrt((R Q - S^2) / (R^2 (R - 1))) / k, the largest channel's. */
-static int64_t round_spread(const int64_t *q, const int64_t *s, long rounds, int c)
+/* Adaptive sampling's schedule: rounds of 2 up to 4 samples (the minimum),
+ * then of 4 up to 32, then four rounds an octave (8 from 32 to 64, 16 to
+ * 128, ...): counts 2, 4, 8, 12, ..., 32, 40, 48, 56, 64, 80, ... Every
+ * round is an aligned block of the pixel's sequences (kernels/rng.cl
+ * rng_sequence), a power of two that divides the count it ends at; a pixel
+ * that needs many samples takes few launches (21 rounds to 256 samples),
+ * and stops at most a quarter past the count that would have sufficed. */
+static long round_size(long n)
 {
-    int64_t v = (int64_t)rounds * q[c] - s[c] * s[c];
+    if (n < 4) return 2;
+    long h = 1;
+    while (2 * h <= n) h *= 2;
+    return h / 4 > 4 ? h / 4 : 4;
+}
+
+long rt_adaptive_count(int r)
+{
+    long n = 0;
+    for (int i = 0; i <= r; i++) n += round_size(n);
+    return n;
+}
+
+int rt_adaptive_rounds(long n)
+{
+    int r = 0;
+    for (long c = round_size(0); c <= n; c += round_size(c)) r++;
+    return r;
+}
+
+/* Adaptive sampling's estimate works on whole rounds: a round's samples are
+ * an aligned block of a stratified sequence, so its sum X_r is one
+ * replicate, while the samples within it are not independent (stratified:
+ * their spread overstates the error). With R rounds of k_r samples (n in
+ * all, S the sum), the per-sample variance is estimated from the spread of
+ * the round means, sum_r k_r (X_r / k_r - S / n)^2 / (R - 1), and the
+ * mean's standard error is its square root over n. In integers (q units,
+ * 2^-RT_MOMENT_BITS): rq = sum_r X_r^2 (K / k_r), K = RT_ADAPTIVE_K, and
+ * V = n sum_r X_r^2 / k_r - S^2 = (rq / (K / k)) (n / k) - S^2 with k the
+ * last (largest) round's size, which divides n: exact in int64
+ * (V <= n^2 2^32 <= 2^56), and the error is sqrt(V / ((R - 1) n^2)). */
+static int64_t round_spread(const int64_t *rq, const int64_t *s, long n, int c)
+{
+    long k = round_size(n - 1); /* the round that ended at n (n a count of the schedule) */
+    int64_t v = rq[c] / (RT_ADAPTIVE_K / k) * (n / k) - s[c] * s[c];
     return v > 0 ? v : 0;
 }
 
-/* The floor: after the minimum rounds R0 (every pixel has them, so the
- * figure does not depend on any split of the image), the variance of a
- * round's sum pooled over the pixel's 3 x 3 neighbourhood (clipped at the
- * image's border), the largest channel's. A pixel's own few rounds can all
- * miss a thin feature or a rare event (a sliver of an edge, a shadow ray
- * that seldom hits) and read an error of 0; its neighbours' seldom all do.
+/* After the minimum rounds R0 (every pixel has them, n0 samples: what is
+ * computed here does not depend on any split of the image):
+ * - the floor: the per-sample variance pooled over the pixel's 3 x 3
+ *   neighbourhood (clipped at the image's border), the largest channel's.
+ *   A pixel's own few rounds can miss a rare event (a shadow ray that
+ *   seldom hits) and read an error of 0; its neighbours' seldom all do.
+ * - the gate: n stratified samples can all miss a sliver of about 1/n of
+ *   the pixel (a horizon, a thin line) of a neighbour's colour, while every
+ *   spread reads 0: an error of up to C / n, C the largest difference of a
+ *   neighbour's mean from the pixel's (any channel). The pixel takes at
+ *   least the rounds that make C / n at most the target (act: 1 + those
+ *   rounds; 1 + R0 where the neighbours agree).
  * Sums exact in int64; the double operations after them are those of
  * python/rtcl/renderer.py neighbourhood_pool. */
-static void neighbourhood_pool(const int64_t *img, const int64_t *rq, long W, long H, long r0, double *pool)
+static void neighbourhood_pool(const int64_t *img, const int64_t *rq, long W, long H, long r0, double target,
+                               double *pool, unsigned char *act)
 {
-    double rr = (double)r0 * (double)(r0 - 1);
+    long n0 = rt_adaptive_count((int)r0 - 1);
+    double rr = (double)n0 * (double)(r0 - 1);
+    double gate = target * (double)n0 * (double)(1 << RT_MOMENT_BITS);
     for (long y = 0; y < H; y++)
         for (long x = 0; x < W; x++) {
-            int64_t v[3] = {0, 0, 0};
+            int64_t v[3] = {0, 0, 0}, contrast = 0;
+            const int64_t *sp = img + RT_OUT_MOMENTS * (size_t)(y * W + x) + 3;
             long k = 0;
             for (long yy = y > 0 ? y - 1 : 0; yy <= y + 1 && yy < H; yy++)
                 for (long xx = x > 0 ? x - 1 : 0; xx <= x + 1 && xx < W; xx++, k++) {
                     size_t q = (size_t)(yy * W + xx);
-                    for (int c = 0; c < 3; c++) v[c] += round_spread(rq + 3 * q, img + RT_OUT_MOMENTS * q + 3, r0, c);
+                    const int64_t *sq = img + RT_OUT_MOMENTS * q + 3;
+                    for (int c = 0; c < 3; c++) {
+                        v[c] += round_spread(rq + 3 * q, sq, n0, c);
+                        int64_t d = sq[c] > sp[c] ? sq[c] - sp[c] : sp[c] - sq[c];
+                        if (d > contrast) contrast = d;
+                    }
                 }
             double worst = 0;
             for (int c = 0; c < 3; c++) {
@@ -277,16 +325,21 @@ static void neighbourhood_pool(const int64_t *img, const int64_t *rq, long W, lo
                 if (e > worst) worst = e;
             }
             pool[y * W + x] = worst;
+            if (!act[y * W + x]) continue;
+            int r = (int)r0; /* the rounds the pixel takes at least: C / n <= target */
+            while (r < 250 && (double)contrast > gate * (double)rt_adaptive_count(r - 1)) r++;
+            act[y * W + x] = (unsigned char)(1 + r);
         }
 }
 
-double rt_adaptive_error(const int64_t *m, const int64_t *rq, long rounds, int k, double pool)
+double rt_adaptive_error(const int64_t *m, const int64_t *rq, long n, double pool)
 {
+    long rounds = rt_adaptive_rounds(n);
     if (rounds < 2) return HUGE_VAL;
-    double rr = (double)rounds * (double)rounds * (double)(rounds - 1), unit = (double)k * (double)(1 << RT_MOMENT_BITS);
-    double worst = sqrt(pool / (double)rounds) / unit;
+    double d = (double)(rounds - 1) * (double)n * (double)n, unit = (double)(1 << RT_MOMENT_BITS);
+    double worst = sqrt(pool / (double)n) / unit;
     for (int c = 0; c < 3; c++) {
-        double e = sqrt((double)round_spread(rq, m + 3, rounds, c) / rr) / unit;
+        double e = sqrt((double)round_spread(rq, m + 3, n, c) / d) / unit;
         if (e > worst) worst = e;
     }
     return worst;
@@ -523,7 +576,7 @@ fail:
     return 1;
 }
 
-/* Adaptive sampling: rounds of cfg->round samples; after each, a pixel with
+/* Adaptive sampling: rounds of the schedule (rt_adaptive_count); after each, a pixel with
  * at least cfg->min_rounds rounds stops when its error is at most the
  * target, or at the cap. A pixel's decision reads its own sums only, after
  * whole rounds, so the image is the same whatever the tiles and launches. */
@@ -531,9 +584,9 @@ static int adaptive(render_run *R, char *err, size_t errlen)
 {
     const rt_launch_config *cfg = R->cfg;
     long stopped = 0;
-    int round = cfg->round;
-    for (int r = 0, lo = 0; lo < cfg->nsamples && !R->stats->interrupted; r++, lo += round) {
-        int hi = lo + round < cfg->nsamples ? lo + round : cfg->nsamples;
+    for (int r = 0, lo = 0, hi; lo < cfg->nsamples && !R->stats->interrupted; r++, lo = hi) {
+        hi = rt_adaptive_count(r) < cfg->nsamples ? (int)rt_adaptive_count(r) : cfg->nsamples;
+        int64_t w = RT_ADAPTIVE_K / round_size(lo); /* rq's weight of this round's squared sums */
         R->act_before[0] = 0;
         for (long q = 0; q < R->nq; q++) {
             long p = pixel_of(R, q);
@@ -553,18 +606,19 @@ static int adaptive(render_run *R, char *err, size_t errlen)
             const int64_t *m = R->img + (size_t)RT_OUT_MOMENTS * (size_t)p;
             for (int c = 0; c < 3; c++) {
                 int64_t x = m[3 + c] - R->prev[3 * p + c];
-                R->rq[3 * p + c] += x * x, R->prev[3 * p + c] = m[3 + c];
+                R->rq[3 * p + c] += x * x * w, R->prev[3 * p + c] = m[3 + c];
             }
         }
         if (R->stats->interrupted) break;
-        if (r + 1 == cfg->min_rounds) neighbourhood_pool(R->img, R->rq, R->W, R->H, r + 1, R->pool);
+        if (r + 1 == cfg->min_rounds)
+            neighbourhood_pool(R->img, R->rq, R->W, R->H, r + 1, cfg->target_error, R->pool, R->act);
         for (long p = 0; p < R->total; p++) {
             if (!R->act[p]) continue;
             long n = R->count[p];
             if (n >= cfg->nsamples ||
-                (r + 1 >= cfg->min_rounds &&
-                 rt_adaptive_error(R->img + (size_t)RT_OUT_MOMENTS * (size_t)p, R->rq + 3 * p, n / round, round,
-                                   R->pool[p]) <= cfg->target_error)) {
+                (r + 1 >= cfg->min_rounds && r + 2 >= R->act[p] &&
+                 rt_adaptive_error(R->img + (size_t)RT_OUT_MOMENTS * (size_t)p, R->rq + 3 * p, n, R->pool[p]) <=
+                     cfg->target_error)) {
                 R->act[p] = 0;
                 stopped++;
             }
@@ -685,8 +739,9 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
             const int64_t *m = R->img + (size_t)RT_OUT_MOMENTS * (size_t)p;
             int n = R->count[p];
             for (int c = 0; c < 3; c++) rgb[3 * p + c] = n > 0 ? (float)(ldexp((double)m[c], -bits) / (double)n) : 0.0f;
-            double er = R->pool ? rt_adaptive_error(m, R->rq + 3 * p, n / cfg->round, cfg->round, R->pool[p])
-                                : rt_pixel_error(m, n);
+            /* adaptive: the pixel's own estimate (the floor guards its stop, but
+             * overstates a flat pixel beside a noisy one) */
+            double er = R->pool ? rt_adaptive_error(m, R->rq + 3 * p, n, 0.0) : rt_pixel_error(m, n);
             if (cfg->error_image) cfg->error_image[p] = (float)er;
             if (cfg->sample_image) cfg->sample_image[p] = (float)n;
             if (n >= 2) esum += er, nerr++, emax = er > emax ? er : emax;

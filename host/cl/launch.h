@@ -33,8 +33,8 @@ typedef struct rt_launch_config {
      * pixel's error and samples are known, into these when non-NULL */
     int moments;
     float *error_image, *sample_image; /* width * height each */
-    /* adaptive sampling (round > 0; implies moments): rounds of `round`
-     * samples up to nsamples; a pixel stops after min_rounds rounds once its
+    /* adaptive sampling (round > 0; implies moments): rounds of the
+     * schedule (rt_adaptive_count) up to nsamples; a pixel stops after min_rounds rounds once its
      * error (rt_adaptive_error) is at most target_error */
     int round, min_rounds;
     double target_error;
@@ -70,13 +70,22 @@ int rt_launch_render(rt_cl *cl, rt_cl_program *prog, const rt_launch_config *cfg
  * [0,1]; +inf when n < 2. */
 double rt_pixel_error(const int64_t *moments, long n);
 
-/* An adaptive render's estimate of a pixel's error, from whole rounds of k
- * samples: the standard error of its mean from the spread of its round
- * sums (moments' sums, and rq: each channel's sum of squared round sums),
- * or, if larger, the standard error its rounds would have at the variance
- * `pool` of its neighbourhood's round sums (launch.c neighbourhood_pool);
+/* Adaptive sampling's schedule: the samples a pixel has after rounds
+ * 0 .. r (2, 4, 8, 12, ..., 32, 40, ...), and the whole rounds in n samples. */
+long rt_adaptive_count(int r);
+int rt_adaptive_rounds(long n);
+/* A multiple of every round's size up to RT_MAX_SAMPLES' (the round sums'
+ * weights, launch.c round_spread). */
+#define RT_ADAPTIVE_K (1L << 12)
+
+/* An adaptive render's estimate of a pixel's error after its n samples
+ * (whole rounds): the standard error of its mean from the spread of its
+ * round means (moments' sums, and rq: each channel's sum of squared round
+ * sums, each weighted by RT_ADAPTIVE_K over its round's size), or, if
+ * larger, the standard error n samples would have at the per-sample
+ * variance `pool` of its neighbourhood (launch.c neighbourhood_pool);
  * +inf below two rounds. */
-double rt_adaptive_error(const int64_t *moments, const int64_t *rq, long rounds, int k, double pool);
+double rt_adaptive_error(const int64_t *moments, const int64_t *rq, long n, double pool);
 
 /* One launch of no pixels with the render's work-group size and nbufs
  * dummy buffer arguments: the kernel returns at once, but the driver

@@ -142,6 +142,7 @@ def _load() -> ctypes.CDLL:
         "rt_launch_pixel": (ctypes.c_long, [ctypes.c_long, ctypes.c_long, ctypes.c_long, ctypes.c_long]),
         "rt_stats_rows": (ctypes.c_long, [ctypes.c_long, ctypes.c_long, I]),
         "rt_fix_bits": (I, [I]),
+        "rt_adaptive_count": (ctypes.c_long, [I]),
         "rt_session_image_size": (None, [P, ctypes.POINTER(I), ctypes.POINTER(I)]),
         "rt_session_samples": (I, [P]),
         "rt_expr_eval": (ctypes.c_double, [S, ctypes.c_double]),

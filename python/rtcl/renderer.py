@@ -59,46 +59,101 @@ def pixel_error(moments, n):
     return e
 
 
-def _round_spread(s, rq, rounds):
-    """R Q - S^2 per channel (N, 3) int64, clamped at 0 (launch.c round_spread)."""
-    return np.maximum(np.asarray(rounds, np.int64).reshape(-1, 1) * rq - s * s, 0)
+ADAPTIVE_K = 1 << 12  # a multiple of every round's size (host/cl/launch.h RT_ADAPTIVE_K)
 
 
-def neighbourhood_pool(moments, rq, r0, width, height, first):
-    """Adaptive sampling's neighbourhood floor (librt's launch.c neighbourhood_pool, the same
-    operations): for the pixels [first, first + len(moments)) (row-major), after the minimum
-    r0 rounds, the variance of a round's sum pooled over each pixel's 3 x 3 neighbourhood
-    clipped at the image's border, the largest channel's, in moment units squared. Valid for
-    pixels whose neighbours all lie in the range (a halo of width + 1 pixels on each side);
-    float64 (N,)."""
+def round_size(n):
+    """The size of the adaptive round that starts at count n (launch.c round_size)."""
+    if n < 4:
+        return 2
+    h = 1
+    while 2 * h <= n:
+        h *= 2
+    return max(h // 4, 4)
+
+
+def adaptive_count(r):
+    """Samples a pixel has after adaptive rounds 0 .. r (librt's rt_adaptive_count: 2, 4, 8, 12,
+    ..., 32, 40, ...)."""
+    return int(lib.rt_adaptive_count(int(r)))
+
+
+def adaptive_rounds(n):
+    """Whole rounds in n samples (N,) int64 (librt's rt_adaptive_rounds)."""
+    n = np.asarray(n, np.int64)
+    r = np.zeros(n.shape, np.int64)
+    c = round_size(0)
+    while c <= n.max(initial=0):
+        r += n >= c
+        c += round_size(c)
+    return r
+
+
+def _round_spread(s, rq, n):
+    """V = (rq / (K / k)) (n / k) - S^2 per channel (N, 3) int64, k the size of the round that
+    ended at n, clamped at 0 (launch.c round_spread)."""
+    n = np.asarray(n, np.int64)
+    u, inv = np.unique(n, return_inverse=True)
+    k = np.array([round_size(int(x) - 1) for x in u], np.int64)[inv.reshape(-1)].reshape(-1, 1)
+    return np.maximum(rq // (ADAPTIVE_K // k) * (n.reshape(-1, 1) // k) - s * s, 0)
+
+
+def neighbourhood_pool(moments, rq, r0, width, height, first, target):
+    """Adaptive sampling's floor and gate after the minimum r0 rounds (librt's launch.c
+    neighbourhood_pool, the same operations) for the pixels [first, first + len(moments))
+    (row-major): the per-sample variance pooled over each pixel's 3 x 3 neighbourhood clipped at
+    the image's border, the largest channel's, in moment units squared (float64 (N,)), and the
+    gate: the rounds each pixel takes at least, those that make C / n at most the target, C the
+    largest difference of a neighbour's mean from the pixel's (int64 (N,), r0 at least).
+    Valid for pixels whose neighbours all lie in the range (a halo of width + 1 pixels on each
+    side)."""
     count = len(moments)
-    v = _round_spread(moments[:, 3:6], rq, np.full(count, r0))
+    n0 = adaptive_count(r0 - 1)
+    v = _round_spread(moments[:, 3:6], rq, np.full(count, n0))
     pad = np.zeros((count + 2 * (width + 1), 3), np.int64)  # the range, with zeros around it
     pad[width + 1:width + 1 + count] = v
+    spad = np.zeros((count + 2 * (width + 1), 3), np.int64)
+    spad[width + 1:width + 1 + count] = moments[:, 3:6]
     idx = np.arange(first, first + count)
     x, y = idx % width, idx // width
     total = np.zeros((count, 3), np.int64)
+    contrast = np.zeros(count, np.int64)
     for dy in (-1, 0, 1):
         for dx in (-1, 0, 1):
             inside = (x + dx >= 0) & (x + dx < width) & (y + dy >= 0) & (y + dy < height)
-            shifted = pad[width + 1 + dy * width + dx:width + 1 + dy * width + dx + count]
-            total += np.where(inside[:, None], shifted, 0)
+            o = width + 1 + dy * width + dx
+            total += np.where(inside[:, None], pad[o:o + count], 0)
+            d = np.abs(spad[o:o + count] - moments[:, 3:6]).max(axis=1)
+            contrast = np.maximum(contrast, np.where(inside, d, 0))
     k = ((x > 0).astype(np.int64) + 1 + (x < width - 1)) * ((y > 0).astype(np.int64) + 1 + (y < height - 1))
-    rr = float(r0) * float(r0 - 1)
-    return np.max(total.astype(np.float64) / (k.astype(np.float64) * rr)[:, None], axis=1)
+    rr = float(n0) * float(r0 - 1)
+    pool = np.max(total.astype(np.float64) / (k.astype(np.float64) * rr)[:, None], axis=1)
+    gate = target * float(n0) * float(MOMENT_UNIT)
+    c = contrast.astype(np.float64)
+    rounds = np.full(count, r0, np.int64)
+    r = r0
+    while r < 250:
+        more = c > gate * float(adaptive_count(r - 1))
+        if not more.any():
+            break
+        rounds[more] += 1
+        r += 1
+    return pool, rounds
 
 
-def adaptive_error(moments, rq, rounds, k, pool):
-    """An adaptive render's error estimate (librt's rt_adaptive_error, the same operations):
-    the standard error of each pixel's mean from the spread of its round sums, or, if larger,
-    that of its rounds at its neighbourhood's pooled variance; +inf below two rounds."""
-    rounds = np.asarray(rounds, np.int64)
-    rf = rounds.astype(np.float64)
-    rr = rf * rf * (rf - 1)
-    unit = float(k) * MOMENT_UNIT
+def adaptive_error(moments, rq, n, pool):
+    """An adaptive render's error estimate after n (N,) samples (librt's rt_adaptive_error, the
+    same operations): the standard error of each pixel's mean from the spread of its round means,
+    or, if larger, that of n samples at its neighbourhood's pooled per-sample variance; +inf below
+    two rounds."""
+    n = np.asarray(n, np.int64)
+    rounds = adaptive_rounds(n)
+    nf = n.astype(np.float64)
+    d = (rounds.astype(np.float64) - 1) * nf * nf
+    unit = float(MOMENT_UNIT)
     with np.errstate(divide="ignore", invalid="ignore"):
-        e = np.sqrt(pool / rf) / unit
-        own = np.sqrt(_round_spread(moments[:, 3:6], rq, rounds).astype(np.float64) / rr[:, None]) / unit
+        e = np.sqrt(pool / nf) / unit
+        own = np.sqrt(_round_spread(moments[:, 3:6], rq, np.maximum(n, 1)).astype(np.float64) / d[:, None]) / unit
     e = np.maximum(e, np.max(own, axis=1))
     e[rounds < 2] = np.inf
     return e
@@ -173,13 +228,14 @@ def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sampl
 
 def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, tile=65536, local_size=None):
     """Adaptive sampling (--target-error) of pixels [first_pixel, first_pixel + npixels)
-    (row-major), as librt runs it: rounds of `round` samples; after the minimum rounds each
+    (row-major), as librt runs it: rounds of the schedule (adaptive_count); after the minimum rounds each
     pixel's neighbourhood floor (neighbourhood_pool: pixels of a halo one row and one pixel
     beyond the range render those rounds too), then a pixel stops once adaptive_error <= the
     target, or at the cap. Any split of the image into ranges gives the same pixels. Returns
     (moments (npixels, 9) int64, samples (npixels,) int, counters (the halo's included),
-    estimated errors (npixels,) float64: adaptive_error)."""
-    target, rnd, min_rounds, _ = session.adaptive
+    estimated errors (npixels,) float64: each pixel's own, adaptive_error without the floor, as
+    librt reports it)."""
+    target, _, min_rounds, _ = session.adaptive
     w, h = session.width, session.height
     total = w * h
     if npixels is None:
@@ -192,29 +248,34 @@ def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=No
     mask[h0:h1] = 1
     act = cl.Buffer(ctx, cl.mem_flags.READ_ONLY, max(1, total))
     acc = np.zeros((h1 - h0, MOMENTS), np.int64)
-    rq = np.zeros((h1 - h0, 3), np.int64)  # each pixel's sum of squared round sums
+    rq = np.zeros((h1 - h0, 3), np.int64)  # each pixel's sum of squared round sums, weighted K / k
     n = np.zeros(h1 - h0, np.int64)
     pool = None
     rows = []
-    for r, lo in enumerate(range(0, cap, rnd)):
+    r, lo = 0, 0
+    while lo < cap:
+        hi = min(adaptive_count(r), cap)
         live = mask[h0:h1].astype(bool)
         if not live.any():
             break
         cl.enqueue_copy(queue, act, mask)
-        k = min(rnd, cap - lo)
+        k = hi - lo
         sums, st = render_sums(session, ctx, queue, h0, h1 - h0, lo, k, tile, local_size, act)
         acc[live] += sums[live]
-        rq[live] += sums[live, 3:6] * sums[live, 3:6]
+        rq[live] += sums[live, 3:6] * sums[live, 3:6] * (ADAPTIVE_K // round_size(lo))
         n[live] += k
         rows.append(st)
         if r + 1 == min_rounds:
-            pool = neighbourhood_pool(acc, rq, r + 1, w, h, h0)
+            pool, least = neighbourhood_pool(acc, rq, r + 1, w, h, h0, target)
+            mask[h0:h1][live] = (1 + least[live]).astype(np.uint8)
             live &= own  # the halo has served
             mask[h0:h1][~own] = 0
-        err = adaptive_error(acc, rq, n // rnd, rnd, pool) if pool is not None else np.inf
-        stop = live & ((n >= cap) | ((r + 1 >= min_rounds) & (err <= target)))
+        err = adaptive_error(acc, rq, n, pool) if pool is not None else np.inf
+        may = r + 2 >= mask[h0:h1].astype(np.int64)
+        stop = live & ((n >= cap) | ((r + 1 >= min_rounds) & may & (err <= target)))
         mask[h0:h1][stop] = 0
-    err = adaptive_error(acc, rq, n // rnd, rnd, pool if pool is not None else np.zeros(len(n)))
+        r, lo = r + 1, hi
+    err = adaptive_error(acc, rq, n, np.zeros(len(n)))  # the pixel's own estimate (as librt reports it)
     return acc[own], n[own], np.concatenate(rows), err[own]
 
 
