@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
-"""Adaptive sampling with two rt builds side by side (e.g. rounds of 4, the default, against
-rounds of 2): rays cast, a cost the machine's load does not change, and the RMSE against a
+"""Adaptive sampling with two rt builds side by side (e.g. this checkout against an earlier
+commit's rules): rays cast, a cost the machine's load does not change, and the RMSE against a
 converged render, at --target-error 0.04, 0.02, 0.01 (cap -j 256), beside uniform -j 4, 8, 16.
 
-    # a second build with rounds of 2:
-    git worktree add /tmp/r2 HEAD && sed -i 's/RT_ADAPTIVE_ROUND 4/RT_ADAPTIVE_ROUND 2/' /tmp/r2/host/api/options.h
-    cmake -S /tmp/r2 -B /tmp/r2/build -DCMAKE_BUILD_TYPE=Release && cmake --build /tmp/r2/build --target rt
-    PYTHONPATH=python .venv/bin/python bench/adaptive_rounds.py --other /tmp/r2/build/rt [--size 160 120]
+    # a second build, of another commit:
+    git worktree add /tmp/other COMMIT
+    cmake -S /tmp/other -B /tmp/other/build -DCMAKE_BUILD_TYPE=Release && cmake --build /tmp/other/build --target rt
+    PYTHONPATH=python .venv/bin/python bench/adaptive_rounds.py --other /tmp/other/build/rt [--size 160 120]
 
 Every render: -h 1 -k and the scene's bench/scenes.py depth; the reference -j 256 with
 another seed, by this checkout's build/rt. bench/adaptive_report.md interpolates, per scene,

@@ -220,6 +220,34 @@ def test_error_image_matches_spread_of_seeds(scenes, cl_context, cl_queue):
     assert 0.85 < estimated / measured < 1.15, (estimated, measured)
 
 
+def test_adaptive_error_image_matches_spread_of_seeds(scenes):
+    """An adaptive render's error image (the default, stratified sampler) against the standard
+    deviation of the pixel over K renders that differ only in the seed. A target no noisy pixel
+    reaches sends every one to the cap (-j 16), so each pixel's sample count is the same in
+    every render; flat pixels stop at the minimum with no noise."""
+    K = 16
+    imgs, errs, spps = [], [], []
+    for seed in range(K):
+        with rtcl.Session(scenes / "pen.ray", "-z", "24", "24", "-h", "2", "-j", "16", "--target-error", "1e-6",
+                          "--seed", str(seed)) as s:
+            img, err, spp, _ = s.render_native_ex()
+        imgs.append(img[..., 0])
+        errs.append(err)
+        spps.append(spp)
+    imgs, errs, spps = np.array(imgs), np.array(errs), np.array(spps)
+    noisy = (spps == 16).all(axis=0) & (errs.mean(axis=0) > 1e-3)  # the penumbra and the silhouette
+    assert noisy.sum() > 100
+    # Mean variances over the noisy pixels P, as in test_error_image_matches_spread_of_seeds
+    # (the measured one within about 2.5% for K = 16, P = 200). The spread of the rounds of one
+    # sequence overstates a stratified mean's error (here it read 1.5x-2.5x on the benchmark);
+    # the calibration brings the image to the largest-scale estimate, exact for independent
+    # noise and for an edge 2^1.5 - 1 = 1.83 times the variance (the two parts of the samples
+    # are stratified against each other too). Measured: 1.40.
+    measured = imgs[:, noisy].var(axis=0, ddof=1).mean()
+    estimated = (errs[:, noisy] ** 2).mean()
+    assert 0.85 < estimated / measured < 1.83 * 1.15, (estimated, measured)
+
+
 def test_tradeoff_sweeps_target_error(scenes):
     from rtcl import tradeoff
 

@@ -327,7 +327,7 @@ static void neighbourhood_pool(const int64_t *img, const int64_t *rq, long W, lo
             pool[y * W + x] = worst;
             if (!act[y * W + x]) continue;
             int r = (int)r0; /* the rounds the pixel takes at least: C / n <= target */
-            while (r < 250 && (double)contrast > gate * (double)rt_adaptive_count(r - 1)) r++;
+            for (long c = n0; r < 250 && (double)contrast > gate * (double)c; c += round_size(c)) r++;
             act[y * W + x] = (unsigned char)(1 + r);
         }
 }
@@ -343,6 +343,41 @@ double rt_adaptive_error(const int64_t *m, const int64_t *rq, long n, double poo
         if (e > worst) worst = e;
     }
     return worst;
+}
+
+/* The error image's calibration: the rounds of one sequence are stratified
+ * against each other, so the spread of round means overstates the error of
+ * their mean, by a factor that depends on the integrand (none for
+ * independent noise, about (n / k)^0.25 for an edge). The two parts of a
+ * pixel's samples split at the largest power of two a below its count n,
+ * the first a and the other b = n - a (each an aligned block, their sums
+ * S_A and S_B), compare at the largest scale instead: the mean's variance
+ * estimated as D^2 / (a b n^2), D = S_A b - S_B a (with one degree of
+ * freedom a pixel, but stratified only within each part: for an edge 1.35x
+ * the true error, not (n / k)^0.25). Over the image's pixels of two rounds
+ * or more, the ratio of those variances' sum to the round estimates' (all
+ * channels), at most 1, scales every pixel's variance: the RMS of the error
+ * image becomes the largest-scale estimate's, while each pixel keeps its
+ * round estimate's many degrees of freedom. Summed in the pixels' order;
+ * python/rtcl/renderer.py adaptive_calibration makes the same operations. */
+double rt_adaptive_calibration(const int64_t *img, const int64_t *rq, const int64_t *half, const int *count, long total)
+{
+    double by_rounds = 0, by_parts = 0;
+    for (long p = 0; p < total; p++) {
+        long n = count[p], rounds = rt_adaptive_rounds(n), a = 1;
+        if (rounds < 2) continue;
+        while (2 * a < n) a *= 2;
+        long b = n - a;
+        const int64_t *s = img + (size_t)RT_OUT_MOMENTS * (size_t)p + 3;
+        double nn = (double)(rounds - 1) * (double)n * (double)n;
+        for (int c = 0; c < 3; c++) {
+            int64_t s_a = half[3 * p + c], s_b = s[c] - s_a;
+            double d = (double)(s_a * b - s_b * a);
+            by_rounds += (double)round_spread(rq + 3 * p, s, n, c) / nn;
+            by_parts += d * d / ((double)a * (double)b * (double)n * (double)n);
+        }
+    }
+    return by_rounds > 0 && by_parts < by_rounds ? sqrt(by_parts / by_rounds) : 1.0;
 }
 
 /* The render in progress: the device's buffers and the sizes of launches. */
@@ -366,6 +401,7 @@ typedef struct render_run {
     unsigned char *act;  /* adaptive: the pixels still sampling */
     long *act_before;    /* adaptive: active pixels among launch indices < q */
     int64_t *rq, *prev;  /* adaptive: each pixel's sum of squared round sums, and its sums before the round */
+    int64_t *half;       /* adaptive: its sums at the largest power of two below its count (calibration) */
     double *pool;        /* adaptive: neighbourhood_pool, from the minimum rounds on */
 } render_run;
 
@@ -606,6 +642,7 @@ static int adaptive(render_run *R, char *err, size_t errlen)
             const int64_t *m = R->img + (size_t)RT_OUT_MOMENTS * (size_t)p;
             for (int c = 0; c < 3; c++) {
                 int64_t x = m[3 + c] - R->prev[3 * p + c];
+                if (!(lo & (lo - 1))) R->half[3 * p + c] = R->prev[3 * p + c]; /* lo a power of two (or 0) */
                 R->rq[3 * p + c] += x * x * w, R->prev[3 * p + c] = m[3 + c];
             }
         }
@@ -711,11 +748,12 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
         R->pool = calloc((size_t)total, sizeof(double));
         R->rq = calloc((size_t)total * 3, sizeof(int64_t));
         R->prev = calloc((size_t)total * 3, sizeof(int64_t));
+        R->half = calloc((size_t)total * 3, sizeof(int64_t));
         if (R->act) memset(R->act, 1, (size_t)total);
         L->active = clCreateBuffer(clp->ctx, CL_MEM_READ_ONLY, (size_t)total, NULL, &e);
         CL_CHECK(e, "clCreateBuffer (active pixels)");
     }
-    if (!L->acc || (moments && (!R->img || !R->count)) || (cfg->round > 0 && (!R->act || !R->act_before || !R->pool || !R->rq || !R->prev))) {
+    if (!L->acc || (moments && (!R->img || !R->count)) || (cfg->round > 0 && (!R->act || !R->act_before || !R->pool || !R->rq || !R->prev || !R->half))) {
         snprintf(err, errlen, "out of memory");
         goto fail;
     }
@@ -735,13 +773,14 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
         double esum = 0, emax = 0, ssum = 0;
         long nerr = 0;
         int smax = 0;
+        double f = R->pool ? rt_adaptive_calibration(R->img, R->rq, R->half, R->count, total) : 1.0;
         for (long p = 0; p < total; p++) {
             const int64_t *m = R->img + (size_t)RT_OUT_MOMENTS * (size_t)p;
             int n = R->count[p];
             for (int c = 0; c < 3; c++) rgb[3 * p + c] = n > 0 ? (float)(ldexp((double)m[c], -bits) / (double)n) : 0.0f;
             /* adaptive: the pixel's own estimate (the floor guards its stop, but
-             * overstates a flat pixel beside a noisy one) */
-            double er = R->pool ? rt_adaptive_error(m, R->rq + 3 * p, n, 0.0) : rt_pixel_error(m, n);
+             * overstates a flat pixel beside a noisy one), calibrated */
+            double er = R->pool ? rt_adaptive_error(m, R->rq + 3 * p, n, 0.0) * f : rt_pixel_error(m, n);
             if (cfg->error_image) cfg->error_image[p] = (float)er;
             if (cfg->sample_image) cfg->sample_image[p] = (float)n;
             if (n >= 2) esum += er, nerr++, emax = er > emax ? er : emax;
@@ -760,10 +799,12 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
     stats->render_cpu_seconds = rt_cpu_now() - c0;
     release(L, clp->queue);
     free(R->img), free(R->count), free(R->act), free(R->act_before), free(R->pool), free(R->rq), free(R->prev);
+    free(R->half);
     return 0;
 fail:
     release(L, clp->queue);
     free(R->img), free(R->count), free(R->act), free(R->act_before), free(R->pool), free(R->rq), free(R->prev);
+    free(R->half);
     return 1;
 }
 

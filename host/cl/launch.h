@@ -87,6 +87,13 @@ int rt_adaptive_rounds(long n);
  * +inf below two rounds. */
 double rt_adaptive_error(const int64_t *moments, const int64_t *rq, long n, double pool);
 
+/* The factor (<= 1) an adaptive render's error image scales its pixels'
+ * own estimates by: the ratio of the largest-scale spread to the rounds'
+ * over the image (launch.c); half: each pixel's sums at the largest power
+ * of two below its count. */
+double rt_adaptive_calibration(const int64_t *img, const int64_t *rq, const int64_t *half, const int *count,
+                               long total);
+
 /* One launch of no pixels with the render's work-group size and nbufs
  * dummy buffer arguments: the kernel returns at once, but the driver
  * generates its code (PoCL does at a program's first launch; rt

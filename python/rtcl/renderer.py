@@ -131,13 +131,13 @@ def neighbourhood_pool(moments, rq, r0, width, height, first, target):
     gate = target * float(n0) * float(MOMENT_UNIT)
     c = contrast.astype(np.float64)
     rounds = np.full(count, r0, np.int64)
-    r = r0
+    r, n = r0, n0
     while r < 250:
-        more = c > gate * float(adaptive_count(r - 1))
+        more = c > gate * float(n)
         if not more.any():
             break
         rounds[more] += 1
-        r += 1
+        r, n = r + 1, n + round_size(n)
     return pool, rounds
 
 
@@ -157,6 +157,32 @@ def adaptive_error(moments, rq, n, pool):
     e = np.maximum(e, np.max(own, axis=1))
     e[rounds < 2] = np.inf
     return e
+
+
+def adaptive_calibration(moments, rq, half, n):
+    """The factor (<= 1) an adaptive render's error image scales its pixels' own estimates by
+    (librt's rt_adaptive_calibration, the same operations in the same order): over the pixels of
+    two rounds or more, the square root of the ratio of the largest-scale estimate of the mean's
+    variance (the samples split at the largest power of two a below n: D^2 / (a b n^2)) to the
+    round estimate's, all channels; half: each pixel's sums at a (N, 3) int64."""
+    n = np.asarray(n, np.int64)
+    rounds = adaptive_rounds(n)
+    ok = rounds >= 2
+    if not ok.any():
+        return 1.0
+    n, rounds, s, rq, half = n[ok], rounds[ok], moments[ok, 3:6], rq[ok], half[ok]
+    a = np.ones(len(n), np.int64)
+    while (2 * a < n).any():
+        a = np.where(2 * a < n, 2 * a, a)
+    b = n - a
+    nf = n.astype(np.float64)
+    nn = (rounds.astype(np.float64) - 1) * nf * nf
+    d = (half * b[:, None] - (s - half) * a[:, None]).astype(np.float64)
+    by_rounds = _round_spread(s, rq, n).astype(np.float64) / nn[:, None]
+    by_parts = d * d / (a.astype(np.float64) * b.astype(np.float64) * nf * nf)[:, None]
+    tr = np.add.accumulate(by_rounds.reshape(-1))[-1]  # sequential sums, as librt adds them
+    tp = np.add.accumulate(by_parts.reshape(-1))[-1]
+    return float(np.sqrt(tp / tr)) if tr > 0 and tp < tr else 1.0
 
 
 def adaptive_mean(sums, n, nsamples):
@@ -233,8 +259,8 @@ def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=No
     beyond the range render those rounds too), then a pixel stops once adaptive_error <= the
     target, or at the cap. Any split of the image into ranges gives the same pixels. Returns
     (moments (npixels, 9) int64, samples (npixels,) int, counters (the halo's included),
-    estimated errors (npixels,) float64: each pixel's own, adaptive_error without the floor, as
-    librt reports it)."""
+    estimated errors (npixels,) float64: each pixel's own, adaptive_error without the floor, times
+    adaptive_calibration over the range, as librt reports them for the whole image)."""
     target, _, min_rounds, _ = session.adaptive
     w, h = session.width, session.height
     total = w * h
@@ -249,6 +275,7 @@ def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=No
     act = cl.Buffer(ctx, cl.mem_flags.READ_ONLY, max(1, total))
     acc = np.zeros((h1 - h0, MOMENTS), np.int64)
     rq = np.zeros((h1 - h0, 3), np.int64)  # each pixel's sum of squared round sums, weighted K / k
+    half = np.zeros((h1 - h0, 3), np.int64)  # its sums at the largest power of two below its count
     n = np.zeros(h1 - h0, np.int64)
     pool = None
     rows = []
@@ -261,6 +288,8 @@ def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=No
         cl.enqueue_copy(queue, act, mask)
         k = hi - lo
         sums, st = render_sums(session, ctx, queue, h0, h1 - h0, lo, k, tile, local_size, act)
+        if not lo & (lo - 1):  # lo a power of two (or 0)
+            half[live] = acc[live, 3:6]
         acc[live] += sums[live]
         rq[live] += sums[live, 3:6] * sums[live, 3:6] * (ADAPTIVE_K // round_size(lo))
         n[live] += k
@@ -275,8 +304,10 @@ def render_adaptive_sums(session: Session, ctx, queue, first_pixel=0, npixels=No
         stop = live & ((n >= cap) | ((r + 1 >= min_rounds) & may & (err <= target)))
         mask[h0:h1][stop] = 0
         r, lo = r + 1, hi
-    err = adaptive_error(acc, rq, n, np.zeros(len(n)))  # the pixel's own estimate (as librt reports it)
-    return acc[own], n[own], np.concatenate(rows), err[own]
+    # the pixels' own estimates, calibrated over the range (the whole image: as librt reports them)
+    f = adaptive_calibration(acc[own], rq[own], half[own], n[own])
+    err = adaptive_error(acc[own], rq[own], n[own], np.zeros(int(own.sum()))) * f
+    return acc[own], n[own], np.concatenate(rows), err
 
 
 def render_full(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
