@@ -239,7 +239,7 @@ def test_adaptive_error_image_matches_spread_of_seeds(scenes):
     assert noisy.sum() > 100
     # Mean variances over the noisy pixels P, as in test_error_image_matches_spread_of_seeds
     # (the measured one within about 2.5% for K = 16, P = 200). The spread of the rounds of one
-    # sequence overstates a stratified mean's error (here it read 1.5x-2.5x on the benchmark);
+    # sequence overstates a stratified mean's error (uncalibrated, 1.7x-2.5x on the showcase);
     # the calibration brings the image to the largest-scale estimate, exact for independent
     # noise and for an edge 2^1.5 - 1 = 1.83 times the variance (the two parts of the samples
     # are stratified against each other too). Measured: 1.40.
