@@ -184,3 +184,64 @@ def test_damaged_cache_file_is_rebuilt_with_a_warning(tmp_path):
         assert f.read_bytes() != damage and len(f.read_bytes()) > 1000
         _, m, err = _render(path, tmp_path / "d.pfm", "-z", 16, 12, env=env)
         assert m.group(2) == "cached" and "warning" not in err
+
+
+def _bucket_scene(tmp_path, name, extra=""):
+    """A small scene of spheres and triangles (one a mirror: recursion), a spot light."""
+    path = tmp_path / name
+    path.write_text(f"""#version HMCCS155FALL2005
+#camera 0 1.5 9   0 -0.1 -1   0 1 0   25
+#background 0.1 0.1 0.15
+#ambient 0.2 0.2 0.2
+#light_point -- 1 1 1   3 6 5   1 0 0
+#light_spot -- 0.5 0.5 0.8   -3 5 3   0.5 -1 -0.5   1 0 0   25 0.5
+#material -n red -- 0.2 0 0  0.8 0.1 0.1  0.3 0.3 0.3  0 0 0  0 0 1
+#material -n mirror -- 0.05 0.05 0.05  0.2 0.2 0.2  0.8 0.8 0.8  0 0 0  0 0 1
+#triangle -m red -- -5 -0.6 -5   5 -0.6 -5   5 -0.6 5
+#triangle -m red -- -5 -0.6 -5   5 -0.6 5   -5 -0.6 5
+#sphere -m mirror -- -1 0.5 0   0.9
+#sphere -m red -- 1.2 0.4 0.6   0.7
+{extra}#rayfile_end
+""")
+    return path
+
+
+def test_cached_bucket_renders_a_small_scene_with_no_build(tmp_path):
+    """A cache holding the generic program and a bucket (a prebuilt feature class, as
+    rt --warm-cache leaves them): --kernel auto renders a scene the bucket holds with the
+    bucket (no build, the smallest that holds it) and the generic one where no bucket holds
+    the scene (a cylinder with refraction: no class has both); the images are the specialised
+    program's, bit for bit."""
+    cache, _ = _tmp_cache_with_generic(tmp_path)
+    src = os.environ.get("RT_CACHE_DIR") or os.path.join(os.environ.get("XDG_CACHE_HOME") or
+                                                         os.path.expanduser("~/.cache"), "rt")
+    path = _bucket_scene(tmp_path, "small.ray")
+    opts = ("-z", 40, 30, "-r", 2, "-j", 2, "--accel", "none", "--seed", 3)
+    # --kernel bucket picks the smallest class that holds the scene, from all of them
+    # (built into the suite's cache once), and names it
+    _, mb, err = _render(path, tmp_path / "b.pfm", *opts, "--kernel", "bucket", timeout=1800)
+    assert mb.group(3) == "bucket opaque (--kernel bucket)", mb.group(0)
+    assert "RT_GENERIC" not in mb.group(4) and "RT_HAS_BOX" not in mb.group(4), mb.group(4)
+    key = KEY.search(err).group(1)
+    shutil.copy(os.path.join(src, key + ".bin"), cache / (key + ".bin"))
+    env = {"RT_CACHE_DIR": str(cache)}
+    img, m, _ = _render(path, tmp_path / "auto.pfm", *opts, env=env)
+    assert m.group(2) == "cached" and m.group(3).startswith("bucket opaque (auto: the smallest prebuilt"), m.group(0)
+    assert m.group(4) == mb.group(4)
+    spec, ms, _ = _render(path, tmp_path / "spec.pfm", *opts, "--kernel", "specialised", env=env)
+    gen, mg, _ = _render(path, tmp_path / "gen.pfm", *opts, "--kernel", "generic", env=env)
+    assert ms.group(3).startswith("specialised") and mg.group(3).startswith("generic"), (ms.group(0), mg.group(0))
+    assert img.std() > 0.01  # a real picture: shadows, the mirror, the spot light's cone
+    assert np.array_equal(img.view(np.uint32), spec.view(np.uint32))
+    assert np.array_equal(img.view(np.uint32), gen.view(np.uint32))
+
+    # a scene outside every class: the generic program, with the bucket cached beside it
+    glass_cyl = ("#material -n glass -- 0.05 0.05 0.05  0.2 0.3 0.3  0.5 0.5 0.5  0 0 0  0.9 0.6 1.4\n"
+                 "#cylinder -m glass -- 0 -0.6 2   0.4 1\n")
+    other = _bucket_scene(tmp_path, "other.ray", glass_cyl)
+    _, mo, _ = _render(other, tmp_path / "o.pfm", *opts, "--kernel", "bucket", env=env)
+    assert mo.group(3) == "generic (--kernel bucket: no bucket holds the scene)", mo.group(0)
+    img, m, _ = _render(other, tmp_path / "oa.pfm", *opts, env=env)
+    assert m.group(2) == "cached" and m.group(3).startswith("generic (auto:"), m.group(0)
+    spec, _, _ = _render(other, tmp_path / "os.pfm", *opts, "--kernel", "specialised", env=env)
+    assert np.array_equal(img.view(np.uint32), spec.view(np.uint32))

@@ -67,6 +67,31 @@ static int same_program(const rt_kernel_config *a, const rt_kernel_config *b)
     return !rt_cl_config_defines(a, x, sizeof x) && !rt_cl_config_defines(b, y, sizeof y) && !strcmp(x, y);
 }
 
+static const char *bucket_name(const rt_kernel_config *generic, int i)
+{
+    rt_kernel_config b[RT_BUCKETS_MAX];
+    const char *name[RT_BUCKETS_MAX];
+    int n = rt_kernel_config_buckets(1, generic->double_precision, b, name, RT_BUCKETS_MAX);
+    return i < n ? name[i] : "?";
+}
+
+/* The smallest bucket (rt_kernel_config_buckets) that covers special
+ * (and, with ready, is kept in the store or in the binary cache: no build)
+ * into *out: its index, or -1 if none. */
+static int find_bucket(rt_cl *cl, rt_program_store *store, const rt_kernel_config *generic,
+                       const rt_kernel_config *special, int ready, rt_kernel_config *out)
+{
+    rt_kernel_config b[RT_BUCKETS_MAX];
+    int n = rt_kernel_config_buckets(cl->is_cpu, generic->double_precision, b, NULL, RT_BUCKETS_MAX);
+    for (int i = 0; i < n; i++)
+        if (rt_kernel_config_covers(&b[i], special) &&
+            (!ready || store_find(store, &b[i]) >= 0 || rt_cl_cached(cl, &b[i]))) {
+            *out = b[i];
+            return i;
+        }
+    return -1;
+}
+
 int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_program_store *store, rt_kernel_mode mode,
                     const rt_kernel_config *generic, const rt_kernel_config *special, const char *unfit, char *err,
                     size_t errlen)
@@ -75,6 +100,8 @@ int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_program_store *store, r
     pc->cl = cl;
     pc->store = store;
     pc->special = *special;
+    snprintf(pc->name, sizeof pc->name, "generic");
+    pc->gain = RT_SPECIALISED_GAIN;
     const rt_kernel_config *c = generic;
     if (mode == RT_KERNEL_SPECIALISED) {
         c = special;
@@ -84,6 +111,14 @@ int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_program_store *store, r
         snprintf(pc->why, sizeof pc->why, "specialised (%s)", unfit);
     } else if (mode == RT_KERNEL_GENERIC) {
         snprintf(pc->why, sizeof pc->why, "generic (--kernel generic)");
+    } else if (mode == RT_KERNEL_BUCKET) {
+        int b = find_bucket(cl, NULL, generic, special, 0, &pc->bucket);
+        if (b >= 0) {
+            c = &pc->bucket;
+            snprintf(pc->why, sizeof pc->why, "bucket %s (--kernel bucket)", bucket_name(generic, b));
+        } else {
+            snprintf(pc->why, sizeof pc->why, "generic (--kernel bucket: no bucket holds the scene)");
+        }
     } else if (same_program(generic, special)) {
         snprintf(pc->why, sizeof pc->why, "generic (auto: the scene needs all of it)");
     } else if (store_find(store, special) >= 0) {
@@ -95,9 +130,17 @@ int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_program_store *store, r
     } else {
         pc->pending = 1;
         pc->past = rt_cl_note_use(cl, special);
-        snprintf(pc->why, sizeof pc->why, "generic (auto: the render ended before the model decided)");
+        int b = find_bucket(cl, store, generic, special, 1, &pc->bucket);
+        if (b >= 0) {
+            c = &pc->bucket;
+            snprintf(pc->name, sizeof pc->name, "bucket %s", bucket_name(generic, b));
+            pc->gain = RT_BUCKET_GAIN;
+        }
+        if (b >= 0) snprintf(pc->note, sizeof pc->note, "the smallest prebuilt program that holds the scene; ");
+        snprintf(pc->why, sizeof pc->why, "%s (auto: %sthe render ended before the model decided)", pc->name,
+                 pc->note);
     }
-    pc->generic_now = c == generic;
+    pc->generic_now = c != special;
     return build(store, cl, c, &pc->cur, &pc->kept, err, errlen);
 }
 
@@ -169,7 +212,7 @@ void rt_program_consider(rt_program_choice *pc, double remaining)
 {
     if (!pc->pending) return;
     pc->pending = 0;
-    double gain = env_number("RT_TEST_GAIN", RT_SPECIALISED_GAIN);
+    double gain = env_number("RT_TEST_GAIN", pc->gain);
     double measured = rt_cl_build_seconds(pc->cl, 0);
     double cost = env_number("RT_TEST_BUILD_SECONDS", measured >= 0 ? measured : RT_DEFAULT_BUILD_SECONDS);
     /* this render's rest, and as many whole renders to come as came before
@@ -178,22 +221,24 @@ void rt_program_consider(rt_program_choice *pc, double remaining)
     double saved = gain > 1 ? remaining * (1 - 1 / gain) * (1 + future) : 0;
     if (saved <= cost) {
         snprintf(pc->why, sizeof pc->why,
-                 "generic (auto: %.3g s left, %d renders to come, would save %.3g s at %.2fx, less than a %.3g s build)",
-                 remaining, future, saved, gain, cost);
+                 "%s (auto: %s%.3g s left, %d renders to come, would save %.3g s at %.2fx, less than a %.3g s build)",
+                 pc->name, pc->note, remaining, future, saved, gain, cost);
         return;
     }
     if (!rt_cl_cache_enabled()) {
-        snprintf(pc->why, sizeof pc->why, "generic (auto: specialising pays, but there is no cache to build into)");
+        snprintf(pc->why, sizeof pc->why, "%s (auto: %sspecialising pays, but there is no cache to build into)",
+                 pc->name, pc->note);
         return;
     }
     if (start_build(pc)) {
-        snprintf(pc->why, sizeof pc->why, "generic (auto: specialising pays, but no thread to build it)");
+        snprintf(pc->why, sizeof pc->why, "%s (auto: %sspecialising pays, but no thread to build it)", pc->name,
+                 pc->note);
         return;
     }
     snprintf(pc->why, sizeof pc->why,
-             "generic, then specialised (auto: %.3g s left, %d renders to come, saves %.3g s at %.2fx, more than a "
+             "%s, then specialised (auto: %s%.3g s left, %d renders to come, saves %.3g s at %.2fx, more than a "
              "%.3g s build)",
-             remaining, future, saved, gain, cost);
+             pc->name, pc->note, remaining, future, saved, gain, cost);
 }
 
 int rt_program_take_over(rt_program_choice *pc, int launch)

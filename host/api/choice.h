@@ -4,8 +4,12 @@
  * precision (rt --warm-cache, ./setup.sh), so a scene never waits for a
  * compiler. A specialised program, the least code for the scene, renders
  * the same bits faster (bench/REPORT.md section 9: 1.12x in the median),
- * after a build of seconds. Auto: a cached specialised program is free, so it is
- * used; else the generic program starts, and after its first launches the
+ * after a build of seconds. Between them, the buckets (api/features.h
+ * rt_kernel_config_buckets): a few feature classes of small scenes, built
+ * with the generic program, each within a few percent of a specialised
+ * program of a scene it holds. Auto: a cached specialised program is free,
+ * so it is used; else the smallest cached bucket that holds the scene, else
+ * the generic program starts, and after its first launches the
  * cost model weighs the render time left times the gain, for this render
  * and as many more as there were before it (renders of the same feature
  * set are counted beside the cache: a scene rendered again and again
@@ -19,6 +23,7 @@
 #include <pthread.h>
 #include <stdatomic.h>
 
+#include "api/features.h"
 #include "api/options.h"
 #include "cl/cl.h"
 
@@ -27,6 +32,11 @@
  * 1.19x in CPU seconds at 160x120, 1.12x in render time at 480x360);
  * RT_TEST_GAIN sets it. */
 #define RT_SPECIALISED_GAIN 1.17
+/* The same for a specialised program over the smallest bucket that holds
+ * the scene (rt_kernel_config_buckets): what remains of the gain once
+ * the generic program's run-time dispatch is gone. */
+#define RT_BUCKET_GAIN 1.03
+#define RT_BUCKETS_MAX 8
 /* Renders of the same scene to come that an interactive session (the view)
  * counts on */
 #define RT_INTERACTIVE_RENDERS 10
@@ -66,7 +76,11 @@ typedef struct rt_program_choice {
     int past;                 /* earlier renders that could have used the specialised program */
     rt_program_build *build; /* the specialised build, while it runs */
     int build_started;        /* this render started that build (a real one, not a cache load) */
-    int generic_now;          /* cur is the generic program */
+    int generic_now;          /* cur is the generic program or a bucket (prebuilt, not the scene's own) */
+    rt_kernel_config bucket;  /* the bucket rendering, if one does */
+    char name[32];            /* "generic" or "bucket NAME": what renders until a specialised take-over */
+    char note[64];            /* why a bucket: the start of the model's reason */
+    double gain;              /* the specialised program's assumed gain over it */
     int kept;                 /* cur came from the store: nothing was built or loaded */
     char why[512];            /* for --stats: which program and why */
 } rt_program_choice;

@@ -101,6 +101,65 @@ void rt_kernel_config_specialised(const rt_packed *p, const rt_scene *scene, con
     c->double_precision = o->double_precision;
 }
 
+/* The buckets, float only (double renders are the exception: the generic
+ * program renders them): the small scenes, with no hierarchy, where the
+ * generic program's run-time dispatch costs most (up to 1.3x of a
+ * specialised render), in the common feature classes: the plain shapes,
+ * transforms, spot lights, -j, hard shadows, a pinhole camera, no maps or
+ * CSG. Each feature a scene lacks still costs it several percent (a box
+ * case or transforms: 1.07x each on scenes/lights.ray, the box test's
+ * ray setup being hoisted out of the loop over objects), so the classes
+ * split where that cost falls: spheres alone without recursion; spheres
+ * and triangles; boxes and transforms; transparency (refraction and
+ * colour shadows); the cylinder, cone and torus. Recursion to
+ * RT_BUCKET_RAY_STACK. */
+#define RT_BUCKET_RAY_STACK 8
+#define KF_TYPE(t) (RT_KF_SPHERE << (t))
+#define KF_BUCKET_SPHERES (RT_KF_SPHERE | RT_KF_SPOT_LIGHT | RT_KF_JITTER)
+#define KF_BUCKET_OPAQUE (KF_BUCKET_SPHERES | KF_TYPE(RT_PRIM_TRIANGLE))
+#define KF_BUCKET_PLAIN (KF_BUCKET_OPAQUE | KF_TYPE(RT_PRIM_BOX) | RT_KF_XFORM)
+#define KF_BUCKET_TRANSPARENT (KF_BUCKET_PLAIN | RT_KF_TRANSMIT | RT_KF_COLOR_SHADOWS)
+#define KF_BUCKET_SHAPES \
+    (KF_BUCKET_PLAIN | KF_TYPE(RT_PRIM_CYLINDER) | KF_TYPE(RT_PRIM_CONE) | KF_TYPE(RT_PRIM_TORUS))
+
+int rt_kernel_config_buckets(int device_is_cpu, int double_precision, rt_kernel_config *out, const char **name,
+                             int max)
+{
+    static const struct {
+        const char *name;
+        unsigned features;
+        int ray_stack;
+    } b[] = {{"spheres", KF_BUCKET_SPHERES, 0},
+             {"opaque", KF_BUCKET_OPAQUE, RT_BUCKET_RAY_STACK},
+             {"plain", KF_BUCKET_PLAIN, RT_BUCKET_RAY_STACK},
+             {"transparent", KF_BUCKET_TRANSPARENT, RT_BUCKET_RAY_STACK},
+             {"shapes", KF_BUCKET_SHAPES, RT_BUCKET_RAY_STACK}};
+    (void)device_is_cpu; /* no hierarchy: one ray a work-item on any device */
+    int n = 0;
+    for (int i = 0; i < (int)(sizeof b / sizeof b[0]) && n < max && !double_precision; i++, n++) {
+        rt_kernel_config *c = &out[n];
+        memset(c, 0, sizeof *c);
+        c->features = b[i].features;
+        c->ray_stack = b[i].ray_stack;
+        c->accel = RT_ACCEL_NONE;
+        c->packet = 1;
+        if (name) name[n] = b[i].name;
+    }
+    return n;
+}
+
+int rt_kernel_config_covers(const rt_kernel_config *c, const rt_kernel_config *need)
+{
+    if (c->double_precision != need->double_precision || (need->features & ~c->features) ||
+        c->ray_stack < need->ray_stack)
+        return 0;
+    if (c->accel >= 0 && c->accel != need->accel) return 0;
+    if (need->accel != RT_ACCEL_NONE && c->node_stack < need->node_stack) return 0;
+    /* the generic program's packet code runs packets or single rays (RT_PACKET_ANY) */
+    int any = c->generic && c->packet > 1;
+    return c->packet == need->packet || (any && need->packet == 1);
+}
+
 const char *rt_kernel_generic_unfit(const rt_scene *scene, const rt_options *o, int node_stack)
 {
     if (o->accel != RT_ACCEL_NONE && node_stack > RT_GENERIC_NODE_STACK)

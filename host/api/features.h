@@ -18,6 +18,18 @@ void rt_kernel_config_generic(int device_is_cpu, int double_precision, rt_kernel
 void rt_kernel_config_specialised(const rt_packed *p, const rt_scene *scene, const rt_options *opts, int node_stack,
                                   int device_is_cpu, rt_kernel_config *c);
 
+/* The prebuilt programs between the generic and a specialised one (coarse
+ * buckets of features, built with the generic one by rt --warm-cache),
+ * smallest first: up to max into out, their names into name (may be NULL);
+ * returns how many. */
+int rt_kernel_config_buckets(int device_is_cpu, int double_precision, rt_kernel_config *out, const char **name,
+                             int max);
+
+/* Whether the program of configuration c renders everything a program of
+ * configuration need does, with the same bits (more features, deeper
+ * stacks, the same hierarchy kind and packet width, or the generic's any). */
+int rt_kernel_config_covers(const rt_kernel_config *c, const rt_kernel_config *need);
+
 /* Why the generic program cannot render this scene (a deeper tree than
  * its stack, a packet width set in the environment), or NULL if it can. */
 const char *rt_kernel_generic_unfit(const rt_scene *scene, const rt_options *opts, int node_stack);

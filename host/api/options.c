@@ -57,12 +57,16 @@ const char *rt_usage(void)
            "                           per scene by a cost model, printed by --stats)\n"
            "      --octree-depth N     octree maximum depth, 0..20 (default 20)\n"
            "      --octree-leaf N      leaf size of the octree and of bbox (default 4)\n"
-           "      --kernel auto|generic|specialised  kernel program: the generic one (every\n"
-           "                           feature, built once) or one built for the scene's\n"
-           "                           features; auto (default): generic, unless a cached\n"
-           "                           specialised one exists or the render is long enough\n"
-           "                           to repay building one (--stats says which and why)\n"
-           "      --warm-cache         build the generic kernel programs into the cache and exit\n"
+           "      --kernel auto|generic|bucket|specialised  kernel program: the generic one\n"
+           "                           (every feature, built once), the smallest bucket (a\n"
+           "                           feature class, built once) that holds the scene, or\n"
+           "                           one built for the scene's features; auto (default):\n"
+           "                           a cached specialised one, else the smallest cached\n"
+           "                           bucket, else generic; specialised if the render is\n"
+           "                           long enough to repay building it (--stats says which\n"
+           "                           and why)\n"
+           "      --warm-cache         build the generic and bucket kernel programs into the\n"
+           "                           cache and exit\n"
            "      --precision auto|float|double kernel arithmetic (default auto: float, with the\n"
            "                           scene moved so the camera is at the origin where objects\n"
            "                           lie far from it for their size, else double; --stats says)\n"
@@ -303,9 +307,9 @@ int rt_options_parse(rt_options *o, int argc, const char *const *argv, char *err
         else if (is(x, "--octree-leaf", NULL))
             r = get_int(&a, x, 1, 1 << 20, &o->octree_leaf);
         else if (is(x, "--kernel", NULL)) {
-            static const char *const n[] = {"specialised", "generic", "auto"};
+            static const char *const n[] = {"specialised", "generic", "auto", "bucket"};
             int v;
-            r = get_choice(&a, x, n, 3, &v);
+            r = get_choice(&a, x, n, 4, &v);
             o->kernel = (rt_kernel_mode)v;
         } else if (is(x, "--precision", NULL)) {
             static const char *const n[] = {"float", "double", "auto"};
@@ -362,7 +366,7 @@ void rt_options_describe(const rt_options *o, char *buf, size_t n)
 {
     static const char *const accel[] = {"none", "bbox", "octree", "auto"};
     static const char *const sampler[] = {"random", "stratified"};
-    static const char *const kernel_mode[] = {"specialised", "generic", "auto"};
+    static const char *const kernel_mode[] = {"specialised", "generic", "auto", "bucket"};
     snprintf(buf, n,
              "             source: %s\n"
              "        destination: %s\n"

@@ -7,9 +7,15 @@
 #include <stddef.h>
 
 /* Which kernel program renders (--kernel): the one specialised to the
- * scene, the generic one that holds every feature, or as the cost model
- * decides (host/api/choice.c). */
-typedef enum rt_kernel_mode { RT_KERNEL_SPECIALISED = 0, RT_KERNEL_GENERIC, RT_KERNEL_AUTO } rt_kernel_mode;
+ * scene, the generic one that holds every feature, as the cost model
+ * decides (host/api/choice.c), or the smallest bucket (a prebuilt feature
+ * class, api/features.h) that holds the scene. */
+typedef enum rt_kernel_mode {
+    RT_KERNEL_SPECIALISED = 0,
+    RT_KERNEL_GENERIC,
+    RT_KERNEL_AUTO,
+    RT_KERNEL_BUCKET
+} rt_kernel_mode;
 
 #include "accel/accel.h" /* rt_accel */
 

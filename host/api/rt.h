@@ -42,7 +42,7 @@ typedef struct rt_render_stats {
     char program[512];
     char program_defines[2048];
     char program_key[20]; /* its binary cache key ("" without the cache) */
-    int program_generic;
+    int program_generic; /* it was the generic program or a bucket: prebuilt, not the scene's own */
     int build_running; /* an interrupted render left a specialised build running: leave with _exit */
     /* the session's scene parses and program builds so far, this render's included */
     int scene_loads, program_builds; /* builds are real ones: loads from the binary cache do not count */
@@ -140,7 +140,8 @@ int rt_session_packet(const rt_session *s);
 const char *rt_session_kernel_dir(void);
 
 /* rt --warm-cache: builds the generic programs of the device (--device;
- * float, and double where the device has it) into the binary cache and
+ * float, and double where the device has it) and the buckets (coarse
+ * feature classes, rt_kernel_config_buckets) into the binary cache and
  * launches each once, so the driver's first-launch code generation is
  * cached too. Reports each on log. Returns 0, or 1 with a message. */
 int rt_warm_cache(const char *device, FILE *log, char *err, size_t errlen);

@@ -638,21 +638,28 @@ int rt_warm_cache(const char *device, FILE *log, char *err, size_t errlen)
     int r = 0;
     for (int dbl = 0; dbl < 2 && !r; dbl++) {
         if (dbl && !cl.has_double) break;
-        rt_kernel_config c;
-        rt_kernel_config_generic(cl.is_cpu, dbl, &c);
-        rt_cl_program p;
-        double t0 = rt_now();
-        if (rt_cl_build(&cl, &c, &p, err, errlen)) {
-            r = 1;
-            break;
+        /* the generic program first (every scene renders with it), then the buckets */
+        rt_kernel_config c[1 + RT_BUCKETS_MAX];
+        const char *name[1 + RT_BUCKETS_MAX];
+        rt_kernel_config_generic(cl.is_cpu, dbl, &c[0]);
+        name[0] = "generic";
+        int n = 1 + rt_kernel_config_buckets(cl.is_cpu, dbl, c + 1, name + 1, RT_BUCKETS_MAX);
+        for (int i = 0; i < n && !r; i++) {
+            rt_cl_program p;
+            double t0 = rt_now();
+            if (rt_cl_build(&cl, &c[i], &p, err, errlen)) {
+                r = 1;
+                break;
+            }
+            if (p.warning[0] && log) fprintf(log, "rt: warning: %s\n", p.warning);
+            double t1 = rt_now();
+            r = rt_launch_warm(&cl, &p, NBUF, err, errlen);
+            if (!r && log)
+                fprintf(log, "rt: %s%s %s program for %s: %s %.2f s, first launch %.2f s\n", i ? "bucket " : "",
+                        name[i], dbl ? "double" : "float", cl.device_name,
+                        p.cached ? "loaded from the cache in" : "built in", t1 - t0, rt_now() - t1);
+            rt_cl_program_release(&p);
         }
-        if (p.warning[0] && log) fprintf(log, "rt: warning: %s\n", p.warning);
-        double t1 = rt_now();
-        r = rt_launch_warm(&cl, &p, NBUF, err, errlen);
-        if (!r && log)
-            fprintf(log, "rt: generic %s program for %s: %s %.2f s, first launch %.2f s\n", dbl ? "double" : "float",
-                    cl.device_name, p.cached ? "loaded from the cache in" : "built in", t1 - t0, rt_now() - t1);
-        rt_cl_program_release(&p);
     }
     rt_cl_close(&cl);
     return r;
