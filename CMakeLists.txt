@@ -78,7 +78,7 @@ install(TARGETS rt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(TARGETS rt_static rt_shared
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}/rt LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/rt)
 install(DIRECTORY kernels/ DESTINATION share/rt/kernels FILES_MATCHING PATTERN "*.cl" PATTERN "*.h")
-# The generic kernel programs into the installing user's cache, from the installed
+# The generic and bucket kernel programs into the installing user's cache, from the installed
 # kernels, so the first render never waits for a compiler (README: Layout).
 install(CODE "
   if(NOT \"\$ENV{RT_SKIP_WARM_CACHE}\")

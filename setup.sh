@@ -49,7 +49,7 @@ echo "setup: building (build/)"
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j"$(nproc)" >/dev/null
 # the generic kernel programs into the cache, so no render waits for a compiler
-echo "setup: building the generic kernel programs (rt --warm-cache; once)"
+echo "setup: building the generic and bucket kernel programs (rt --warm-cache; once)"
 ./build/rt --warm-cache
 
 if [ $render = 1 ]; then

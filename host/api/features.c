@@ -110,13 +110,14 @@ void rt_kernel_config_specialised(const rt_packed *p, const rt_scene *scene, con
  * case or transforms: 1.07x each on scenes/lights.ray, the box test's
  * ray setup being hoisted out of the loop over objects), so the classes
  * split where that cost falls: spheres alone without recursion; spheres
- * and triangles; boxes and transforms; transparency (refraction and
- * colour shadows); the cylinder, cone and torus. Recursion to
- * RT_BUCKET_RAY_STACK. */
+ * and triangles, opaque or transparent (refraction and colour shadows);
+ * with boxes and transforms, opaque or transparent; the cylinder, cone and
+ * torus. Recursion to RT_BUCKET_RAY_STACK. */
 #define RT_BUCKET_RAY_STACK 8
 #define KF_TYPE(t) (RT_KF_SPHERE << (t))
 #define KF_BUCKET_SPHERES (RT_KF_SPHERE | RT_KF_SPOT_LIGHT | RT_KF_JITTER)
 #define KF_BUCKET_OPAQUE (KF_BUCKET_SPHERES | KF_TYPE(RT_PRIM_TRIANGLE))
+#define KF_BUCKET_CLEAR (KF_BUCKET_OPAQUE | RT_KF_TRANSMIT | RT_KF_COLOR_SHADOWS)
 #define KF_BUCKET_PLAIN (KF_BUCKET_OPAQUE | KF_TYPE(RT_PRIM_BOX) | RT_KF_XFORM)
 #define KF_BUCKET_TRANSPARENT (KF_BUCKET_PLAIN | RT_KF_TRANSMIT | RT_KF_COLOR_SHADOWS)
 #define KF_BUCKET_SHAPES \
@@ -131,6 +132,7 @@ int rt_kernel_config_buckets(int device_is_cpu, int double_precision, rt_kernel_
         int ray_stack;
     } b[] = {{"spheres", KF_BUCKET_SPHERES, 0},
              {"opaque", KF_BUCKET_OPAQUE, RT_BUCKET_RAY_STACK},
+             {"clear", KF_BUCKET_CLEAR, RT_BUCKET_RAY_STACK},
              {"plain", KF_BUCKET_PLAIN, RT_BUCKET_RAY_STACK},
              {"transparent", KF_BUCKET_TRANSPARENT, RT_BUCKET_RAY_STACK},
              {"shapes", KF_BUCKET_SHAPES, RT_BUCKET_RAY_STACK}};

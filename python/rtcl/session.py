@@ -129,7 +129,7 @@ class RenderStats:
     program: str  # which kernel program rendered and why (--kernel auto's decision)
     program_defines: str
     program_key: str  # its binary cache key ("" without the cache)
-    program_generic: int
+    program_generic: int  # it was a prebuilt program (the generic one or a bucket), not the scene's own
     build_running: int  # an interrupted render left a specialised build running
     scene_loads: int
     program_builds: int  # real builds over the session: loads from the binary cache are not counted
