@@ -209,9 +209,9 @@ def _bucket_scene(tmp_path, name, extra=""):
 def test_cached_bucket_renders_a_small_scene_with_no_build(tmp_path):
     """A cache holding the generic program and a bucket (a prebuilt feature class, as
     rt --warm-cache leaves them): --kernel auto renders a scene the bucket holds with the
-    bucket (no build, the smallest that holds it) and the generic one where no bucket holds
-    the scene (a cylinder with refraction: no class has both); the images are the specialised
-    program's, bit for bit."""
+    bucket (no build, the smallest that holds it), the cost model still specialising where it
+    pays, and the generic one where no bucket holds the scene (a cylinder with refraction: no
+    class has both); the images are the specialised program's, bit for bit."""
     cache, _ = _tmp_cache_with_generic(tmp_path)
     src = os.environ.get("RT_CACHE_DIR") or os.path.join(os.environ.get("XDG_CACHE_HOME") or
                                                          os.path.expanduser("~/.cache"), "rt")
@@ -228,6 +228,15 @@ def test_cached_bucket_renders_a_small_scene_with_no_build(tmp_path):
     img, m, _ = _render(path, tmp_path / "auto.pfm", *opts, env=env)
     assert m.group(2) == "cached" and m.group(3).startswith("bucket opaque (auto: the smallest prebuilt"), m.group(0)
     assert m.group(4) == mb.group(4)
+    # the cost model weighs a specialised build against the bucket (at its own gain): with the
+    # build's time at 1e-6 s it pays, and the specialised program takes over from the bucket
+    long = ("-z", 96, 72, "-r", 2, "-j", 4, "--accel", "none", "--seed", 3)
+    blong, m, _ = _render(path, tmp_path / "long.pfm", *long, env=dict(env, RT_TEST_BUILD_SECONDS="1e-6"))
+    assert m.group(3).startswith("bucket opaque, then specialised (auto: the smallest prebuilt"), m.group(0)
+    assert "at 1.03x" in m.group(3), m.group(0)
+    slong, m, _ = _render(path, tmp_path / "long2.pfm", *long, env=env)
+    assert m.group(3) == "specialised (auto: cached)", m.group(0)
+    assert np.array_equal(blong.view(np.uint32), slong.view(np.uint32))
     spec, ms, _ = _render(path, tmp_path / "spec.pfm", *opts, "--kernel", "specialised", env=env)
     gen, mg, _ = _render(path, tmp_path / "gen.pfm", *opts, "--kernel", "generic", env=env)
     assert ms.group(3).startswith("specialised") and mg.group(3).startswith("generic"), (ms.group(0), mg.group(0))
