@@ -135,8 +135,8 @@ int rt_program_open(rt_program_choice *pc, rt_cl *cl, rt_program_store *store, r
             c = &pc->bucket;
             snprintf(pc->name, sizeof pc->name, "bucket %s", bucket_name(generic, b));
             pc->gain = RT_BUCKET_GAIN;
+            snprintf(pc->note, sizeof pc->note, "the smallest prebuilt program that holds the scene; ");
         }
-        if (b >= 0) snprintf(pc->note, sizeof pc->note, "the smallest prebuilt program that holds the scene; ");
         snprintf(pc->why, sizeof pc->why, "%s (auto: %sthe render ended before the model decided)", pc->name,
                  pc->note);
     }
