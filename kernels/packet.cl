@@ -199,9 +199,12 @@ static RT_INLINE lanei triangle_lanes(const __global float *g, const packet_t *P
 #endif
 
 /* Tests refs[first, first + count) lane by lane with the scalar code
- * (accel_refs, its mailbox) for the lanes of mask m; overflow: count it. */
+ * (accel_refs, its mailbox) for the lanes of mask m, over each lane's own
+ * interval (0, tmax0[k]) (tmax0 0: (0, inf)), any-hit or nearest; overflow:
+ * count it. */
 static void packet_refs_scalar(scene_t *S, packet_t *P, int first, int count, lanei m, const real3 *o,
-                               const real3 *d, hit_t *hit, stats_t *st, uint *tests, mailbox_t *mb, bool overflow)
+                               const real3 *d, const float *tmax0, bool any, hit_t *hit, stats_t *st, uint *tests,
+                               mailbox_t *mb, bool overflow)
 {
     int mk[RT_PACKET], hp[RT_PACKET], sk[RT_PACKET];
     float ht[RT_PACKET];
@@ -215,7 +218,7 @@ static void packet_refs_scalar(scene_t *S, packet_t *P, int first, int count, la
         S->loop_limit = &st[k].loop_limit;
         hit[k].t = ht[k];
         hit[k].prim = hp[k];
-        accel_refs(S, first, count, o[k], d[k], 0, RT_INF, &hit[k], false, &tests[k], &mb[k]);
+        accel_refs(S, first, count, o[k], d[k], 0, tmax0 ? tmax0[k] : RT_INF, &hit[k], any, &tests[k], &mb[k]);
         if (hit[k].prim != hp[k] || hit[k].t != ht[k]) { /* found here: hit[k].n is its normal */
             ht[k] = hit[k].t;
             hp[k] = hit[k].prim;
@@ -227,16 +230,23 @@ static void packet_refs_scalar(scene_t *S, packet_t *P, int first, int count, la
     P->stale = LANES_LOAD(0, sk);
 }
 
-/* Tests the primitives of leaf nd for the lanes of mask m. */
-static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_node *nd, lanei m, const real3 *o,
-                                  const real3 *d, hit_t *hit, stats_t *st, uint *tests, mailbox_t *mb)
+/* Tests the primitives of leaf nd for the lanes of mask *m. Any-hit: a
+ * lane that finds a blocker leaves *m, and the leaf ends when none is left. */
+static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_node *nd, lanei *mp, const real3 *o,
+                                  const real3 *d, const float *tmax0, bool any, hit_t *hit, stats_t *st, uint *tests,
+                                  mailbox_t *mb)
 {
     int first = nd->first_prim, count = nd->nprims;
+    lanei m = *mp;
     for (int j = 0; j < count; j++) {
         ref_t r = ref_at(S, first + j);
         int kind = r.kind, i = r.prim;
         if (kind == RT_REF_OTHER) {
-            packet_refs_scalar(S, P, first + j, 1, m, o, d, hit, st, tests, mb, false);
+            packet_refs_scalar(S, P, first + j, 1, m, o, d, tmax0, any, hit, st, tests, mb, false);
+            if (any) {
+                m &= P->hp < (lanei)(0);
+                if (!lanes_any(m)) break;
+            }
             continue;
         }
         lanef t = (lanef)(0);
@@ -253,17 +263,26 @@ static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_nod
             P->ht = select(P->ht, t, better);
             P->hp = select(P->hp, (lanei)(i), better);
             P->stale |= better;
+            if (any) {
+                m &= ~better;
+                if (!lanes_any(m)) break;
+            }
         }
     }
+    *mp = m;
 }
 
 /* Nearest hits of rays o[k] + t d[k], t in (0, inf), for the lanes k with
  * live[k]: hit[k] and the counts in st[k] as scene_intersect leaves them
- * (hit[k].n only with normals; without, t and prim alone).
+ * (hit[k].n only with normals; without, t and prim alone). Any-hit (any,
+ * shadow rays): whether anything lies on each lane's ray for t in
+ * (0, tmax0[k]), in hit[k].prim (>= 0: blocked, some blocker's id) as
+ * scene_occluded finds it, and its counts; a lane's traversal ends at its
+ * first blocker and the packet's when every lane's has.
  * S->loop_limit is pointed at each lane's counter while its primitives are
  * tested lane by lane. */
-static void packet_intersect(scene_t *S, const int *live, const real3 *o, const real3 *d, hit_t *hit, stats_t *st,
-                             bool normals)
+static RT_INLINE void packet_trace(scene_t *S, const int *live, const real3 *o, const real3 *d, const float *tmax0,
+                                   bool any, hit_t *hit, stats_t *st, bool normals)
 {
     __global const rt_node *nodes = S->nodes;
     float ox[RT_PACKET], oy[RT_PACKET], oz[RT_PACKET], dx[RT_PACKET], dy[RT_PACKET], dz[RT_PACKET];
@@ -277,7 +296,7 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
     for (int k = 0; k < RT_PACKET; k++) {
         ox[k] = o[k].x, oy[k] = o[k].y, oz[k] = o[k].z;
         dx[k] = d[k].x, dy[k] = d[k].y, dz[k] = d[k].z;
-        hit[k].t = RT_INF;
+        hit[k].t = tmax0 ? tmax0[k] : RT_INF;
         hit[k].prim = -1;
         on[k] = live[k] ? -1 : 0;
         visits[k] = live[k] ? 1 : 0; /* the root's test, as accel_traverse counts it */
@@ -319,7 +338,10 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
     P.oky = lanes_pick(P.ky, P.ox, P.oy, P.oz);
     P.okz = lanes_pick(P.kz, P.ox, P.oy, P.oz);
 #endif
-    P.ht = (lanef)(RT_INF);
+    if (tmax0)
+        P.ht = LANES_LOAD(0, tmax0);
+    else
+        P.ht = (lanef)(RT_INF);
     P.hp = (lanei)(-1);
     P.stale = (lanei)(0);
     P.tests = (lanei)(0);
@@ -335,7 +357,7 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
         int fc = nd->first_child;
         int next = -1;
         if (fc < 0) {
-            packet_leaf(S, &P, nd, m, o, d, hit, st, tests, mb);
+            packet_leaf(S, &P, nd, &m, o, d, tmax0, any, hit, st, tests, mb);
         } else {
             int nc = min(nd->nchildren, RT_MAX_CHILDREN);
             int ids[RT_MAX_CHILDREN];
@@ -373,13 +395,15 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
                     }
                     /* overflow: each lane of the child tests its whole subtree (accel.cl) */
                     __global const rt_node *ch = nodes + ids[j];
-                    packet_refs_scalar(S, &P, ch->first_prim, ch->nprims, ms[j], o, d, hit, st, tests, mb, true);
+                    packet_refs_scalar(S, &P, ch->first_prim, ch->nprims, ms[j] & (any ? P.hp < (lanei)(0) : (lanei)(-1)),
+                                       o, d, tmax0, any, hit, st, tests, mb, true);
                 }
             }
         }
         while (next < 0 && sp > 0) {
             sp--;
             lanei pm = stack_t[sp] <= P.ht; /* false in NaN lanes: those did not enter */
+            if (any) pm &= P.hp < (lanei)(0); /* and a blocked lane is done */
             if (lanes_any(pm)) {
                 next = stack_node[sp];
                 m = pm;
@@ -400,6 +424,11 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
         if (!live[k]) continue;
         hit[k].t = ht[k];
         hit[k].prim = hp[k];
+        if (any) { /* as scene_occluded counts it */
+            stats_ray(&st[k], visits[k] - (uint)nv[k], tests[k] - (uint)nt[k]);
+            st[k].shadow_rays++;
+            continue;
+        }
         if (!normals) {
             stats_ray(&st[k], visits[k] - (uint)nv[k], tests[k] - (uint)nt[k]);
             continue;
@@ -415,4 +444,22 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
         }
         scene_hit_done(&hit[k], visits[k] - (uint)nv[k], tests[k] - (uint)nt[k], &st[k]);
     }
+}
+
+static void packet_intersect(scene_t *S, const int *live, const real3 *o, const real3 *d, hit_t *hit, stats_t *st,
+                             bool normals)
+{
+    packet_trace(S, live, o, d, 0, false, hit, st, normals);
+}
+
+/* Shadow rays as a packet: occ[k] whether anything lies on o[k] + t d[k]
+ * for t in (0, tmax0[k]), for the lanes with live[k] (scene_occluded's
+ * answer and counts). Rays from one packet's hits toward one light are
+ * coherent enough to share the node tests. */
+static void packet_occluded(scene_t *S, const int *live, const real3 *o, const real3 *d, const float *tmax0, int *occ,
+                            stats_t *st)
+{
+    hit_t hit[RT_PACKET];
+    packet_trace(S, live, o, d, tmax0, true, hit, st, false);
+    for (int k = 0; k < RT_PACKET; k++) occ[k] = live[k] && hit[k].prim >= 0;
 }

@@ -197,6 +197,48 @@ static RT_INLINE long4 moment_q(real3 c)
                    convert_long_rte(y.z * (real)(1 << RT_MOMENT_BITS)), 0);
 }
 
+#if RT_PACKET > 1
+/* The shadow rays of a packet's camera hits, traced as packets: for each
+ * light, the rays from the lanes' hits toward it (coherent: one light, hits
+ * of neighbouring pixels) with any-hit traversal (packet_occluded). Each
+ * lane's surface goes to sf[k] (live lanes with a hit) and its traced rays
+ * to pre[k] (shade_local); the rays are shadow_ray_of's, exactly what
+ * shade_local would trace one by one, so the image is the same. */
+static void packet_shadows(scene_t *S, const int *live, const real3 *o, const real3 *d, const hit_t *first,
+                           surface_t *sf, uint (*pre)[2], stats_t *st)
+{
+    int on[RT_PACKET];
+    for (int k = 0; k < RT_PACKET; k++) {
+        pre[k][0] = pre[k][1] = 0;
+        on[k] = live[k] && first[k].prim >= 0;
+        if (!on[k]) continue;
+        __global const rt_dev_material *m;
+        S->loop_limit = &st[k].loop_limit;
+        surface_make(S, o[k], d[k], &first[k], &sf[k], &m);
+    }
+    int nl = min(S->frame->nlights, RT_PRE_LIGHTS);
+    for (int i = 0; i < nl; i++) {
+        __global const rt_dev_light *lt = S->lights + i;
+        real3 so[RT_PACKET], sd[RT_PACKET];
+        float smax[RT_PACKET];
+        int ray[RT_PACKET], occ[RT_PACKET], any = 0;
+        for (int k = 0; k < RT_PACKET; k++) {
+            real3 L, I;
+            real ndl, tmax = 0;
+            so[k] = (real3)(0, 0, 0), sd[k] = (real3)(0, 0, 1); /* a dead lane's: defined */
+            ray[k] = on[k] && light_at(&sf[k], lt, &L, &I, &ndl) &&
+                     shadow_ray_of(S, lt, sf[k].p, sf[k].N, ndl, L, sf[k].off, &so[k], &sd[k], &tmax);
+            smax[k] = ray[k] ? tmax : 0;
+            any |= ray[k];
+        }
+        if (!any) continue;
+        packet_occluded(S, ray, so, sd, smax, occ, st);
+        for (int k = 0; k < RT_PACKET; k++)
+            if (ray[k]) pre[k][0] |= 1u << i, pre[k][1] |= (uint)occ[k] << i;
+    }
+}
+#endif
+
 /* active (NULL: every pixel): a pixel whose byte is 0 is skipped and its
  * results are zeros (adaptive sampling's finished pixels). */
 __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_first, int sample_count,
@@ -230,16 +272,21 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
         block_camera_rays(frame, pix, px, py, s, s % nr, nr, rng, o, d, live); /* jitter sample s % nj of lens sample s / nj */
 #if RT_PACKET > 1
         hit_t first[RT_PACKET];
-        bool pk = USE_PACKETS(frame);
+        surface_t sfs[RT_PACKET];
+        uint pre[RT_PACKET][2];
+        bool pk = USE_PACKETS(frame), pre_shadows = pk && frame->nlights > 0;
         if (pk) packet_intersect(&S, live, o, d, first, st, true);
+        if (pre_shadows) packet_shadows(&S, live, o, d, first, sfs, pre, st);
 #endif
         for (int k = 0; k < RT_PACKET; k++) {
             if (pix[k] < 0) continue;
             S.loop_limit = &st[k].loop_limit;
 #if RT_PACKET > 1
-            real3 c = live[k] ? trace(&S, o[k], d[k], pk ? &first[k] : 0, &rng[k], &st[k]) : ld3c(frame->background);
+            real3 c = live[k] ? trace(&S, o[k], d[k], pk ? &first[k] : 0, pre_shadows ? &sfs[k] : 0,
+                                      pre_shadows ? pre[k] : 0, &rng[k], &st[k])
+                              : ld3c(frame->background);
 #else
-            real3 c = live[k] ? trace(&S, o[k], d[k], 0, &rng[k], &st[k]) : ld3c(frame->background);
+            real3 c = live[k] ? trace(&S, o[k], d[k], 0, 0, 0, &rng[k], &st[k]) : ld3c(frame->background);
 #endif
             sum[k] += fix_from_real(c, fix_scale, fix_limit);
             if (moments) {
@@ -288,9 +335,10 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
  * the same traversal, packets included) for launch indices [first_pixel,
  * first_pixel + npixels) of order order_stride: at the pixel's index (y W +
  * x) in out_prim its primitive id (-1: none; for a CSG object the member
- * hit) and in out_t its distance t (inf: none). No shading. */
+ * hit) and in out_t its distance t (inf: none); out_n (or NULL) its unit
+ * geometric normal, three floats a pixel. No shading. */
 __kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, int order_stride, __global int *out_prim,
-                      __global float *out_t)
+                      __global float *out_t, __global float *out_n)
 {
     int pix[RT_PACKET], px[RT_PACKET], py[RT_PACKET], base;
     int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, px, py, &base);
@@ -305,7 +353,7 @@ __kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, int order_str
     block_camera_rays(frame, pix, px, py, 0, 0, max(1, frame->jitter), rng, o, d, live);
     bool pk = USE_PACKETS(frame);
 #if RT_PACKET > 1
-    if (pk) packet_intersect(&S, live, o, d, h, st, false);
+    if (pk) packet_intersect(&S, live, o, d, h, st, out_n != 0);
 #endif
     for (int k = 0; k < nlanes; k++) {
         if (pix[k] < 0) continue;
@@ -316,5 +364,65 @@ __kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, int order_str
         bool hit = live[k] && h[k].prim >= 0;
         out_prim[pix[k]] = hit ? h[k].prim : -1;
         out_t[pix[k]] = hit ? (float)h[k].t : INFINITY;
+        if (out_n) vstore3(hit ? convert_float3(h[k].n) : (float3)(0, 0, 0), pix[k], out_n);
+    }
+}
+
+/* Shadow rays only (rtcl.renderer.cast_shadows; bench/embree_bench.py):
+ * from each pixel's camera hit as rt_cast leaves it (cam_prim, cam_t,
+ * cam_n), the shadow ray toward light number `light` that shading would
+ * trace (light_at, shadow_ray_of: none where the light adds nothing),
+ * traced as rt_render traces it (packets of RT_PACKET with any-hit
+ * traversal, or one by one): out_occ at the pixel's index is -1 (no ray),
+ * 0 (the light is seen) or 1 (blocked); out_ray (or NULL) the ray, eight
+ * floats a pixel: origin, tmax, direction, 0. No shading. */
+__kernel void rt_shadow(RT_SCENE_ARGS, int first_pixel, int npixels, int order_stride, int light,
+                        __global const int *cam_prim, __global const float *cam_t, __global const float *cam_n,
+                        __global int *out_occ, __global float *out_ray)
+{
+    int pix[RT_PACKET], px[RT_PACKET], py[RT_PACKET], base;
+    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, px, py, &base);
+    if (!nlanes) return;
+    RT_SCENE_MAKE(S);
+    stats_t st[RT_PACKET];
+    rng_t rng[RT_PACKET];
+    real3 o[RT_PACKET], d[RT_PACKET], so[RT_PACKET], sd[RT_PACKET];
+    real smax[RT_PACKET]; /* float where packets are (packet_occluded) */
+    int live[RT_PACKET], ray[RT_PACKET], occ[RT_PACKET];
+    block_camera_rays(frame, pix, px, py, 0, 0, max(1, frame->jitter), rng, o, d, live);
+    __global const rt_dev_light *lt = lights + light;
+    for (int k = 0; k < RT_PACKET; k++) {
+        st[k] = (stats_t){0, 0, 0, 0, 0, 0, 0, 0};
+        ray[k] = 0, smax[k] = 0;
+        so[k] = (real3)(0, 0, 0), sd[k] = (real3)(0, 0, 1);
+        if (pix[k] < 0 || !live[k] || cam_prim[pix[k]] < 0) continue;
+        hit_t h;
+        h.t = cam_t[pix[k]];
+        h.prim = cam_prim[pix[k]];
+        h.n = (real3)(cam_n[3 * pix[k]], cam_n[3 * pix[k] + 1], cam_n[3 * pix[k] + 2]);
+        surface_t sf;
+        __global const rt_dev_material *m;
+        S.loop_limit = &st[k].loop_limit;
+        surface_make(&S, o[k], d[k], &h, &sf, &m);
+        real3 L, I;
+        real ndl, tmax = 0;
+        ray[k] = light_at(&sf, lt, &L, &I, &ndl) && shadow_ray_of(&S, lt, sf.p, sf.N, ndl, L, sf.off, &so[k], &sd[k], &tmax);
+        smax[k] = ray[k] ? tmax : 0;
+    }
+    bool pk = USE_PACKETS(frame);
+#if RT_PACKET > 1
+    if (pk) packet_occluded(&S, ray, so, sd, smax, occ, st);
+#endif
+    for (int k = 0; k < nlanes; k++) {
+        if (pix[k] < 0) continue;
+        if (!pk) {
+            S.loop_limit = &st[k].loop_limit;
+            occ[k] = ray[k] && scene_occluded(&S, so[k], sd[k], 0, smax[k], st + k);
+        }
+        out_occ[pix[k]] = ray[k] ? occ[k] : -1;
+        if (out_ray) {
+            vstore4((float4)(convert_float3(so[k]), (float)smax[k]), 2 * pix[k], out_ray);
+            vstore4((float4)(convert_float3(sd[k]), 0), 2 * pix[k] + 1, out_ray);
+        }
     }
 }

@@ -74,10 +74,41 @@ static RT_INLINE void basis(real3 w, real3 *a, real3 *b)
     *b = (real3)(v, s + w.y * w.y * u, -w.y);
 }
 
+/* The shadow ray of a light whose visibility from p is one any-hit query
+ * (the light's centre, no colour shadows): true, with the ray in *o, *dir
+ * and its end *tmax. False for soft and colour shadows (light_visibility).
+ * The packet path (render.cl packet_shadows) traces these very rays. */
+static RT_INLINE bool shadow_ray_of(const scene_t *S, __global const rt_dev_light *lt, real3 p, real3 N, real ndl,
+                                    real3 L, real off, real3 *o, real3 *dir, real *tmax)
+{
+#ifdef RT_COLOR_SHADOWS
+    if (S->frame->flags & RT_FRAME_COLOR_SHADOWS) return false;
+#endif
+    real3 origin = p + (ndl > 0 ? off : -off) * N;
+    *o = origin;
+    if (lt->type == RT_DEV_LIGHT_DIR) {
+        *dir = L;
+        *tmax = RT_INF;
+        return true;
+    }
+#ifdef RT_SOFT_SHADOWS
+    if (S->frame->shadow_rays >= 2 && (real)lt->pos[3] > 0) return false;
+#endif
+    real3 dq = ld3(lt->pos) - origin;
+    real len = length(dq);
+    *dir = dq / len;
+    *tmax = len * (R(1) - RT_OFF_REL);
+    return true;
+}
+
 /* Mean shadow factor over the light's disk (soft shadows), or the centre. */
 static real3 light_visibility(const scene_t *S, __global const rt_dev_light *lt, real3 p, real3 N, real ndl, real3 L,
-                              real dist, real off, rng_t *rng, stats_t *st)
+                              real off, rng_t *rng, stats_t *st)
 {
+    real3 so, sd;
+    real smax;
+    if (shadow_ray_of(S, lt, p, N, ndl, L, off, &so, &sd, &smax))
+        return scene_occluded(S, so, sd, 0, smax, st) ? (real3)(0, 0, 0) : (real3)(1, 1, 1);
     real3 origin = p + (ndl > 0 ? off : -off) * N;
     if (lt->type == RT_DEV_LIGHT_DIR) return shadow_factor(S, origin, L, RT_INF, st);
     real3 c = ld3(lt->pos);
@@ -119,9 +150,44 @@ typedef struct surface_t {
     real kt, refind;
 } surface_t;
 
-/* EA + EE + ED + ES at a hit. */
+/* Light lt at surface sf: its direction *L, intensity *I (attenuated, the
+ * spot's falloff) and N.L in *ndl; false when it adds nothing there (so no
+ * shadow ray is traced for it). */
+static RT_INLINE bool light_at(const surface_t *sf, __global const rt_dev_light *lt, real3 *L, real3 *I, real *ndl)
+{
+    *I = ld3(lt->color);
+    if (lt->type == RT_DEV_LIGHT_DIR) {
+        *L = -ld3(lt->dir);
+    } else {
+        real3 dl = ld3(lt->pos) - sf->p;
+        real dist = length(dl);
+        if (!(dist > 0)) return false;
+        *L = dl / dist;
+        real den = (real)lt->atten[0] + dist * ((real)lt->atten[1] + dist * (real)lt->atten[2]);
+        if (den > 0) *I /= den;
+#ifdef RT_HAS_SPOT_LIGHT
+        if (lt->type == RT_DEV_LIGHT_SPOT) {
+            real ca = -dot(ld3(lt->dir), *L);
+            if (ca < (real)lt->spot[0]) return false;
+            real e = (real)lt->spot[1];
+            *I *= e == 0 ? R(1) : ca > 0 ? pow_pos(ca, e) : R(0);
+        }
+#endif
+    }
+    *ndl = dot(sf->N, *L);
+    if (*ndl == 0 || max3(*I) <= 0) return false;
+    return !(*ndl < 0 && sf->kt <= 0); /* light behind an opaque surface adds nothing */
+}
+
+/* Lights of this many or fewer can have their shadow rays traced ahead
+ * (pre[], a bit a light) */
+#define RT_PRE_LIGHTS 32
+
+/* EA + EE + ED + ES at a hit. pre (or 0): the shadow rays already traced
+ * for this surface (render.cl packet_shadows): light i's visibility is bit
+ * i of pre[1] (1: blocked) when bit i of pre[0] is set. */
 static real3 shade_local(const scene_t *S, const surface_t *sf, real3 d, __global const rt_dev_material *m,
-                         rng_t *rng, stats_t *st)
+                         const uint *pre, rng_t *rng, stats_t *st)
 {
     __constant const rt_frame *F = S->frame;
     real3 E = sf->CA * ld3c(F->ambient) + ld3(m->emissive);
@@ -131,31 +197,14 @@ static real3 shade_local(const scene_t *S, const surface_t *sf, real3 d, __globa
     real kt = sf->kt;
     for (int i = 0; i < F->nlights; i++) {
         __global const rt_dev_light *lt = S->lights + i;
-        real3 L, I = ld3(lt->color);
-        real dist;
-        if (lt->type == RT_DEV_LIGHT_DIR) {
-            L = -ld3(lt->dir);
-            dist = RT_INF;
-        } else {
-            real3 dl = ld3(lt->pos) - sf->p;
-            dist = length(dl);
-            if (!(dist > 0)) continue;
-            L = dl / dist;
-            real den = (real)lt->atten[0] + dist * ((real)lt->atten[1] + dist * (real)lt->atten[2]);
-            if (den > 0) I /= den;
-#ifdef RT_HAS_SPOT_LIGHT
-            if (lt->type == RT_DEV_LIGHT_SPOT) {
-                real ca = -dot(ld3(lt->dir), L);
-                if (ca < (real)lt->spot[0]) continue;
-                real e = (real)lt->spot[1];
-                I *= e == 0 ? R(1) : ca > 0 ? pow_pos(ca, e) : R(0);
-            }
-#endif
-        }
-        real ndl = dot(sf->N, L);
-        if (ndl == 0 || max3(I) <= 0) continue;
-        if (ndl < 0 && kt <= 0) continue; /* light behind an opaque surface adds nothing */
-        real3 ch = light_visibility(S, lt, sf->p, sf->N, ndl, L, dist, sf->off, rng, st);
+        real3 L, I;
+        real ndl;
+        if (!light_at(sf, lt, &L, &I, &ndl)) continue;
+        real3 ch;
+        if (pre && i < RT_PRE_LIGHTS && ((pre[0] >> i) & 1))
+            ch = ((pre[1] >> i) & 1) ? (real3)(0, 0, 0) : (real3)(1, 1, 1);
+        else
+            ch = light_visibility(S, lt, sf->p, sf->N, ndl, L, sf->off, rng, st);
         if (ndl > 0) {
             real3 ci = ch * I;
             front += ci * ndl;
@@ -169,6 +218,30 @@ static real3 shade_local(const scene_t *S, const surface_t *sf, real3 d, __globa
     return E + sf->CD * (R(1) - kt) * (front + kt * back) + sf->CS * spec;
 }
 
+/* The surface at hit h of ray o + t d, maps applied; its material in *mp. */
+static RT_INLINE void surface_make(const scene_t *S, real3 o, real3 d, const hit_t *h, surface_t *sf,
+                                   __global const rt_dev_material **mp)
+{
+    __global const rt_prim *pr = S->prims + h->prim;
+    __global const rt_dev_material *m = S->materials + pr->material;
+    sf->p = o + h->t * d;
+    sf->Ng = h->n;
+    sf->N = dot(h->n, d) > 0 ? -h->n : h->n;
+    sf->off = ray_offset(S->frame, o, h->t, sf->p);
+    sf->CA = ld3(m->ambient);
+    sf->CD = ld3(m->diffuse);
+    sf->CS = ld3(m->specular);
+    sf->kt = (real)m->ktrans;
+    sf->refind = (real)m->refind;
+#ifdef RT_MAPS
+    if (pr->flags & (RT_PF_TEXTURE | RT_PF_BUMP | RT_PF_ALPHA)) {
+        real3 nb = map_surface(S, pr, m, sf->p, h->n, true, &sf->CA, &sf->CD, &sf->kt);
+        sf->N = dot(h->n, d) > 0 ? -nb : nb;
+    }
+#endif
+    *mp = m;
+}
+
 typedef struct pending_t {
     real3 o, d, w;
     int depth;
@@ -177,8 +250,10 @@ typedef struct pending_t {
 /* Radiance along a camera ray, following reflected and transmitted rays on
  * an explicit stack (depth-first: at most RT_RAY_STACK + 1 entries). first:
  * the camera ray's nearest hit when it is already known (a packet traced it,
- * render.cl), else 0. */
-static real3 trace(const scene_t *S, real3 o0, real3 d0, const hit_t *first, rng_t *rng, stats_t *st)
+ * render.cl), else 0; first_sf: its surface when that is made already, and
+ * pre its shadow rays traced (shade_local), else 0. */
+static real3 trace(const scene_t *S, real3 o0, real3 d0, const hit_t *first, const surface_t *first_sf,
+                   const uint *pre, rng_t *rng, stats_t *st)
 {
     __constant const rt_frame *F = S->frame;
     pending_t stack[RT_RAY_STACK + 1];
@@ -193,10 +268,13 @@ static real3 trace(const scene_t *S, real3 o0, real3 d0, const hit_t *first, rng
         pending_t r = stack[--sp];
         hit_t h;
         bool found;
+        const surface_t *known = 0;
+        const uint *pre_here = 0;
         if (first) {
             h = *first;
             found = h.prim >= 0;
             first = 0;
+            known = first_sf, pre_here = pre;
         } else {
             found = scene_intersect(S, r.o, r.d, 0, RT_INF, &h, st);
         }
@@ -204,25 +282,15 @@ static real3 trace(const scene_t *S, real3 o0, real3 d0, const hit_t *first, rng
             color += r.w * ld3c(F->background);
             continue;
         }
-        __global const rt_prim *pr = S->prims + h.prim;
-        __global const rt_dev_material *m = S->materials + pr->material;
         surface_t sf;
-        sf.p = r.o + h.t * r.d;
-        sf.Ng = h.n;
-        sf.N = dot(h.n, r.d) > 0 ? -h.n : h.n;
-        sf.off = ray_offset(F, r.o, h.t, sf.p);
-        sf.CA = ld3(m->ambient);
-        sf.CD = ld3(m->diffuse);
-        sf.CS = ld3(m->specular);
-        sf.kt = (real)m->ktrans;
-        sf.refind = (real)m->refind;
-#ifdef RT_MAPS
-        if (pr->flags & (RT_PF_TEXTURE | RT_PF_BUMP | RT_PF_ALPHA)) {
-            real3 nb = map_surface(S, pr, m, sf.p, h.n, true, &sf.CA, &sf.CD, &sf.kt);
-            sf.N = dot(h.n, r.d) > 0 ? -nb : nb;
+        __global const rt_dev_material *m;
+        if (known) {
+            sf = *known;
+            m = S->materials + S->prims[h.prim].material;
+        } else {
+            surface_make(S, r.o, r.d, &h, &sf, &m);
         }
-#endif
-        color += r.w * shade_local(S, &sf, r.d, m, rng, st);
+        color += r.w * shade_local(S, &sf, r.d, m, pre_here, rng, st);
 #if RT_RAY_STACK > 0
         if (r.depth >= F->depth) continue;
         real limit = (real)F->contribution;

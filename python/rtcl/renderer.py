@@ -342,13 +342,31 @@ def render(session: Session, ctx=None, queue=None, tile=65536, local_size=None):
     return img, stats
 
 
-def cast(session: Session, ctx, queue, bufs=None, tile=None, local_size=None):
+def cast(session: Session, ctx, queue, bufs=None, tile=None, local_size=None, normals=False):
     """Camera rays only (kernels/render.cl rt_cast): each pixel's first camera ray, traced
     as rt_render traces it in the rt binary's launch order (the same traversal and
     camera-ray packets, 4 x 4 tiles of 16), no shading. Returns (prim, t): (H, W) int32
-    primitive ids (-1: no hit) and (H, W) float32 distances (inf: no hit). bufs:
+    primitive ids (-1: no hit) and (H, W) float32 distances (inf: no hit); with normals,
+    (prim, t, n) and n the (H, W, 3) float32 unit geometric normals (0: no hit). bufs:
     scene_buffers(session, ctx), to reuse them. Launches of up to tile launch indices, by
     default one launch for the image (it keeps every core busy to its end)."""
+    w, h = session.width, session.height
+    mf = cl.mem_flags
+    prim_buf, t_buf = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * w * h), cl.Buffer(ctx, mf.WRITE_ONLY, 4 * w * h)
+    n_buf = cl.Buffer(ctx, mf.WRITE_ONLY, 12 * w * h) if normals else None
+    _launch(session, ctx, queue, "rt_cast", bufs, tile, local_size, prim_buf, t_buf, n_buf)
+    prim, t = np.empty(w * h, np.int32), np.empty(w * h, np.float32)
+    cl.enqueue_copy(queue, prim, prim_buf)  # every pixel written once: the order is a permutation
+    cl.enqueue_copy(queue, t, t_buf)
+    if not normals:
+        return prim.reshape(h, w), t.reshape(h, w)
+    n = np.empty(3 * w * h, np.float32)
+    cl.enqueue_copy(queue, n, n_buf)
+    return prim.reshape(h, w), t.reshape(h, w), n.reshape(h, w, 3)
+
+
+def _launch(session, ctx, queue, name, bufs, tile, local_size, *args):
+    """Kernel `name` over the image in the rt binary's launch order, scene buffers first."""
     w, h = session.width, session.height
     prg = build(ctx, session.build_options)
     packet = session.packet
@@ -359,18 +377,50 @@ def cast(session: Session, ctx, queue, bufs=None, tile=None, local_size=None):
     stride = lib.rt_launch_stride(w, h)
     nq = lib.rt_launch_count(w, h, stride)
     tile = tile or nq
-    mf = cl.mem_flags
-    prim_buf, t_buf = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * w * h), cl.Buffer(ctx, mf.WRITE_ONLY, 4 * w * h)
-    knl = cl.Kernel(prg, "rt_cast")
+    knl = cl.Kernel(prg, name)
     for done in range(0, nq, tile):
         n = min(tile, nq - done)
         items = lib.rt_stats_rows(done, n, packet)
         glob = (items + local_size - 1) // local_size * local_size
-        knl(queue, (glob,), (local_size,), *bufs, np.int32(done), np.int32(n), np.int32(stride), prim_buf, t_buf)
-    prim, t = np.empty(w * h, np.int32), np.empty(w * h, np.float32)
-    cl.enqueue_copy(queue, prim, prim_buf)  # every pixel written once: the order is a permutation
-    cl.enqueue_copy(queue, t, t_buf)
-    return prim.reshape(h, w), t.reshape(h, w)
+        knl(queue, (glob,), (local_size,), *bufs, np.int32(done), np.int32(n), np.int32(stride), *args)
+
+
+class ShadowCast:
+    """Shadow rays only (kernels/render.cl rt_shadow), set up once for repeated timing:
+    from each pixel's camera hit (cast with normals, done here once), the shadow ray
+    toward light number `light` that shading traces (none where the light adds nothing
+    there), traced as rt_render traces it (packets with any-hit traversal, or one by one).
+    run() traces them and returns (H, W) int32: -1 no ray, 0 the light seen, 1 blocked;
+    rays() also returns the rays, (H, W, 8) float32: origin, tmax, direction, 0."""
+
+    def __init__(self, session, ctx, queue, light=0, bufs=None, local_size=None):
+        self.s, self.ctx, self.queue, self.light, self.local_size = session, ctx, queue, light, local_size
+        self.bufs = bufs if bufs is not None else scene_buffers(session, ctx)
+        w, h = session.width, session.height
+        prim, t, n = cast(session, ctx, queue, self.bufs, normals=True)
+        self.camera_hits = int(np.count_nonzero(prim >= 0))
+        mf = cl.mem_flags
+        self.cam = [cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a))
+                    for a in (prim, t, n)]
+        self.occ = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * w * h)
+
+    def _run(self, ray_buf):
+        _launch(self.s, self.ctx, self.queue, "rt_shadow", self.bufs, None, self.local_size, np.int32(self.light),
+                *self.cam, self.occ, ray_buf)
+        occ = np.empty(self.s.width * self.s.height, np.int32)
+        cl.enqueue_copy(self.queue, occ, self.occ)
+        return occ.reshape(self.s.height, self.s.width)
+
+    def run(self):
+        return self._run(None)
+
+    def rays(self):
+        w, h = self.s.width, self.s.height
+        buf = cl.Buffer(self.ctx, cl.mem_flags.WRITE_ONLY, 32 * w * h)
+        occ = self._run(buf)
+        r = np.empty(8 * w * h, np.float32)
+        cl.enqueue_copy(self.queue, r, buf)
+        return occ, r.reshape(h, w, 8)
 
 
 def render_scene(scene, *options, ctx=None, queue=None):
