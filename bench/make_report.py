@@ -197,64 +197,15 @@ def flip_sentence(rows):
 
 def embree_section():
     d = load(R / "embree.json")
-    L = ["## 4. Primary rays against Embree 3 (`bench/embree_bench.py`, `bench/embree_rays.c`)", ""]
+    L = ["## 4. Camera and shadow rays against Embree 3, and the full render (`bench/embree_bench.py`, "
+         "`bench/embree_rays.c`)", ""]
     if not d:
         return L + ["(not run: bench/setup.sh installs libembree-dev)", ""]
-    from embree_bench import markdown
+    if "rt_1_bbox" not in d["rows"][0]:
+        return L + ["(bench/results/embree.json is of an older bench/embree_bench.py: rerun it)", ""]
+    from embree_bench import section
 
-    doc = (HERE / "embree_bench.py").read_text().split('"""')[1]
-    L += [" ".join(par.split()) + "\n" for par in doc.split("\n\n")[2:]]
-    L += [markdown(d["rows"], d["threads"])]
-    rb = lambda r: r.get("ratio_all_best", r["ratio_all"])  # noqa: E731  against rt's faster structure
-    worst = max(rb(r) for r in d["rows"])
-    best = min(rb(r) for r in d["rows"])
-    ok = worst <= 2
-    L += [f"**Goal (primary rays within 2x of Embree on all threads): {'met' if ok else 'missed'}**: "
-          f"Embree's best mode is {best:.2f}x to {worst:.2f}x rt's rate on {d['threads']} threads with rt's "
-          f"faster structure (the default octree: {min(r['ratio_all'] for r in d['rows']):.2f}x to "
-          f"{max(r['ratio_all'] for r in d['rows']):.2f}x)"
-          + ("" if ok else f", so rt misses by {worst / 2:.2f}x at worst") + ". " + hits_sentence(d["rows"]), ""]
-    rows = [r for r in d["rows"] if "rt_all_scalar" in r and "rt_all_bbox" in r]
-    if rows:
-        def span(f):
-            v = sorted(f(r) for r in rows)
-            return f"{v[0]:.2f}x to {v[-1]:.2f}x"
-
-        def best(r):
-            return max(r["embree_all"]["single"]["mrays"], r["embree_all"]["packet8"]["mrays"])
-
-        many = [r for r in rows if r["spheres"] + r["triangles"] > 1]
-        L += [f"rt traces camera rays in packets of 16 (a work-item takes a 4 x 4 tile of a run of the "
-              f"launch order; kernels/packet.cl: node boxes slab-tested and untransformed spheres and "
-              f"triangles tested for all 16 lanes at once): against one ray a work-item (RT_PACKET=1) that is "
-              f"{span(lambda r: r['rt_all']['mrays'] / r['rt_all_scalar']['mrays'])} the rate on "
-              f"{d['threads']} threads, with identical hits (tests/test_packets.py). The bounding-box "
-              f"hierarchy (--accel bbox) gives {span(lambda r: r['rt_all_bbox']['mrays'] / r['rt_all']['mrays'])} "
-              f"the default octree's rate"
-              + (f" (on the scenes of many primitives, Embree's best is then "
-                 f"{min(best(r) / r['rt_all_bbox']['mrays'] for r in many):.1f}x to "
-                 f"{max(best(r) / r['rt_all_bbox']['mrays'] for r in many):.1f}x rt's)" if many else "") + ". "
-              f"The full render (rt binary, ambient shading, fixed-point sums read back and added up by the "
-              f"host while the next launch runs) reaches "
-              f"{span(lambda r: r['render_all']['mrays'] / r['rt_all']['mrays'])} the primary-ray rate.", ""]
-        missed = [r for r in d["rows"] if rb(r) > 2]
-        if missed:
-            L += ["Missed on " + ", ".join(f"{r['scene']} ({rb(r):.2f}x)" for r in missed) + ".", ""]
-        L += ["How the packet rate got here, and what was tried and measured no better, is a dated, "
-              "hand-written record in [packet_notes.md](packet_notes.md) (its figures are from the machine "
-              "and the day it names, not from this run).", ""]
-    return L
-
-
-def hits_sentence(rows):
-    """How far rt's and Embree's hit counts are apart, from the data."""
-    diffs = [abs(r["rt_hits"] - r["embree_all"]["single"]["hits"]) for r in rows if "rt_hits" in r]
-    if not diffs:
-        return ""
-    worst = max(diffs)
-    return ("The hit counts are equal on every scene." if worst == 0 else
-            f"The hit counts differ by at most {worst} ray{'s' if worst > 1 else ''} a scene (rays through shared edges or grazing "
-            "a silhouette, decided by float rounding either way).")
+    return L + section(d)
 
 
 def stability_section():

@@ -79,10 +79,16 @@ static RT_INLINE int fix_bits(int nsamples)
     return min(32, 42 - lg);
 }
 
+/* v rounded to the nearest integer, ties to even, as a long (|v| < 2^63):
+ * convert_long_rte's value, but rint is one instruction where PoCL's
+ * convert_long_rte is a dozen with branches (a tenth of an ambient-only
+ * render's time went there), and the conversion of an integral value is exact. */
+static RT_INLINE long round_long(real v) { return convert_long(rint(v)); }
+
 static RT_INLINE long fix1(real v, real scale, real limit)
 {
     v = isnan(v) ? R(0) : clamp(v, -limit, limit);
-    return convert_long_rte(v * scale); /* exact: a power-of-two scale */
+    return round_long(v * scale); /* the product exact: a power-of-two scale */
 }
 
 static RT_INLINE long4 fix_from_real(real3 c, real scale, real limit)
@@ -193,8 +199,8 @@ static RT_INLINE long4 moment_q(real3 c)
 {
     real3 y = clamp(c, R(0), R(1));
     y = (real3)(isnan(c.x) ? R(0) : y.x, isnan(c.y) ? R(0) : y.y, isnan(c.z) ? R(0) : y.z);
-    return (long4)(convert_long_rte(y.x * (real)(1 << RT_MOMENT_BITS)), convert_long_rte(y.y * (real)(1 << RT_MOMENT_BITS)),
-                   convert_long_rte(y.z * (real)(1 << RT_MOMENT_BITS)), 0);
+    return (long4)(round_long(y.x * (real)(1 << RT_MOMENT_BITS)), round_long(y.y * (real)(1 << RT_MOMENT_BITS)),
+                   round_long(y.z * (real)(1 << RT_MOMENT_BITS)), 0);
 }
 
 #if RT_PACKET > 1

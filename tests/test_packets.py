@@ -10,7 +10,11 @@ whatever the order of the tests), closed meshes seen edge-on (shared edges:
 the watertight test's arithmetic in lanes), tiny and huge primitives,
 transformed, cut-out and CSG primitives (tested lane by lane), with the octree (duplicate references) and the bounding-box
 hierarchy; and they check rt_cast (camera rays only, what
-bench/embree_bench.py times) against the rendered image."""
+bench/embree_bench.py times) against the rendered image. The shadow rays of
+a packet's camera hits are traced as packets too, with any-hit traversal
+(render.cl packet_shadows): the same answers as one ray at a time, checked
+on rt_shadow (shadow rays only) and on whole images, and rt_shadow's answers
+against the geometry."""
 import math
 
 import numpy as np
@@ -18,7 +22,7 @@ import pytest
 
 from rtcl import Session
 from rtcl._lib import lib
-from rtcl.renderer import cast, render
+from rtcl.renderer import ShadowCast, cast, render
 from rtutil import ROOT, read_pfm, run_rt
 
 SIZE = ("-z", "48", "36")
@@ -110,21 +114,91 @@ def test_exact_ties_go_to_the_smaller_id(tmp_path, cl_context, cl_queue, monkeyp
     ("csg.ray", ("-r", "2")),
     ("maps.ray", ("-r", "1")),
     ("primitives.ray", ("-r", "2")),
+    ("lights.ray", ("-j", "2", "-r", "1")),
+    ("lights.ray", ("-h", "4", "-r", "1")),
+    ("glass.ray", ("-k", "-r", "2")),
 ])
 def test_packet_images_are_bit_identical(tmp_path, cl_context, cl_queue, monkeypatch, scene, opts):
     """Whole renders (shading, shadows, reflection, refraction; CSG, maps,
     cut-outs and transforms take the lane-by-lane path): RT_PACKET=16 gives
-    the very image of RT_PACKET=1, and the same count of rays."""
+    the very image of RT_PACKET=1, and the same count of rays and of shadow
+    rays. The camera hits' shadow rays go as packets toward each light
+    (directional, point with attenuation, spot: lights.ray); with -h 4 the
+    point and spot lights' soft shadows stay one ray at a time beside the
+    directional light's packets, and colour shadows (-k, glass.ray) stay one
+    at a time."""
     path = soup_scene(tmp_path / "soup.ray") if scene == "soup" else ROOT / "scenes" / scene
-    imgs, rays = {}, {}
+    imgs, rays, shadow = {}, {}, {}
     for packet in (1, 16):
         with session(path, *opts, packet=packet, monkeypatch=monkeypatch) as s:
             imgs[packet], st = render(s, cl_context, cl_queue)
             rays[packet] = int(st[:, 0].astype(np.int64).sum())
+            shadow[packet] = int(st[:, 1].astype(np.int64).sum())
             expect_rows = lib.rt_stats_rows(0, s.width * s.height, packet)
         assert st.shape == (expect_rows, 8), "one row of counters a block (kernels/layout.h)"
     assert np.array_equal(imgs[1], imgs[16]), f"{np.count_nonzero(np.any(imgs[1] != imgs[16], -1))} pixels differ"
     assert rays[1] == rays[16]
+    assert shadow[1] == shadow[16]
+    if scene in ("soup", "lights.ray", "showcase.ray"):
+        assert shadow[1] > 0, "the scene traces shadow rays"
+
+
+@pytest.mark.parametrize("accel", ["octree", "bbox"])
+def test_packet_shadow_rays_are_the_scalar_answers(tmp_path, cl_context, cl_queue, monkeypatch, accel):
+    """rt_shadow (shadow rays only, what bench/embree_bench.py times) with
+    packets of 4 and 16 and any-hit traversal against one ray at a time: the
+    same rays (to the bit) and the same answer, blocked or not, at every
+    pixel, on a scene of exact duplicates and shared edges."""
+    path = soup_scene(tmp_path / "soup.ray")
+    out = {}
+    for packet in ((1, 4, 16) if accel == "octree" else (1, 16)):
+        with session(path, "--accel", accel, packet=packet, monkeypatch=monkeypatch) as s:
+            out[packet] = ShadowCast(s, cl_context, cl_queue).rays()
+    occ, rays = out[1]
+    assert 0.2 < np.mean(occ >= 0) < 0.9, "many pixels trace a shadow ray"
+    assert 0.1 < np.mean(occ[occ >= 0] == 1) < 0.9, "some are blocked, some are not"
+    for packet, (o, r) in out.items():
+        assert np.array_equal(r.view(np.uint32), rays.view(np.uint32)), f"RT_PACKET={packet}: the rays differ"
+        assert np.array_equal(o, occ), f"RT_PACKET={packet}: {np.count_nonzero(o != occ)} answers differ"
+
+
+def test_shadow_rays_against_the_geometry(tmp_path, cl_context, cl_queue, monkeypatch):
+    """A sphere over a floor under a point light. rt_shadow's answer for each
+    floor pixel is whether its ray (origin, direction, tmax as returned)
+    passes through the sphere, computed here in double; a sphere pixel has a
+    ray (that nothing blocks) where it faces the light and none where it
+    faces away (opaque: the light adds nothing there). Pixels whose ray
+    passes within 1e-3 of the sphere's radius of its silhouette, or whose
+    surface is within 1e-3 of the terminator, are left out: float rounding
+    decides them either way."""
+    path = tmp_path / "shadow.ray"
+    path.write_text("#version HMCCS155FALL2002\n#camera 0 -8 5 0 8 -5 0 0 1 12\n#background 0 0 0\n"
+                    "#material -n m -- 0.1 0.1 0.1 0.8 0.8 0.8 0 0 0 0 0 0 0 0 1\n"
+                    "#light_point -- 1 1 1 2.5 0.5 3 1 0 0\n"
+                    "#triangle -m m -- -6 -6 0 6 -6 0 6 6 0\n#triangle -m m -- -6 -6 0 6 6 0 -6 6 0\n"
+                    "#sphere -m m -- 0 0 1.2 0.8\n")
+    light, c, r = np.array([2.5, 0.5, 3.0]), np.array([0.0, 0.0, 1.2]), 0.8
+    for packet in (1, 16):
+        with session(path, packet=packet, monkeypatch=monkeypatch) as s:
+            prim, t, n = cast(s, cl_context, cl_queue, normals=True)
+            occ, rays = ShadowCast(s, cl_context, cl_queue).rays()
+        o, tmax, d = rays[..., :3].astype(float), rays[..., 3].astype(float), rays[..., 4:7].astype(float)
+        floor = (prim == 0) | (prim == 1)
+        assert np.all(occ[floor] >= 0), "every floor point faces the light"
+        # nearest approach of each floor ray's segment to the sphere's centre
+        s_c = np.clip(np.einsum("hwk,hwk->hw", c - o, d), 0, tmax)
+        dist = np.linalg.norm(o + s_c[..., None] * d - c, axis=-1)
+        sure = floor & (np.abs(dist - r) > 1e-3 * r)
+        assert np.count_nonzero(sure & (dist < r)) > 20, "the sphere's shadow is in view"
+        assert np.array_equal(occ[sure], (dist[sure] < r).astype(np.int32))
+        ball = prim == 2
+        p = c + r * n.astype(float)  # a sphere hit's point, from its unit normal
+        facing = np.einsum("hwk,hwk->hw", n.astype(float), light - p) / np.linalg.norm(light - p, axis=-1)
+        sure_b = ball & (np.abs(facing) > 1e-3)
+        assert np.count_nonzero(sure_b & (facing > 0)) > 20 and np.count_nonzero(sure_b & (facing < 0)) > 20
+        assert np.all(occ[sure_b & (facing > 0)] == 0), "nothing lies between the sphere's lit side and the light"
+        assert np.all(occ[sure_b & (facing < 0)] == -1), "no shadow ray from the side facing away"
+
 
 
 def test_a_gpu_gets_the_scalar_path_with_the_same_image(tmp_path):
