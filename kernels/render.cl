@@ -80,10 +80,22 @@ static RT_INLINE int fix_bits(int nsamples)
 }
 
 /* v rounded to the nearest integer, ties to even, as a long (|v| < 2^63):
- * convert_long_rte's value, but rint is one instruction where PoCL's
- * convert_long_rte is a dozen with branches (a tenth of an ambient-only
- * render's time went there), and the conversion of an integral value is exact. */
-static RT_INLINE long round_long(real v) { return convert_long(rint(v)); }
+ * convert_long_rte's value. Below 2^23 (2^52 in double) |v| + 2^23 has an
+ * ulp of 1, so the addition rounds |v| to an integer, ties to even; larger
+ * values are integers already; and a cast of an integral value is exact.
+ * PoCL's convert_long_rte and rint are a dozen instructions with branches
+ * each (a tenth of an ambient-only render's time went there). */
+static RT_INLINE long round_long(real v)
+{
+#ifdef RT_DOUBLE
+    real big = R(4503599627370496.0);
+#else
+    real big = R(8388608.0);
+#endif
+    real a = fabs(v);
+    real r = a < big ? (a + big) - big : a;
+    return (long)copysign(r, v);
+}
 
 static RT_INLINE long fix1(real v, real scale, real limit)
 {

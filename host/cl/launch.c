@@ -115,11 +115,24 @@ float rt_fix_mean(int64_t sum, int nsamples)
     return (float)(ldexp((double)sum, -rt_fix_bits(nsamples)) / (double)nsamples);
 }
 
-/* rt_fix_mean of n sums: the same two operations (the scale is a power of two). */
+/* rt_fix_mean of n sums, by unit = 2^-rt_fix_bits(nsamples) and ns = nsamples:
+ * the same two operations. With a power-of-two sample count the division is
+ * by a power of two too, so one multiplication by unit / ns gives the same
+ * bits (no rounding either way), at a fraction of a division's cost. */
+static inline void fix_means(const int64_t *sum, long n, double unit, int nsamples, float *out)
+{
+    double ns = (double)nsamples;
+    if ((nsamples & (nsamples - 1)) == 0) {
+        double scale = unit / ns;
+        for (long i = 0; i < n; i++) out[i] = (float)((double)sum[i] * scale);
+        return;
+    }
+    for (long i = 0; i < n; i++) out[i] = (float)((double)sum[i] * unit / ns);
+}
+
 void rt_fix_means(const int64_t *sum, long n, int nsamples, float *out)
 {
-    double unit = ldexp(1.0, -rt_fix_bits(nsamples)), ns = (double)nsamples;
-    for (long i = 0; i < n; i++) out[i] = (float)((double)sum[i] * unit / ns);
+    fix_means(sum, n, ldexp(1.0, -rt_fix_bits(nsamples)), nsamples, out);
 }
 
 /* Two launches are in flight at once (double buffering): while the device
@@ -431,11 +444,12 @@ static void tile_done(render_run *R, const cl_long *a, long first, long n, int k
         return;
     }
     int nsamples = R->cfg->nsamples;
+    double unit = ldexp(1.0, -rt_fix_bits(nsamples)); /* once a tile: the runs below are 4 pixels each */
     long W = R->W, H = R->H, total = R->total, stride = R->stride, q = first, end = first + n;
     float *rgb = R->rgb;
     if (stride == 0 && q < total) { /* row-major: consecutive pixels */
         long len = (end < total ? end : total) - q;
-        rt_fix_means(a, 3 * len, nsamples, rgb + 3 * q);
+        fix_means(a, 3 * len, unit, nsamples, rgb + 3 * q);
         R->pixels_done += len;
     }
     while (stride != 0 && q < end) { /* a run (a strip) at a time */
@@ -448,7 +462,7 @@ static void tile_done(render_run *R, const cl_long *a, long first, long n, int k
             if (len > run_end - q) len = run_end - q;
             long m = len < W - x ? len : W - x; /* the strip's overhang lies outside the image */
             if (y >= H || m <= 0) continue;
-            rt_fix_means(a + 3 * (q - first), 3 * m, nsamples, rgb + 3 * (y * W + x));
+            fix_means(a + 3 * (q - first), 3 * m, unit, nsamples, rgb + 3 * (y * W + x));
             R->pixels_done += m;
         }
     }
