@@ -17,9 +17,10 @@ rtcl.renderer.cast, the kernel rt_cast of kernels/render.cl, which traces camera
 exactly as rt_render does (the same traversal and primitive tests, 16-ray packets
 included). rt's shadow-ray rate: from each camera hit, the shadow ray toward the point
 light that rt's shading traces (none where the light adds nothing: behind an opaque
-surface), any-hit, traced as rt_render traces it (packets of the block's 16 rays with
-any-hit traversal): rtcl.renderer.ShadowCast, the kernel rt_shadow (the camera hits
-computed once before; the rays built from them in the kernel). Both timed in a child
+surface), any-hit, traced as rt_render traces it (a block's rays, those of a 4 x 4 pixel
+tile, as a packet with any-hit traversal, one by one when fewer than 6 of its pixels have
+one): rtcl.renderer.ShadowCast, the kernel rt_shadow, on rays made once before from the
+camera hits and kept on the device (kernel rt_shadow_rays), as Embree's are. Both timed in a child
 process (the kernel built and the scene uploaded first), the whole launch over the image
 and the read-back, median of --repeats, wall seconds and the process's CPU seconds; all
 cores (PoCL's default) and one core (taskset -c 0 and POCL_MAX_PTHREAD_COUNT=1; Debian's
@@ -117,7 +118,7 @@ def shadow_light(session):
 
 def dump(session, path, shadow_rays=None):
     """The scene's untransformed spheres and triangles, the camera and the shadow rays
-    ((H, W, 8) float32, ShadowCast.rays with the 8th value 1 where there is a ray), for
+    ((H, W, 8) float32, ShadowCast.rays: the 8th value 1 where there is a ray), for
     embree_rays."""
     P = read(session)
     F = P["frame"]
@@ -262,9 +263,7 @@ def bench(size=(1280, 960), repeats=5, log=print):
             lit.write_text(strip_lights(text).replace("#rayfile_end", "") + "\n#light_point -- 1 1 1 "
                            + " ".join(f"{x:.9g}" for x in light) + " 1 0 0\n")
             with Session(str(lit), "-z", *map(str, size), "-j", "1", "-r", "0") as s:
-                occ, rays = ShadowCast(s, ctx, queue, light=0).rays()
-                rays[..., 7] = (occ >= 0)
-                ns, nt, skipped = dump(s, tmp / "scene.bin", rays)
+                ns, nt, skipped = dump(s, tmp / "scene.bin", ShadowCast(s, ctx, queue, light=0).rays())
             row = {"scene": name, "spheres": ns, "triangles": nt, "skipped": skipped, "size": list(size),
                    "light": light}
             rounds = {"rt_all": [], "rt_all_bbox": [], "embree_all": [], "render_all": []}

@@ -452,6 +452,14 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
     packet_trace(S, live, o, d, 0, false, hit, st, normals);
 }
 
+/* A packet's node test costs about as much as this many one-ray tests: with
+ * fewer live lanes the rays are traced one by one (the answers are the same
+ * either way). Shadow packets are often sparse: only the lanes whose camera
+ * ray hit something facing the light have a ray. */
+#ifndef RT_PACKET_MIN_LANES
+#define RT_PACKET_MIN_LANES 6
+#endif
+
 /* Shadow rays as a packet: occ[k] whether anything lies on o[k] + t d[k]
  * for t in (0, tmax0[k]), for the lanes with live[k] (scene_occluded's
  * answer and counts). Rays from one packet's hits toward one light are
@@ -459,6 +467,17 @@ static void packet_intersect(scene_t *S, const int *live, const real3 *o, const 
 static void packet_occluded(scene_t *S, const int *live, const real3 *o, const real3 *d, const float *tmax0, int *occ,
                             stats_t *st)
 {
+    int n = 0;
+    for (int k = 0; k < RT_PACKET; k++) n += live[k] != 0;
+    if (n < RT_PACKET_MIN_LANES) {
+        for (int k = 0; k < RT_PACKET; k++) {
+            occ[k] = 0;
+            if (!live[k]) continue;
+            S->loop_limit = &st[k].loop_limit;
+            occ[k] = scene_occluded(S, o[k], d[k], 0, tmax0[k], &st[k]);
+        }
+        return;
+    }
     hit_t hit[RT_PACKET];
     packet_trace(S, live, o, d, tmax0, true, hit, st, false);
     for (int k = 0; k < RT_PACKET; k++) occ[k] = live[k] && hit[k].prim >= 0;

@@ -386,46 +386,75 @@ __kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, int order_str
     }
 }
 
-/* Shadow rays only (rtcl.renderer.cast_shadows; bench/embree_bench.py):
- * from each pixel's camera hit as rt_cast leaves it (cam_prim, cam_t,
- * cam_n), the shadow ray toward light number `light` that shading would
- * trace (light_at, shadow_ray_of: none where the light adds nothing),
- * traced as rt_render traces it (packets of RT_PACKET with any-hit
- * traversal, or one by one): out_occ at the pixel's index is -1 (no ray),
- * 0 (the light is seen) or 1 (blocked); out_ray (or NULL) the ray, eight
- * floats a pixel: origin, tmax, direction, 0. No shading. */
-__kernel void rt_shadow(RT_SCENE_ARGS, int first_pixel, int npixels, int order_stride, int light,
-                        __global const int *cam_prim, __global const float *cam_t, __global const float *cam_n,
-                        __global int *out_occ, __global float *out_ray)
+/* The shadow rays of the camera hits (rtcl.renderer.ShadowCast): from each
+ * pixel's camera hit as rt_cast leaves it (cam_prim, cam_t, cam_n), the
+ * shadow ray toward light number `light` that shading would trace
+ * (light_at, shadow_ray_of: none where the light adds nothing), at the
+ * pixel's index in out_ray, eight floats: origin, tmax, direction, 1 (0: no
+ * ray), for launch indices [first_pixel, first_pixel + npixels) of order
+ * order_stride. */
+__kernel void rt_shadow_rays(RT_SCENE_ARGS, int first_pixel, int npixels, int order_stride, int light,
+                             __global const int *cam_prim, __global const float *cam_t, __global const float *cam_n,
+                             __global float *out_ray)
+{
+    int pix[RT_PACKET], px[RT_PACKET], py[RT_PACKET], base;
+    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, px, py, &base);
+    if (!nlanes) return;
+    RT_SCENE_MAKE(S);
+    rng_t rng[RT_PACKET];
+    real3 o[RT_PACKET], d[RT_PACKET];
+    int live[RT_PACKET];
+    block_camera_rays(frame, pix, px, py, 0, 0, max(1, frame->jitter), rng, o, d, live);
+    __global const rt_dev_light *lt = lights + light;
+    for (int k = 0; k < nlanes; k++) {
+        if (pix[k] < 0) continue;
+        real3 so = (real3)(0, 0, 0), sd = (real3)(0, 0, 1);
+        real tmax = 0;
+        int ray = 0;
+        if (live[k] && cam_prim[pix[k]] >= 0) {
+            hit_t h;
+            h.t = cam_t[pix[k]];
+            h.prim = cam_prim[pix[k]];
+            h.n = (real3)(cam_n[3 * pix[k]], cam_n[3 * pix[k] + 1], cam_n[3 * pix[k] + 2]);
+            surface_t sf;
+            __global const rt_dev_material *m;
+            uint lost = 0;
+            S.loop_limit = &lost;
+            surface_make(&S, o[k], d[k], &h, &sf, &m);
+            real3 L, I;
+            real ndl;
+            ray = light_at(&sf, lt, &L, &I, &ndl) && shadow_ray_of(&S, lt, sf.p, sf.N, ndl, L, sf.off, &so, &sd, &tmax);
+        }
+        vstore4((float4)(convert_float3(so), (float)tmax), 2 * pix[k], out_ray);
+        vstore4((float4)(convert_float3(sd), ray ? 1.0f : 0.0f), 2 * pix[k] + 1, out_ray);
+    }
+}
+
+/* Shadow rays only (rtcl.renderer.ShadowCast; bench/embree_bench.py): the
+ * rays of rt_shadow_rays (rays: eight floats a pixel), each block's traced
+ * as rt_render traces its camera hits' shadow rays (a packet of RT_PACKET
+ * with any-hit traversal, or one by one): out_occ at the pixel's index is
+ * -1 (no ray), 0 (the light is seen) or 1 (blocked). */
+__kernel void rt_shadow(RT_SCENE_ARGS, int first_pixel, int npixels, int order_stride, __global const float *rays,
+                        __global int *out_occ)
 {
     int pix[RT_PACKET], px[RT_PACKET], py[RT_PACKET], base;
     int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, px, py, &base);
     if (!nlanes) return;
     RT_SCENE_MAKE(S);
     stats_t st[RT_PACKET];
-    rng_t rng[RT_PACKET];
-    real3 o[RT_PACKET], d[RT_PACKET], so[RT_PACKET], sd[RT_PACKET];
+    real3 so[RT_PACKET], sd[RT_PACKET];
     real smax[RT_PACKET]; /* float where packets are (packet_occluded) */
-    int live[RT_PACKET], ray[RT_PACKET], occ[RT_PACKET];
-    block_camera_rays(frame, pix, px, py, 0, 0, max(1, frame->jitter), rng, o, d, live);
-    __global const rt_dev_light *lt = lights + light;
+    int ray[RT_PACKET], occ[RT_PACKET];
     for (int k = 0; k < RT_PACKET; k++) {
         st[k] = (stats_t){0, 0, 0, 0, 0, 0, 0, 0};
         ray[k] = 0, smax[k] = 0;
         so[k] = (real3)(0, 0, 0), sd[k] = (real3)(0, 0, 1);
-        if (pix[k] < 0 || !live[k] || cam_prim[pix[k]] < 0) continue;
-        hit_t h;
-        h.t = cam_t[pix[k]];
-        h.prim = cam_prim[pix[k]];
-        h.n = (real3)(cam_n[3 * pix[k]], cam_n[3 * pix[k] + 1], cam_n[3 * pix[k] + 2]);
-        surface_t sf;
-        __global const rt_dev_material *m;
-        S.loop_limit = &st[k].loop_limit;
-        surface_make(&S, o[k], d[k], &h, &sf, &m);
-        real3 L, I;
-        real ndl, tmax = 0;
-        ray[k] = light_at(&sf, lt, &L, &I, &ndl) && shadow_ray_of(&S, lt, sf.p, sf.N, ndl, L, sf.off, &so[k], &sd[k], &tmax);
-        smax[k] = ray[k] ? tmax : 0;
+        if (pix[k] < 0) continue;
+        float4 a = vload4(2 * pix[k], rays), b = vload4(2 * pix[k] + 1, rays);
+        if (b.w == 0) continue;
+        ray[k] = 1;
+        so[k] = (real3)(a.x, a.y, a.z), sd[k] = (real3)(b.x, b.y, b.z), smax[k] = a.w;
     }
     bool pk = USE_PACKETS(frame);
 #if RT_PACKET > 1
@@ -438,9 +467,5 @@ __kernel void rt_shadow(RT_SCENE_ARGS, int first_pixel, int npixels, int order_s
             occ[k] = ray[k] && scene_occluded(&S, so[k], sd[k], 0, smax[k], st + k);
         }
         out_occ[pix[k]] = ray[k] ? occ[k] : -1;
-        if (out_ray) {
-            vstore4((float4)(convert_float3(so[k]), (float)smax[k]), 2 * pix[k], out_ray);
-            vstore4((float4)(convert_float3(sd[k]), 0), 2 * pix[k] + 1, out_ray);
-        }
     }
 }

@@ -160,9 +160,6 @@ static RT_INLINE bool scene_hit_done(hit_t *hit, uint visits, uint tests, stats_
 }
 
 #include "accel.cl"
-#if RT_PACKET > 1
-#include "packet.cl"
-#endif
 
 /* Nearest hit along o + t d, t in (tmin, tmax). */
 static bool scene_intersect(const scene_t *S, real3 o, real3 d, real tmin, real tmax, hit_t *hit, stats_t *st)
@@ -186,3 +183,7 @@ static bool scene_occluded(const scene_t *S, real3 o, real3 d, real tmin, real t
     st->shadow_rays++;
     return hit.prim >= 0;
 }
+
+#if RT_PACKET > 1
+#include "packet.cl" /* after scene_occluded: a sparse packet's rays go one by one */
+#endif

@@ -146,16 +146,19 @@ def test_packet_images_are_bit_identical(tmp_path, cl_context, cl_queue, monkeyp
 @pytest.mark.parametrize("accel", ["octree", "bbox"])
 def test_packet_shadow_rays_are_the_scalar_answers(tmp_path, cl_context, cl_queue, monkeypatch, accel):
     """rt_shadow (shadow rays only, what bench/embree_bench.py times) with
-    packets of 4 and 16 and any-hit traversal against one ray at a time: the
+    packets of 4 and 16 and any-hit traversal (a block of fewer than
+    RT_PACKET_MIN_LANES rays goes one by one) against one ray at a time: the
     same rays (to the bit) and the same answer, blocked or not, at every
     pixel, on a scene of exact duplicates and shared edges."""
     path = soup_scene(tmp_path / "soup.ray")
     out = {}
     for packet in ((1, 4, 16) if accel == "octree" else (1, 16)):
         with session(path, "--accel", accel, packet=packet, monkeypatch=monkeypatch) as s:
-            out[packet] = ShadowCast(s, cl_context, cl_queue).rays()
+            sc = ShadowCast(s, cl_context, cl_queue)
+            out[packet] = sc.run(), sc.rays()
     occ, rays = out[1]
     assert 0.2 < np.mean(occ >= 0) < 0.9, "many pixels trace a shadow ray"
+    assert np.array_equal(occ >= 0, rays[..., 7] == 1), "a ray where there is an answer"
     assert 0.1 < np.mean(occ[occ >= 0] == 1) < 0.9, "some are blocked, some are not"
     for packet, (o, r) in out.items():
         assert np.array_equal(r.view(np.uint32), rays.view(np.uint32)), f"RT_PACKET={packet}: the rays differ"
@@ -181,7 +184,8 @@ def test_shadow_rays_against_the_geometry(tmp_path, cl_context, cl_queue, monkey
     for packet in (1, 16):
         with session(path, packet=packet, monkeypatch=monkeypatch) as s:
             prim, t, n = cast(s, cl_context, cl_queue, normals=True)
-            occ, rays = ShadowCast(s, cl_context, cl_queue).rays()
+            sc = ShadowCast(s, cl_context, cl_queue)
+            occ, rays = sc.run(), sc.rays()
         o, tmax, d = rays[..., :3].astype(float), rays[..., 3].astype(float), rays[..., 4:7].astype(float)
         floor = (prim == 0) | (prim == 1)
         assert np.all(occ[floor] >= 0), "every floor point faces the light"

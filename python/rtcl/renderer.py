@@ -386,41 +386,36 @@ def _launch(session, ctx, queue, name, bufs, tile, local_size, *args):
 
 
 class ShadowCast:
-    """Shadow rays only (kernels/render.cl rt_shadow), set up once for repeated timing:
-    from each pixel's camera hit (cast with normals, done here once), the shadow ray
-    toward light number `light` that shading traces (none where the light adds nothing
-    there), traced as rt_render traces it (packets with any-hit traversal, or one by one).
-    run() traces them and returns (H, W) int32: -1 no ray, 0 the light seen, 1 blocked;
-    rays() also returns the rays, (H, W, 8) float32: origin, tmax, direction, 0."""
+    """Shadow rays only, set up once for repeated timing (bench/embree_bench.py): from each
+    pixel's camera hit (cast with normals), the shadow ray toward light number `light` that
+    shading traces (none where the light adds nothing there), made once here
+    (kernels/render.cl rt_shadow_rays) and kept on the device. run() traces them as
+    rt_render traces its camera hits' shadow rays (kernel rt_shadow: a block's rays as a
+    packet with any-hit traversal, or one by one) and returns (H, W) int32: -1 no ray, 0
+    the light seen, 1 blocked; rays() returns the rays, (H, W, 8) float32: origin, tmax,
+    direction, 1 (0: no ray)."""
 
     def __init__(self, session, ctx, queue, light=0, bufs=None, local_size=None):
-        self.s, self.ctx, self.queue, self.light, self.local_size = session, ctx, queue, light, local_size
+        self.s, self.ctx, self.queue, self.local_size = session, ctx, queue, local_size
         self.bufs = bufs if bufs is not None else scene_buffers(session, ctx)
         w, h = session.width, session.height
         prim, t, n = cast(session, ctx, queue, self.bufs, normals=True)
-        self.camera_hits = int(np.count_nonzero(prim >= 0))
         mf = cl.mem_flags
-        self.cam = [cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a))
-                    for a in (prim, t, n)]
+        cam = [cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a)) for a in (prim, t, n)]
+        self.ray_buf = cl.Buffer(ctx, mf.READ_WRITE, 32 * w * h)
+        _launch(session, ctx, queue, "rt_shadow_rays", self.bufs, None, local_size, np.int32(light), *cam, self.ray_buf)
         self.occ = cl.Buffer(ctx, mf.WRITE_ONLY, 4 * w * h)
 
-    def _run(self, ray_buf):
-        _launch(self.s, self.ctx, self.queue, "rt_shadow", self.bufs, None, self.local_size, np.int32(self.light),
-                *self.cam, self.occ, ray_buf)
+    def run(self):
+        _launch(self.s, self.ctx, self.queue, "rt_shadow", self.bufs, None, self.local_size, self.ray_buf, self.occ)
         occ = np.empty(self.s.width * self.s.height, np.int32)
         cl.enqueue_copy(self.queue, occ, self.occ)
         return occ.reshape(self.s.height, self.s.width)
 
-    def run(self):
-        return self._run(None)
-
     def rays(self):
-        w, h = self.s.width, self.s.height
-        buf = cl.Buffer(self.ctx, cl.mem_flags.WRITE_ONLY, 32 * w * h)
-        occ = self._run(buf)
-        r = np.empty(8 * w * h, np.float32)
-        cl.enqueue_copy(self.queue, r, buf)
-        return occ, r.reshape(h, w, 8)
+        r = np.empty(8 * self.s.width * self.s.height, np.float32)
+        cl.enqueue_copy(self.queue, r, self.ray_buf)
+        return r.reshape(self.s.height, self.s.width, 8)
 
 
 def render_scene(scene, *options, ctx=None, queue=None):
