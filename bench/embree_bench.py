@@ -69,7 +69,7 @@ import scenes as B  # noqa: E402
 from rtcl import Session  # noqa: E402
 from rtcl.to_pov import read  # noqa: E402
 
-GEN = [("spheres", 10_000), ("spheres", 100_000), ("soup", 100_000)]
+GEN = [("spheres", 10_000), ("soup", 100_000), ("spheres", 100_000)]
 RENDER = re.compile(r"stats: render (\S+) s \(cpu (\S+) s\)")
 CAMERA = re.compile(r"stats: rays cast ([\d.]+) \(camera ([\d.]+)")
 MODE = re.compile(r"mode (\S+) best (\S+) median (\S+) cpu (\S+) mrays (\S+) hits (\d+)")
@@ -233,7 +233,7 @@ def median_round(results, key):
     return out
 
 
-def bench(size=(1280, 960), repeats=5, log=print):
+def bench(size=(1280, 960), repeats=5, log=print, on_row=None):
     import pyopencl as cl
     from rtcl.renderer import ShadowCast
 
@@ -253,6 +253,7 @@ def bench(size=(1280, 960), repeats=5, log=print):
         for name, path, _ in B.available():
             if name == "snowman":
                 cases.append((name, path))
+        cases.sort(key=lambda c: c[0] == "spheres 100k")  # the slowest to load last: partial runs keep the rest
         for name, path in cases:
             text = pathlib.Path(path).read_text(errors="replace")
             src = tmp / (pathlib.Path(path).stem + "-nolights.ray")
@@ -285,6 +286,8 @@ def bench(size=(1280, 960), repeats=5, log=print):
             row["embree_1"] = run_embree(exe, tmp / "scene.bin", 1, repeats)
             row["rt_all_scalar"] = run_cast(src, lit, size, {"RT_PACKET": "1"}, repeats)
             rows.append(row)
+            if on_row:
+                on_row(rows, nthreads)  # partial results survive an interrupted run
             r = ratios(row)
             log(f"embree: {name}: camera Embree best / rt best {r['camera_1']:.2f}x (1 core) {r['camera_all']:.2f}x "
                 f"({nthreads}); shadow {r['shadow_1']:.2f}x / {r['shadow_all']:.2f}x; render / camera rays "
@@ -365,6 +368,10 @@ def section(d):
     doc = __doc__.split("\n\n")[2:]
     L = [" ".join(par.split()) + "\n" for par in doc]
     L += [markdown(rows, n)]
+    spread = max(max(r[k]["rounds"]) / min(r[k]["rounds"]) for r in rows for k in ("rt_all", "rt_all_bbox"))
+    L += [f"How noisy the wall figures are: rt's {n}-thread camera-ray rate varied up to {spread:.2f}x between the 3 "
+          "rounds of a scene (the machine is shared; the rounds are in embree.json). The CPU seconds in the last "
+          "table are steadier.", ""]
     q = [ratios(r) for r in rows]
 
     def span(k):
@@ -418,10 +425,13 @@ def main():
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--json")
     a = ap.parse_args()
-    rows, n = bench(tuple(a.size), a.repeats, log=lambda m: print(m, file=sys.stderr))
-    if a.json:
-        pathlib.Path(a.json).parent.mkdir(parents=True, exist_ok=True)
-        pathlib.Path(a.json).write_text(json.dumps({"threads": n, "rows": rows}, indent=1) + "\n")
+    def save(rows, n):
+        if a.json:
+            pathlib.Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+            pathlib.Path(a.json).write_text(json.dumps({"threads": n, "rows": rows}, indent=1) + "\n")
+
+    rows, n = bench(tuple(a.size), a.repeats, log=lambda m: print(m, file=sys.stderr), on_row=save)
+    save(rows, n)
     print(markdown(rows, n))
 
 
