@@ -255,3 +255,20 @@ def test_cast_finds_what_the_render_shows(tmp_path, cl_context, cl_queue):
                                             (5, 7, 1), (0, 0, 8)])
 def test_stats_rows_are_the_blocks_a_launch_touches(first, n, packet):
     assert lib.rt_stats_rows(first, n, packet) == len({q // packet for q in range(first, first + n)})
+
+
+def test_generic_program_shadow_packets_same_image(tmp_path):
+    """The generic program (packets switched on by the frame, every feature
+    compiled in) traces the camera hits' shadow rays as packets too: its
+    image of three kinds of light over an octree is the one-ray-a-work-item
+    image of the specialised program, to the bit."""
+    imgs = {}
+    for name, env, kernel in (("generic", {}, "generic"), ("scalar", {"RT_PACKET": "1"}, "specialised")):
+        out = tmp_path / f"{name}.pfm"
+        r = run_rt("-I", "-Q", "-s", ROOT / "scenes" / "lights.ray", "-d", out, *SIZE, "-r", "1", "--accel", "octree",
+                   "--kernel", kernel, "--stats", unset=("RT_PACKET",), extra_env=env, timeout=1800)
+        assert r.returncode == 0, r.stderr
+        assert "shadow 0," not in r.stderr, "the render traces shadow rays"
+        imgs[name] = read_pfm(out)
+    assert np.array_equal(imgs["generic"], imgs["scalar"]), \
+        f"{np.count_nonzero(np.any(imgs['generic'] != imgs['scalar'], -1))} pixels differ"
