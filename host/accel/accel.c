@@ -1,5 +1,6 @@
-/* rt_accel_build: sanitises the bounds, dispatches on the kind (octree.c,
- * bbox.c, or `none`: one leaf holding every primitive), then does what all
+/* rt_accel_build: dispatches on the kind (octree.c, bbox.c, which sanitise
+ * the bounds as they copy them, or `none`: one leaf holding every
+ * primitive), then does what all
  * kinds share: pads the node boxes for robust slab tests, computes the tree
  * depth and the exact traversal stack the kernel needs, counts bytes and
  * times the build. */
@@ -48,50 +49,15 @@ static int build_single_leaf(int n, const rt_bounds *scene, rt_accel_tree *out)
     return 0;
 }
 
-/* lo <= hi on every axis (a negative sphere radius or cylinder length gives
- * swapped bounds; the kernels use |r|), NaN replaced by the scene bounds
- * (such a primitive is then kept wherever the scene is), infinities clamped
- * to the float range. Then each box grows on every axis by RT_PRIM_PAD_REL of
- * its largest coordinate magnitude: a float intersection test reports hits up
- * to a few ulps of the primitive's coordinates off the true surface (a
- * triangle 1e6 wide at z = -1 "hits" rays up to ~0.1 above its plane), and
- * the structure must hold the primitive wherever its test can report a hit,
- * or it would miss hits that testing every primitive finds. */
-#define RT_PRIM_PAD_REL (1.0 / 1048576.0) /* 2^-20, about 8 float ulps */
-
-static rt_bounds *sanitise(const rt_bounds *b, int n, const rt_bounds *scene)
-{
-    rt_bounds *s = malloc(sizeof *s * (size_t)(n > 0 ? n : 1));
-    if (!s) return NULL;
-    for (int i = 0; i < n; i++) {
-        double lo[3], hi[3], m = 0;
-        for (int k = 0; k < 3; k++) {
-            lo[k] = b[i].lo[k], hi[k] = b[i].hi[k];
-            if (isnan(lo[k]) || isnan(hi[k])) lo[k] = scene->lo[k], hi[k] = scene->hi[k];
-            if (lo[k] > hi[k]) {
-                double t = lo[k];
-                lo[k] = hi[k], hi[k] = t;
-            }
-            lo[k] = fmax(lo[k], -FLT_MAX), hi[k] = fmin(hi[k], FLT_MAX);
-            m = fmax(m, fmax(fabs(lo[k]), fabs(hi[k])));
-        }
-        double pad = RT_PRIM_PAD_REL * m;
-        for (int k = 0; k < 3; k++) {
-            s[i].lo[k] = nextafterf((float)(lo[k] - pad), -FLT_MAX);
-            s[i].hi[k] = nextafterf((float)(hi[k] + pad), FLT_MAX);
-        }
-    }
-    return s;
-}
-
 static void pad_boxes(rt_accel_tree *t)
 {
     for (int i = 0; i < t->nnodes; i++)
         for (int k = 0; k < 3; k++) {
             double lo = t->nodes[i].lo[k], hi = t->nodes[i].hi[k];
-            double pad = RT_BOX_PAD_REL * (fmax(fabs(lo), fabs(hi)) + (hi - lo));
-            t->nodes[i].lo[k] = nextafterf((float)(lo - pad), -FLT_MAX);
-            t->nodes[i].hi[k] = nextafterf((float)(hi + pad), FLT_MAX);
+            double m = fabs(lo) > fabs(hi) ? fabs(lo) : fabs(hi);
+            double pad = RT_BOX_PAD_REL * (m + (hi - lo));
+            t->nodes[i].lo[k] = rt_float_step((float)(lo - pad), 0);
+            t->nodes[i].hi[k] = rt_float_step((float)(hi + pad), 1);
         }
 }
 
@@ -153,13 +119,10 @@ int rt_accel_build(const rt_bounds *bounds, int n, const rt_bounds *scene, rt_ac
     if (kind == RT_ACCEL_NONE || n <= 0) {
         r = build_single_leaf(n > 0 ? n : 0, scene, out);
     } else {
-        rt_bounds *b = sanitise(bounds, n, scene);
-        if (!b) return -1;
         if (kind == RT_ACCEL_BBOX)
-            r = rt_bvh_build(b, n, scene, leaf_size, out);
+            r = rt_bvh_build(bounds, n, scene, leaf_size, out);
         else
-            r = rt_octree_build(b, n, scene, max_depth, leaf_size, out);
-        free(b);
+            r = rt_octree_build(bounds, n, scene, max_depth, leaf_size, out);
     }
     if (r || tree_shape(out)) {
         rt_accel_free(out);

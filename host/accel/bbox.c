@@ -21,8 +21,12 @@
  * most 2n - 1 nodes (fewer after the collapse: the binary tree is freed). */
 #include <float.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#ifdef __SSE__
+#include <xmmintrin.h>
+#endif
 
 #include "accel/build.h"
 #include "util/aligned.h"
@@ -36,20 +40,85 @@ typedef struct fbox {
     float lo[3], hi[3];
 } fbox;
 
-/* A primitive as the builder moves it: its bounds, centroid and index.
- * Partitioning these in place keeps every pass over a node sequential. */
+/* A primitive as the builder moves it: its sanitised bounds and index (its
+ * centroid is 0.5 lo + 0.5 hi, computed where needed). A node's items are a
+ * range of one of two arrays; splitting it copies them, partitioned and in
+ * order, to the same range of the other array, and bins them for the
+ * children on the way (one pass over a node's items a level, sequential
+ * reads and writes, no data-dependent branch). */
 typedef struct item {
-    float lo[3], hi[3], c[3];
+    float lo[3];
     int id;
+    float hi[3];
+    float pad;
 } item;
 
+/* Four floats: SSE where there is SSE; the lane after x, y, z is unused. */
+#ifdef __SSE__
+typedef __m128 v4;
+static inline v4 v4_load(const float *p) { return _mm_loadu_ps(p); }
+static inline v4 v4_min(v4 a, v4 b) { return _mm_min_ps(a, b); } /* a < b ? a : b, as minf */
+static inline v4 v4_max(v4 a, v4 b) { return _mm_max_ps(a, b); } /* a > b ? a : b, as maxf */
+static inline v4 v4_centre(v4 lo, v4 hi)
+{
+    const v4 h = _mm_set1_ps(0.5f);
+    return _mm_add_ps(_mm_mul_ps(h, lo), _mm_mul_ps(h, hi));
+}
+static inline v4 v4_set1(float x) { return _mm_set1_ps(x); }
+static inline void v4_store(float *p, v4 a) { _mm_storeu_ps(p, a); }
+#else
+typedef struct v4 {
+    float f[4];
+} v4;
+static inline v4 v4_load(const float *p) { return (v4){{p[0], p[1], p[2], p[3]}}; }
+static inline v4 v4_min(v4 a, v4 b)
+{
+    for (int k = 0; k < 4; k++) a.f[k] = a.f[k] < b.f[k] ? a.f[k] : b.f[k];
+    return a;
+}
+static inline v4 v4_max(v4 a, v4 b)
+{
+    for (int k = 0; k < 4; k++) a.f[k] = a.f[k] > b.f[k] ? a.f[k] : b.f[k];
+    return a;
+}
+static inline v4 v4_centre(v4 lo, v4 hi)
+{
+    for (int k = 0; k < 4; k++) lo.f[k] = 0.5f * lo.f[k] + 0.5f * hi.f[k];
+    return lo;
+}
+static inline v4 v4_set1(float x) { return (v4){{x, x, x, x}}; }
+static inline void v4_store(float *p, v4 a) { memcpy(p, a.f, sizeof a.f); }
+#endif
+
+/* A node's SAH bins: count, bounds and centroid bounds of each, and the
+ * set of bins used (a small node's SAH and its reset visit those alone). */
+typedef struct bins {
+    uint32_t used;
+    int cnt[RT_BVH_BINS];
+    v4 lo[RT_BVH_BINS], hi[RT_BVH_BINS], clo[RT_BVH_BINS], chi[RT_BVH_BINS];
+} bins;
+
+/* Where a node's items fall in its bins: along axis, from c0, scale bins a unit. */
+typedef struct binning {
+    int axis;
+    float c0, scale;
+} binning;
+
 typedef struct bvh_task {
-    int node, begin, end, depth;
+    int node, begin, end, depth, buf;
     fbox box, cb;
+    bins bn; /* the task's root's bins, filled by its parent */
 } bvh_task;
 
+/* The children's bins of a node at depth d: pool[2 (d + 1)] and the next,
+ * kept empty between uses (bins_reset) so a node costs what it holds. */
+#define RT_BVH_POOL (2 * (RT_BVH_MAX_DEPTH + 2))
+
 typedef struct bvh_builder {
-    item *items;
+    item *items[2];
+    uint8_t *bin[2]; /* each item's bin in its node's bins, beside items[] */
+    bins *pool;
+    int *refs; /* a leaf's range of item ids is written here */
     rt_node *nodes;
     int nnodes, cap;
     int leaf_size;
@@ -80,6 +149,14 @@ static inline void fbox_grow(fbox *b, const float lo[3], const float hi[3])
     for (int k = 0; k < 3; k++) b->lo[k] = minf(b->lo[k], lo[k]), b->hi[k] = maxf(b->hi[k], hi[k]);
 }
 
+static inline void fbox_grow_v4(fbox *b, v4 lo, v4 hi)
+{
+    float l[4], h[4];
+    v4_store(l, lo);
+    v4_store(h, hi);
+    fbox_grow(b, l, h);
+}
+
 static double area(const fbox *b)
 {
     double e0 = (double)b->hi[0] - b->lo[0], e1 = (double)b->hi[1] - b->lo[1], e2 = (double)b->hi[2] - b->lo[2];
@@ -103,25 +180,23 @@ static int new_nodes(bvh_builder *B, int count)
     return first;
 }
 
-static void swap_items(item *a, int i, int j)
-{
-    item t = a[i];
-    a[i] = a[j];
-    a[j] = t;
-}
+static inline float centre_of(const item *it, int axis) { return 0.5f * it->lo[axis] + 0.5f * it->hi[axis]; }
 
-/* Reorders items[begin, end) so that items[k] has the k-th smallest centroid
- * along axis, smaller ones before it and larger ones after (quickselect). */
-static void select_kth(bvh_builder *B, int begin, int end, int k, int axis)
+/* Reorders a[begin, end) so that a[k] has the k-th smallest centroid along
+ * axis, smaller ones before it and larger ones after (quickselect). */
+static void select_kth(item *a, int begin, int end, int k, int axis)
 {
-    item *a = B->items;
     while (end - begin > 1) {
-        float pivot = a[begin + (end - begin) / 2].c[axis];
+        float pivot = centre_of(&a[begin + (end - begin) / 2], axis);
         int i = begin, j = end - 1;
         while (i <= j) {
-            while (a[i].c[axis] < pivot) i++;
-            while (a[j].c[axis] > pivot) j--;
-            if (i <= j) swap_items(a, i++, j--);
+            while (centre_of(&a[i], axis) < pivot) i++;
+            while (centre_of(&a[j], axis) > pivot) j--;
+            if (i <= j) {
+                item t = a[i];
+                a[i++] = a[j];
+                a[j--] = t;
+            }
         }
         if (k <= j)
             end = j + 1;
@@ -132,10 +207,39 @@ static void select_kth(bvh_builder *B, int begin, int end, int k, int axis)
     }
 }
 
-static inline int bin_of(const item *it, int axis, float c0, float scale)
+static inline int bin_at(float c, float c0, float scale)
 {
-    int bin = (int)((it->c[axis] - c0) * scale);
+    int bin = (int)((c - c0) * scale);
     return bin >= RT_BVH_BINS ? RT_BVH_BINS - 1 : bin < 0 ? 0 : bin;
+}
+
+static inline void bin_reset(bins *bn, int i)
+{
+    v4 lo = v4_set1(FLT_MAX), hi = v4_set1(-FLT_MAX);
+    bn->cnt[i] = 0, bn->lo[i] = bn->clo[i] = lo, bn->hi[i] = bn->chi[i] = hi;
+}
+
+static void bins_empty(bins *bn)
+{
+    for (int i = 0; i < RT_BVH_BINS; i++) bin_reset(bn, i);
+    bn->used = 0;
+}
+
+static void bins_reset(bins *bn)
+{
+    for (uint32_t u = bn->used; u; u &= u - 1) bin_reset(bn, __builtin_ctz(u));
+    bn->used = 0;
+}
+
+static inline void bins_add(bins *bn, int bin, const item *it)
+{
+    v4 lo = v4_load(it->lo), hi = v4_load(it->hi), c = v4_centre(lo, hi);
+    bn->used |= 1u << bin;
+    bn->cnt[bin]++;
+    bn->lo[bin] = v4_min(bn->lo[bin], lo);
+    bn->hi[bin] = v4_max(bn->hi[bin], hi);
+    bn->clo[bin] = v4_min(bn->clo[bin], c);
+    bn->chi[bin] = v4_max(bn->chi[bin], c);
 }
 
 static void bounds_of(const item *it, int begin, int end, fbox *box, fbox *cb)
@@ -143,18 +247,37 @@ static void bounds_of(const item *it, int begin, int end, fbox *box, fbox *cb)
     fbox_empty(box);
     fbox_empty(cb);
     for (int j = begin; j < end; j++) {
+        float c[3];
+        for (int k = 0; k < 3; k++) c[k] = centre_of(&it[j], k);
         fbox_grow(box, it[j].lo, it[j].hi);
-        fbox_grow(cb, it[j].c, it[j].c);
+        fbox_grow(cb, c, c);
     }
 }
 
-/* Builds the subtree of node `ni` over items[begin, end), whose bounds are
- * box and whose centroids' bounds are cb (the parent's bins give both). */
-static int build(bvh_builder *B, int ni, int begin, int end, int depth, const fbox *box, const fbox *cbp)
+/* The node of n items with centroid bounds cb at depth stays a leaf. Else
+ * *bg is where its items fall in its bins. */
+static int is_leaf(const bvh_builder *B, int n, int depth, const fbox *cb, binning *bg)
+{
+    int axis = 0;
+    for (int k = 1; k < 3; k++)
+        if (cb->hi[k] - cb->lo[k] > cb->hi[axis] - cb->lo[axis]) axis = k;
+    float ext = cb->hi[axis] - cb->lo[axis];
+    bg->axis = axis;
+    bg->c0 = cb->lo[axis];
+    bg->scale = ext > 0 ? (float)(RT_BVH_BINS / (double)ext) : 0;
+    return n <= B->leaf_size || depth >= RT_BVH_MAX_DEPTH || !(ext > 0);
+}
+
+/* Builds the subtree of node `ni` over items[buf][begin, end), whose bounds
+ * are box and whose centroids' bounds are cb (the parent's bins give both);
+ * bn: its bins if the parent filled them (and bin[buf] each item's), else
+ * NULL. */
+static int build(bvh_builder *B, int ni, int begin, int end, int depth, int buf, const fbox *box, const fbox *cb,
+                 const bins *bn)
 {
     int n = end - begin;
-    const item *it = B->items;
-    fbox cb = *cbp;
+    item *src = B->items[buf], *dst = B->items[buf ^ 1];
+    uint8_t *sbin = B->bin[buf], *dbin = B->bin[buf ^ 1];
     rt_node *nd = &B->nodes[ni];
     memcpy(nd->lo, box->lo, sizeof box->lo);
     memcpy(nd->hi, box->hi, sizeof box->hi);
@@ -162,89 +285,129 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth, const fb
     nd->nprims = n;
     nd->first_child = -1;
     nd->nchildren = 0;
-    int axis = 0;
-    for (int k = 1; k < 3; k++)
-        if (cb.hi[k] - cb.lo[k] > cb.hi[axis] - cb.lo[axis]) axis = k;
-    float c0 = cb.lo[axis], ext = cb.hi[axis] - cb.lo[axis];
-    if (n <= B->leaf_size || depth >= RT_BVH_MAX_DEPTH || !(ext > 0)) return 0;
+    binning bg;
+    if (is_leaf(B, n, depth, cb, &bg)) {
+        for (int j = begin; j < end; j++) B->refs[j] = src[j].id;
+        return 0;
+    }
+    bins *own = NULL;
+    if (!bn) {
+        own = malloc(sizeof *own);
+        if (!own) return -1;
+        bins_empty(own);
+        for (int j = begin; j < end; j++) {
+            int b = bin_at(centre_of(&src[j], bg.axis), bg.c0, bg.scale);
+            sbin[j] = (uint8_t)b;
+            bins_add(own, b, &src[j]);
+        }
+        bn = own;
+    }
     if (B->spawn && depth == RT_BVH_TASK_DEPTH && n >= RT_BVH_TASK_MIN) {
         if (B->ntasks == B->cap_tasks) {
             int cap = B->cap_tasks ? 2 * B->cap_tasks : 16;
             bvh_task *t = realloc(B->tasks, sizeof *t * (size_t)cap);
-            if (!t) return -1;
+            if (!t) {
+                free(own);
+                return -1;
+            }
             B->tasks = t;
             B->cap_tasks = cap;
         }
-        B->tasks[B->ntasks++] = (bvh_task){ni, begin, end, depth, *box, cb};
+        B->tasks[B->ntasks++] = (bvh_task){ni, begin, end, depth, buf, *box, *cb, *bn};
+        free(own);
         return 0;
     }
 
-    /* binned SAH */
-    int cnt[RT_BVH_BINS] = {0};
-    fbox bb[RT_BVH_BINS], bc[RT_BVH_BINS]; /* bounds and centroid bounds of each bin */
-    for (int i = 0; i < RT_BVH_BINS; i++) fbox_empty(&bb[i]), fbox_empty(&bc[i]);
-    float scale = (float)(RT_BVH_BINS / (double)ext);
-    for (int j = begin; j < end; j++) {
-        int bin = bin_of(&it[j], axis, c0, scale);
-        cnt[bin]++;
-        fbox_grow(&bb[bin], it[j].lo, it[j].hi);
-        fbox_grow(&bc[bin], it[j].c, it[j].c);
+    /* binned SAH over the bins used: an empty bin changes neither side's
+     * box nor count, so a cut just after one costs what the cut before it
+     * did and never wins (the first of equal costs is taken) */
+    int occ[RT_BVH_BINS], nocc = 0;
+    fbox bb[RT_BVH_BINS], bc[RT_BVH_BINS]; /* bounds and centroid bounds of the used bins, in bin order */
+    for (uint32_t u = bn->used; u; u &= u - 1) {
+        int i = __builtin_ctz(u);
+        occ[nocc] = i;
+        fbox_empty(&bb[nocc]), fbox_empty(&bc[nocc]);
+        fbox_grow_v4(&bb[nocc], bn->lo[i], bn->hi[i]);
+        fbox_grow_v4(&bc[nocc], bn->clo[i], bn->chi[i]);
+        nocc++;
     }
-    double right_area[RT_BVH_BINS];
+    double right_area[RT_BVH_BINS]; /* of the used bins after the k-th */
     int right_cnt[RT_BVH_BINS];
     fbox acc;
     fbox_empty(&acc);
     int c = 0;
-    for (int i = RT_BVH_BINS - 1; i > 0; i--) {
-        fbox_grow(&acc, bb[i].lo, bb[i].hi);
-        c += cnt[i];
-        right_area[i] = area(&acc);
-        right_cnt[i] = c;
+    for (int k = nocc - 1; k > 0; k--) {
+        fbox_grow(&acc, bb[k].lo, bb[k].hi);
+        c += bn->cnt[occ[k]];
+        right_area[k - 1] = area(&acc);
+        right_cnt[k - 1] = c;
     }
     fbox_empty(&acc);
     c = 0;
     double best = DBL_MAX;
-    int best_split = -1;
-    for (int i = 1; i < RT_BVH_BINS; i++) { /* left = bins [0, i) */
-        fbox_grow(&acc, bb[i - 1].lo, bb[i - 1].hi);
-        c += cnt[i - 1];
-        if (c == 0 || right_cnt[i] == 0) continue;
-        double cost = area(&acc) * c + right_area[i] * right_cnt[i];
-        if (cost < best) best = cost, best_split = i;
+    int best_k = -1, nleft = 0;
+    for (int k = 0; k + 1 < nocc; k++) { /* left = used bins [0, k] */
+        fbox_grow(&acc, bb[k].lo, bb[k].hi);
+        c += bn->cnt[occ[k]];
+        double cost = area(&acc) * c + right_area[k] * right_cnt[k];
+        if (cost < best) best = cost, best_k = k, nleft = c;
     }
-    int mid;
-    if (best_split > 0) {
-        int i = begin, j = end - 1;
-        while (i <= j) {
-            if (bin_of(&B->items[i], axis, c0, scale) < best_split)
-                i++;
-            else
-                swap_items(B->items, i, j--);
-        }
-        mid = i;
-    } else {
-        mid = begin; /* fall through to the median */
-    }
+    int best_split = best_k >= 0 ? occ[best_k] + 1 : -1; /* the first bin on the right */
+    free(own);
+    own = NULL;
+    bn = NULL;
     fbox lb, lc, rb, rc; /* the children's bounds: from the bins, or counted again after a median split */
-    if (mid == begin || mid == end) {
+    int mid = begin + nleft;
+    bins *kb = NULL; /* the children's bins, filled as the items are copied */
+    int kleaf[2] = {1, 1};
+    if (best_split <= 0) { /* nothing separates the bins: the median */
         mid = begin + n / 2;
-        select_kth(B, begin, end, mid, axis);
-        bounds_of(it, begin, mid, &lb, &lc);
-        bounds_of(it, mid, end, &rb, &rc);
+        select_kth(src, begin, end, mid, bg.axis);
+        bounds_of(src, begin, mid, &lb, &lc);
+        bounds_of(src, mid, end, &rb, &rc);
+        memcpy(dst + begin, src + begin, sizeof *src * (size_t)n);
     } else {
         fbox_empty(&lb), fbox_empty(&lc), fbox_empty(&rb), fbox_empty(&rc);
-        for (int i = 0; i < RT_BVH_BINS; i++) {
-            fbox_grow(i < best_split ? &lb : &rb, bb[i].lo, bb[i].hi);
-            fbox_grow(i < best_split ? &lc : &rc, bc[i].lo, bc[i].hi);
+        for (int k = 0; k < nocc; k++) {
+            fbox_grow(k <= best_k ? &lb : &rb, bb[k].lo, bb[k].hi);
+            fbox_grow(k <= best_k ? &lc : &rc, bc[k].lo, bc[k].hi);
+        }
+        binning kg[2];
+        kleaf[0] = is_leaf(B, nleft, depth + 1, &lc, &kg[0]);
+        kleaf[1] = is_leaf(B, n - nleft, depth + 1, &rc, &kg[1]);
+        kb = &B->pool[2 * (depth + 1)];
+        int at[2] = {begin, mid};
+        for (int j = begin; j < end; j++) {
+            const item *it = &src[j];
+            int right = sbin[j] >= best_split;
+            const binning *g = &kg[right]; /* a leaf child's scale is 0: its bins are filled and unused */
+            int b = bin_at(centre_of(it, g->axis), g->c0, g->scale);
+            int to = at[right]++;
+            dst[to] = *it;
+            dbin[to] = (uint8_t)b;
+            bins_add(&kb[right], b, it);
         }
     }
     int first = new_nodes(B, 2);
-    if (first < 0) return -1;
-    nd = &B->nodes[ni]; /* new_nodes may move the array */
-    nd->first_child = first;
-    nd->nchildren = 2;
-    if (build(B, first, begin, mid, depth + 1, &lb, &lc)) return -1;
-    return build(B, first + 1, mid, end, depth + 1, &rb, &rc);
+    int r = first < 0 ? -1 : 0;
+    if (r == 0) {
+        nd = &B->nodes[ni]; /* new_nodes may move the array */
+        nd->first_child = first;
+        nd->nchildren = 2;
+        r = build(B, first, begin, mid, depth + 1, buf ^ 1, &lb, &lc, kb && !kleaf[0] ? &kb[0] : NULL);
+    }
+    if (r == 0) r = build(B, first + 1, mid, end, depth + 1, buf ^ 1, &rb, &rc, kb && !kleaf[1] ? &kb[1] : NULL);
+    if (kb) bins_reset(&kb[0]), bins_reset(&kb[1]);
+    return r;
+}
+
+/* An empty pool of children's bins. */
+static bins *new_pool(void)
+{
+    bins *p = malloc(sizeof *p * RT_BVH_POOL);
+    if (p)
+        for (int i = 0; i < RT_BVH_POOL; i++) bins_empty(&p[i]);
+    return p;
 }
 
 /* ---- the subtrees on worker threads ---- */
@@ -260,9 +423,17 @@ static void build_task(void *ctx, int t)
     task_pool *P = ctx;
     const bvh_task *task = &P->top->tasks[t];
     bvh_builder *L = &P->local[t];
-    L->items = P->top->items;
+    L->items[0] = P->top->items[0];
+    L->items[1] = P->top->items[1];
+    L->bin[0] = P->top->bin[0];
+    L->bin[1] = P->top->bin[1];
+    L->pool = new_pool();
+    L->refs = P->top->refs;
     L->leaf_size = P->top->leaf_size;
-    P->failed[t] = new_nodes(L, 1) < 0 || build(L, 0, task->begin, task->end, task->depth, &task->box, &task->cb);
+    P->failed[t] = !L->pool || new_nodes(L, 1) < 0 ||
+                   build(L, 0, task->begin, task->end, task->depth, task->buf, &task->box, &task->cb, &task->bn);
+    free(L->pool);
+    L->pool = NULL;
 }
 
 /* Builds the tasks' subtrees and appends them to B's nodes in task order. */
@@ -348,29 +519,59 @@ static int collapse(const rt_node *bin, int bi, bvh_builder *W, int wi)
     return 0;
 }
 
-int rt_bvh_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int leaf_size, rt_accel_tree *out)
+/* The items from the raw bounds, a chunk at a time on every core, with
+ * each chunk's bounds and centroid bounds (joined in chunk order: min and
+ * max keep the same one of equal values either way). */
+#define RT_BVH_FILL_CHUNK 16384
+typedef struct fill_job {
+    const rt_bounds *raw, *scene;
+    item *items;
+    fbox *box, *cb; /* one per chunk */
+    int n;
+} fill_job;
+
+static void fill_chunk(void *ctx, int c)
 {
-    (void)scene;
-    bvh_builder B = {.leaf_size = leaf_size, .spawn = 1};
-    B.items = malloc(sizeof *B.items * (size_t)n);
-    int *refs = NULL;
-    if (!B.items) goto fail;
-    for (int j = 0; j < n; j++) {
-        item *it = &B.items[j];
+    fill_job *J = ctx;
+    int j0 = c * RT_BVH_FILL_CHUNK, j1 = j0 + RT_BVH_FILL_CHUNK < J->n ? j0 + RT_BVH_FILL_CHUNK : J->n;
+    for (int j = j0; j < j1; j++) {
+        item *it = &J->items[j];
+        rt_bounds_sanitise(&J->raw[j], J->scene, it->lo, it->hi);
         it->id = j;
-        for (int k = 0; k < 3; k++) {
-            it->lo[k] = bounds[j].lo[k], it->hi[k] = bounds[j].hi[k];
-            it->c[k] = 0.5f * bounds[j].lo[k] + 0.5f * bounds[j].hi[k];
-        }
+        it->pad = 0;
     }
+    bounds_of(J->items, j0, j1, &J->box[c], &J->cb[c]);
+}
+
+int rt_bvh_build(const rt_bounds *raw, int n, const rt_bounds *scene, int leaf_size, rt_accel_tree *out)
+{
+    bvh_builder B = {.leaf_size = leaf_size, .spawn = 1};
+    int nchunks = (n + RT_BVH_FILL_CHUNK - 1) / RT_BVH_FILL_CHUNK;
+    B.items[0] = malloc(sizeof(item) * (size_t)n);
+    B.items[1] = malloc(sizeof(item) * (size_t)n);
+    B.bin[0] = malloc((size_t)(n > 0 ? n : 1));
+    B.bin[1] = malloc((size_t)(n > 0 ? n : 1));
+    B.pool = new_pool();
+    B.refs = rt_alloc_aligned(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    fbox *cbox = malloc(sizeof(fbox) * 2 * (size_t)(nchunks > 0 ? nchunks : 1));
+    if (!B.items[0] || !B.items[1] || !B.bin[0] || !B.bin[1] || !B.pool || !B.refs || !cbox) goto fail;
+    fill_job J = {raw, scene, B.items[0], cbox, cbox + nchunks, n};
+    rt_parallel_for(nchunks, fill_chunk, &J);
     fbox box, cb;
-    bounds_of(B.items, 0, n, &box, &cb);
-    if (new_nodes(&B, 1) < 0 || build(&B, 0, 0, n, 0, &box, &cb) || run_tasks(&B)) goto fail;
-    refs = rt_alloc_aligned(sizeof(int) * (size_t)(n > 0 ? n : 1));
-    if (!refs) goto fail;
-    for (int j = 0; j < n; j++) refs[j] = B.items[j].id;
-    free(B.items);
-    B.items = NULL;
+    fbox_empty(&box);
+    fbox_empty(&cb);
+    for (int c = 0; c < nchunks; c++) fbox_grow(&box, J.box[c].lo, J.box[c].hi), fbox_grow(&cb, J.cb[c].lo, J.cb[c].hi);
+    free(cbox);
+    cbox = NULL;
+    if (new_nodes(&B, 1) < 0 || build(&B, 0, 0, n, 0, 0, &box, &cb, NULL) || run_tasks(&B)) goto fail;
+    free(B.items[0]);
+    free(B.items[1]);
+    free(B.bin[0]);
+    free(B.bin[1]);
+    free(B.pool);
+    B.items[0] = B.items[1] = NULL;
+    B.bin[0] = B.bin[1] = NULL;
+    B.pool = NULL;
     bvh_builder Wd = {0};
     if (new_nodes(&Wd, 1) < 0) goto fail;
     Wd.nodes[0] = B.nodes[0];
@@ -384,13 +585,18 @@ int rt_bvh_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int lea
     free(B.tasks);
     out->nodes = Wd.nodes;
     out->nnodes = Wd.nnodes;
-    out->leaf_prims = refs;
+    out->leaf_prims = B.refs;
     out->nleaf_prims = n;
     return 0;
 fail:
-    free(B.items);
+    free(cbox);
+    free(B.items[0]);
+    free(B.items[1]);
+    free(B.bin[0]);
+    free(B.bin[1]);
+    free(B.pool);
     free(B.nodes);
     free(B.tasks);
-    free(refs);
+    free(B.refs);
     return -1;
 }

@@ -7,16 +7,66 @@
  * lie contiguously in leaf_prims (references are emitted depth first): the
  * kernel's stack-overflow fallback tests a subtree linearly from that range.
  * accel.c then pads the boxes, computes depth and stack_depth and the byte
- * count, and times the build. Bounds given to the builders are sanitised
- * (lo <= hi, finite). Both return 0 or -1 (out of memory). */
+ * count, and times the build. The builders see every box as
+ * rt_bounds_sanitise makes it (lo <= hi, finite, padded). Both return 0 or
+ * -1 (out of memory). */
 #ifndef RT_ACCEL_BUILD_H
 #define RT_ACCEL_BUILD_H
 
 #include "accel/accel.h"
 
-int rt_octree_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int max_depth, int leaf_size,
+#include <float.h>
+#include <stdint.h>
+#include <string.h>
+
+/* Both take the bounds as given (raw) and sanitise each as they copy it
+ * into their own arrays (rt_bounds_sanitise): no sanitised copy beside them. */
+int rt_octree_build(const rt_bounds *raw, int n, const rt_bounds *scene, int max_depth, int leaf_size,
                     rt_accel_tree *out);
-int rt_bvh_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int leaf_size, rt_accel_tree *out);
+int rt_bvh_build(const rt_bounds *raw, int n, const rt_bounds *scene, int leaf_size, rt_accel_tree *out);
+
+/* nextafterf(x, -FLT_MAX) and nextafterf(x, FLT_MAX) for x not NaN, without
+ * the libm call (a tenth of the build): one step of the bit pattern. */
+static inline float rt_float_step(float x, int up)
+{
+    if (x == (up ? FLT_MAX : -FLT_MAX)) return x;
+    uint32_t u;
+    memcpy(&u, &x, sizeof u);
+    if (x == 0)
+        u = up ? 1u : 0x80000001u; /* the smallest subnormal of that sign */
+    else
+        u = ((x > 0) == (up != 0)) ? u + 1 : u - 1;
+    memcpy(&x, &u, sizeof x);
+    return x;
+}
+
+/* Primitive i's box as the builders use it (the rule of rt_accel_build):
+ * lo <= hi on every axis, NaN replaced by the scene bounds, infinities
+ * clamped to the float range, then grown by RT_PRIM_PAD_REL of its largest
+ * coordinate magnitude and one float step. */
+#define RT_PRIM_PAD_REL (1.0 / 1048576.0) /* 2^-20, about 8 float ulps */
+static inline void rt_bounds_sanitise(const rt_bounds *b, const rt_bounds *scene, float lo_out[3], float hi_out[3])
+{
+    double lo[3], hi[3], m = 0;
+    for (int k = 0; k < 3; k++) {
+        lo[k] = b->lo[k], hi[k] = b->hi[k];
+        if (lo[k] != lo[k] || hi[k] != hi[k]) lo[k] = scene->lo[k], hi[k] = scene->hi[k];
+        if (lo[k] > hi[k]) {
+            double t = lo[k];
+            lo[k] = hi[k], hi[k] = t;
+        }
+        lo[k] = lo[k] < -FLT_MAX ? -FLT_MAX : lo[k];
+        hi[k] = hi[k] > FLT_MAX ? FLT_MAX : hi[k];
+        double a = lo[k] < 0 ? -lo[k] : lo[k], c = hi[k] < 0 ? -hi[k] : hi[k];
+        if (a > m) m = a;
+        if (c > m) m = c;
+    }
+    double pad = RT_PRIM_PAD_REL * m;
+    for (int k = 0; k < 3; k++) {
+        lo_out[k] = rt_float_step((float)(lo[k] - pad), 0);
+        hi_out[k] = rt_float_step((float)(hi[k] + pad), 1);
+    }
+}
 
 /* The thread count rt_accel_set_threads asked for (>= 1). */
 int rt_accel_threads(void);

@@ -43,7 +43,15 @@
  * RT_OCT_MIN_AXIS_RATIO of the longest one is not cut (a flat scene becomes a
  * quadtree instead of copying every primitive to both sides of a plane it
  * lies in). Depth <= max_depth <= 20 by the options.
- * Work is O(references * depth): each level reads each reference once. */
+ * Work is O(references * depth): each level reads each reference once.
+ *
+ * The build works on the primitives in Morton order of their centres (a
+ * copy of their bounds in that order), so a node's primitives lie close
+ * together in memory and each level reads its bounds nearly in sequence,
+ * not scattered over the whole array (at 1M primitives two thirds of the
+ * time went to those cache misses). Nothing of the tree depends on the
+ * order: each leaf's list is mapped back to the primitives' indices and
+ * sorted, as a build in index order gives it. */
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
@@ -97,7 +105,8 @@ static void box_empty(obox *b)
 }
 
 typedef struct octree_builder {
-    const rt_bounds *bounds;
+    const rt_bounds *bounds; /* in Morton order */
+    const int *perm;         /* perm[i]: the index of the i-th of them */
     onode *nodes;
     int nnodes, cap;
     size_t refs, max_refs;
@@ -144,8 +153,125 @@ static int push_node(octree_builder *B, const onode *nd)
     return 0;
 }
 
-/* Rules 0 and 1 for node nd. Returns 0, or -1 (memory). */
-static int analyse(const octree_builder *B, const onode *ndp, split_plan *pl)
+/* The passes over a node's primitives, a range [j0, j1) of its list at a
+ * time: a node of RT_OCT_PAR_MIN primitives or more (the first levels,
+ * which have too few nodes to share out) is cut into chunks on every core,
+ * their results joined in chunk order (min and max keep the same one of
+ * equal values either way, counts add), so the plan is the same. */
+#define RT_OCT_PAR_MIN 65536
+#define RT_OCT_PAR_CHUNK 16384
+
+typedef struct pass_ctx {
+    const octree_builder *B;
+    const int *prims;
+    obox box; /* the node's */
+    /* pass 2 */
+    int axes;
+    double mid[3];
+    obox cell[8];
+    uint8_t valid, low_of[3], high_of[3];
+    uint8_t *mask;
+} pass_ctx;
+
+typedef struct pass_out {
+    obox sb;
+    int count[8];
+    obox tight[8];
+    size_t sum;
+} pass_out;
+
+/* the box of the primitives' parts that do not cover the node's extent, on each axis */
+static void pass_centre(const pass_ctx *P, int j0, int j1, pass_out *o)
+{
+    obox sb;
+    box_empty(&sb);
+    for (int j = j0; j < j1; j++) {
+        const rt_bounds *b = &P->B->bounds[P->prims[j]];
+        for (int k = 0; k < 3; k++)
+            if (!((double)b->lo[k] <= P->box.lo[k] && (double)b->hi[k] >= P->box.hi[k])) {
+                sb.lo[k] = dmin(sb.lo[k], dmax((double)b->lo[k], P->box.lo[k]));
+                sb.hi[k] = dmax(sb.hi[k], dmin((double)b->hi[k], P->box.hi[k]));
+            }
+    }
+    o->sb = sb;
+}
+
+/* octants of each primitive, child counts and tight boxes */
+static void pass_octants(const pass_ctx *P, int j0, int j1, pass_out *out)
+{
+    int count[8];
+    obox tight[8];
+    for (int o = 0; o < 8; o++) box_empty(&tight[o]), count[o] = 0;
+    size_t sum = 0;
+    for (int j = j0; j < j1; j++) {
+        const rt_bounds *b = &P->B->bounds[P->prims[j]];
+        unsigned m = P->valid;
+        for (int k = 0; k < 3; k++)
+            if ((P->axes >> k) & 1)
+                m &= ((double)b->lo[k] <= P->mid[k] ? P->low_of[k] : 0u) |
+                     ((double)b->hi[k] >= P->mid[k] ? P->high_of[k] : 0u);
+        P->mask[j] = (uint8_t)m;
+        for (unsigned r = m; r; r &= r - 1) {
+            int o = __builtin_ctz(r);
+            count[o]++;
+            sum++;
+            for (int k = 0; k < 3; k++) {
+                double lo = dmax((double)b->lo[k], P->cell[o].lo[k]), hi = dmin((double)b->hi[k], P->cell[o].hi[k]);
+                tight[o].lo[k] = dmin(tight[o].lo[k], lo);
+                tight[o].hi[k] = dmax(tight[o].hi[k], hi);
+            }
+        }
+    }
+    memcpy(out->count, count, sizeof count);
+    memcpy(out->tight, tight, sizeof tight);
+    out->sum = sum;
+}
+
+static void box_join(obox *acc, const obox *b)
+{
+    for (int k = 0; k < 3; k++) acc->lo[k] = dmin(acc->lo[k], b->lo[k]), acc->hi[k] = dmax(acc->hi[k], b->hi[k]);
+}
+
+typedef struct pass_job {
+    const pass_ctx *P;
+    int n, second;
+    pass_out *out; /* one per chunk */
+} pass_job;
+
+static void pass_chunk(void *ctx, int c)
+{
+    pass_job *J = ctx;
+    int j0 = c * RT_OCT_PAR_CHUNK, j1 = j0 + RT_OCT_PAR_CHUNK < J->n ? j0 + RT_OCT_PAR_CHUNK : J->n;
+    (J->second ? pass_octants : pass_centre)(J->P, j0, j1, &J->out[c]);
+}
+
+/* One pass over the node's n primitives, on every core if par; *o joined. */
+static int run_pass(const pass_ctx *P, int n, int second, int par, pass_out *o)
+{
+    if (!par) {
+        (second ? pass_octants : pass_centre)(P, 0, n, o);
+        return 0;
+    }
+    int nc = (n + RT_OCT_PAR_CHUNK - 1) / RT_OCT_PAR_CHUNK;
+    pass_job J = {P, n, second, malloc(sizeof(pass_out) * (size_t)nc)};
+    if (!J.out) return -1;
+    rt_parallel_for(nc, pass_chunk, &J);
+    *o = J.out[0];
+    for (int c = 1; c < nc; c++) {
+        box_join(&o->sb, &J.out[c].sb);
+        for (int q = 0; second && q < 8; q++) {
+            o->count[q] += J.out[c].count[q];
+            box_join(&o->tight[q], &J.out[c].tight[q]);
+        }
+        o->sum += J.out[c].sum;
+    }
+    free(J.out);
+    return 0;
+}
+
+/* Rules 0 and 1 for node nd (its passes on every core if par). Returns 0,
+ * or -1 (memory). */
+static int analyse(const octree_builder *B, const onode *ndp, split_plan *pl, int par)
 {
     const onode nd = *ndp;
     pl->split = 0;
@@ -154,18 +280,11 @@ static int analyse(const octree_builder *B, const onode *ndp, split_plan *pl)
     /* the split point: the centre of the box, on each axis leaving out the
      * primitives that cover the box's whole extent along it (they go to both
      * sides of any plane, so they say nothing about where to cut) */
-    obox sb;
-    box_empty(&sb);
-    const int *prims = B->cur + nd.off;
-    for (int j = 0; j < nd.n; j++) {
-        const rt_bounds *b = &B->bounds[prims[j]];
-        for (int k = 0; k < 3; k++)
-            if (!((double)b->lo[k] <= nd.box.lo[k] && (double)b->hi[k] >= nd.box.hi[k])) {
-                sb.lo[k] = dmin(sb.lo[k], dmax((double)b->lo[k], nd.box.lo[k]));
-                sb.hi[k] = dmax(sb.hi[k], dmin((double)b->hi[k], nd.box.hi[k]));
-            }
-    }
-    double ext[3], emax = 0, mid[3];
+    pass_ctx P = {.B = B, .prims = B->cur + nd.off, .box = nd.box};
+    pass_out po;
+    if (run_pass(&P, nd.n, 0, par, &po)) return -1;
+    obox sb = po.sb;
+    double ext[3], emax = 0, *mid = P.mid;
     for (int k = 0; k < 3; k++) {
         ext[k] = sb.hi[k] > sb.lo[k] ? sb.hi[k] - sb.lo[k] : 0;
         emax = dmax(emax, ext[k]);
@@ -175,50 +294,33 @@ static int analyse(const octree_builder *B, const onode *ndp, split_plan *pl)
     int axes = 0;
     for (int k = 0; k < 3; k++)
         if (ext[k] > 0 && ext[k] >= RT_OCT_MIN_AXIS_RATIO * emax) axes |= 1 << k;
+    P.axes = axes;
 
     /* the child cells */
-    obox cell[8];
     for (int o = 0; o < 8; o++)
         for (int k = 0; k < 3; k++) {
             int split_k = (axes >> k) & 1, high = (o >> k) & 1;
-            cell[o].lo[k] = split_k && high ? mid[k] : nd.box.lo[k];
-            cell[o].hi[k] = split_k && !high ? mid[k] : nd.box.hi[k];
+            P.cell[o].lo[k] = split_k && high ? mid[k] : nd.box.lo[k];
+            P.cell[o].hi[k] = split_k && !high ? mid[k] : nd.box.hi[k];
         }
 
-    /* pass 1: octants of each primitive, child counts and tight boxes */
-    int *count = pl->count;
-    obox *tight = pl->tight;
-    for (int o = 0; o < 8; o++) box_empty(&tight[o]), count[o] = 0;
-    size_t sum = 0;
-    uint8_t *mask = pl->mask = malloc((size_t)nd.n);
-    if (!mask) return -1;
+    /* pass 2: octants of each primitive, child counts and tight boxes */
+    P.mask = pl->mask = malloc((size_t)nd.n);
+    if (!P.mask) return -1;
     /* octant sets: those on the low and on the high side of each cut axis
      * (octants with a bit set on an axis not cut do not exist) */
-    uint8_t valid = 0, low_of[3], high_of[3];
+    P.valid = 0;
     for (int o = 0; o < 8; o++)
-        if (!(o & ~axes)) valid |= (uint8_t)(1u << o);
+        if (!(o & ~axes)) P.valid |= (uint8_t)(1u << o);
     for (int k = 0; k < 3; k++) {
-        low_of[k] = high_of[k] = 0;
-        for (int o = 0; o < 8; o++) *((o >> k) & 1 ? &high_of[k] : &low_of[k]) |= (uint8_t)(1u << o);
+        P.low_of[k] = P.high_of[k] = 0;
+        for (int o = 0; o < 8; o++) *((o >> k) & 1 ? &P.high_of[k] : &P.low_of[k]) |= (uint8_t)(1u << o);
     }
-    for (int j = 0; j < nd.n; j++) {
-        const rt_bounds *b = &B->bounds[prims[j]];
-        unsigned m = valid;
-        for (int k = 0; k < 3; k++)
-            if ((axes >> k) & 1)
-                m &= ((double)b->lo[k] <= mid[k] ? low_of[k] : 0u) | ((double)b->hi[k] >= mid[k] ? high_of[k] : 0u);
-        mask[j] = (uint8_t)m;
-        for (unsigned r = m; r; r &= r - 1) {
-            int o = __builtin_ctz(r);
-            count[o]++;
-            sum++;
-            for (int k = 0; k < 3; k++) {
-                double lo = dmax((double)b->lo[k], cell[o].lo[k]), hi = dmin((double)b->hi[k], cell[o].hi[k]);
-                tight[o].lo[k] = dmin(tight[o].lo[k], lo);
-                tight[o].hi[k] = dmax(tight[o].hi[k], hi);
-            }
-        }
-    }
+    if (run_pass(&P, nd.n, 1, par, &po)) return -1;
+    int *count = pl->count;
+    obox *tight = pl->tight;
+    memcpy(count, po.count, sizeof po.count);
+    memcpy(tight, po.tight, sizeof po.tight);
 
     /* rule 1: expected primitive tests must drop */
     int area = measure(&nd.box, 1) > 0;
@@ -227,7 +329,7 @@ static int analyse(const octree_builder *B, const onode *ndp, split_plan *pl)
     for (int o = 0; o < 8; o++)
         if (count[o]) after += (double)count[o] * measure(&tight[o], area) / whole + RT_OCT_NODE_COST;
     if (!(after < (double)nd.n)) return 0;
-    pl->sum = sum;
+    pl->sum = po.sum;
     pl->split = 1;
     return 0;
 }
@@ -291,7 +393,9 @@ typedef struct level_job {
 static void analyse_one(void *ctx, int k)
 {
     level_job *J = ctx;
-    if (analyse(J->B, &J->B->nodes[J->i0 + k], &J->plans[k])) J->failed = 1; /* any thread: only ever set */
+    const onode *nd = &J->B->nodes[J->i0 + k];
+    if (nd->n >= RT_OCT_PAR_MIN) return; /* analysed before, on every core */
+    if (analyse(J->B, nd, &J->plans[k], 0)) J->failed = 1; /* any thread: only ever set */
 }
 
 static void fill_one(void *ctx, int k)
@@ -329,6 +433,8 @@ static int split_level(octree_builder *B, int i0, int i1)
     for (int b0 = i0; b0 < i1 && r == 0; b0 += RT_OCT_BATCH) {
         int b1 = i1 - b0 > RT_OCT_BATCH ? b0 + RT_OCT_BATCH : i1;
         J.i0 = b0;
+        for (int i = b0; i < b1; i++)
+            if (B->nodes[i].n >= RT_OCT_PAR_MIN && analyse(B, &B->nodes[i], &J.plans[i - b0], 1)) J.failed = 1;
         rt_parallel_for(b1 - b0, analyse_one, &J);
         if (J.failed) r = -1;
         for (int i = b0; i < b1 && r == 0; i++) {
@@ -355,12 +461,29 @@ static int split_level(octree_builder *B, int i0, int i1)
 /* Depth-first emission of the leaf references, so every subtree's
  * references are one contiguous range (see build.h); a node's off and n
  * become its range. Depth <= 20. */
+static int int_order(const void *a, const void *b)
+{
+    int x = *(const int *)a, y = *(const int *)b;
+    return (x > y) - (x < y);
+}
+
 static void emit(octree_builder *B, int i)
 {
     onode *nd = &B->nodes[i];
     int first = B->nout;
     if (nd->first_child < 0) {
-        memcpy(B->out_prims + B->nout, B->leaves + nd->off, sizeof(int) * (size_t)nd->n);
+        int *o = B->out_prims + B->nout;
+        const int *l = B->leaves + nd->off;
+        for (int j = 0; j < nd->n; j++) o[j] = B->perm[l[j]];
+        if (nd->n > 16) {
+            qsort(o, (size_t)nd->n, sizeof *o, int_order);
+        } else {
+            for (int j = 1; j < nd->n; j++) {
+                int v = o[j], k = j;
+                for (; k > 0 && o[k - 1] > v; k--) o[k] = o[k - 1];
+                o[k] = v;
+            }
+        }
         B->nout += nd->n;
     } else {
         for (int c = 0; c < nd->nchildren; c++) emit(B, nd->first_child + c);
@@ -392,11 +515,119 @@ static rt_node *to_rt_nodes(octree_builder *B)
     return out;
 }
 
-int rt_octree_build(const rt_bounds *bounds, int n, const rt_bounds *scene, int max_depth, int leaf_size,
+/* Morton order: 10 bits of each axis of the box centres in the bounds of
+ * all centres, interleaved; sorted (radix, stable) with the index. */
+static uint32_t spread10(uint32_t x)
+{
+    x &= 1023;
+    x = (x | (x << 16)) & 0x030000FFu;
+    x = (x | (x << 8)) & 0x0300F00Fu;
+    x = (x | (x << 4)) & 0x030C30C3u;
+    x = (x | (x << 2)) & 0x09249249u;
+    return x;
+}
+
+typedef struct morton_job {
+    const rt_bounds *raw, *scene;
+    uint64_t *key;
+    double lo[3], scale[3];
+    int n;
+} morton_job;
+
+#define RT_OCT_CHUNK 16384
+
+static void morton_chunk(void *ctx, int c)
+{
+    morton_job *J = ctx;
+    int i1 = (c + 1) * RT_OCT_CHUNK < J->n ? (c + 1) * RT_OCT_CHUNK : J->n;
+    for (int i = c * RT_OCT_CHUNK; i < i1; i++) {
+        float lo[3], hi[3];
+        rt_bounds_sanitise(&J->raw[i], J->scene, lo, hi);
+        uint32_t code = 0;
+        for (int k = 0; k < 3; k++) {
+            double q = (0.5 * ((double)lo[k] + hi[k]) - J->lo[k]) * J->scale[k];
+            uint32_t v = q > 0 ? (q < 1023 ? (uint32_t)q : 1023u) : 0u;
+            code |= spread10(v) << k;
+        }
+        J->key[i] = (uint64_t)code << 32 | (uint32_t)i;
+    }
+}
+
+typedef struct gather_job {
+    const rt_bounds *raw, *scene;
+    rt_bounds *out;
+    const int *perm;
+    int n;
+} gather_job;
+
+static void gather_chunk(void *ctx, int c)
+{
+    gather_job *J = ctx;
+    int i1 = (c + 1) * RT_OCT_CHUNK < J->n ? (c + 1) * RT_OCT_CHUNK : J->n;
+    for (int i = c * RT_OCT_CHUNK; i < i1; i++) {
+        if (i + 16 < i1) __builtin_prefetch(&J->raw[J->perm[i + 16]]); /* a scattered read: hide its miss */
+        rt_bounds_sanitise(&J->raw[J->perm[i]], J->scene, J->out[i].lo, J->out[i].hi);
+    }
+}
+
+/* The sanitised bounds in Morton order (*sorted) and the order (*perm). */
+static int morton_order(const rt_bounds *raw, int n, const rt_bounds *scene, rt_bounds **sorted, int **perm)
+{
+    *sorted = NULL;
+    *perm = NULL;
+    size_t cnt = (size_t)(n > 0 ? n : 1);
+    uint64_t *key = malloc(sizeof *key * cnt), *tmp = malloc(sizeof *tmp * cnt);
+    int nchunks = (n + RT_OCT_CHUNK - 1) / RT_OCT_CHUNK;
+    if (!key || !tmp) {
+        free(key);
+        free(tmp);
+        return -1;
+    }
+    morton_job M = {.raw = raw, .scene = scene, .key = key, .n = n};
+    for (int k = 0; k < 3; k++) { /* the scene's box stands in for the centres' (any box gives a valid order) */
+        double lo = scene->lo[k], ext = (double)scene->hi[k] - lo;
+        M.lo[k] = isfinite(lo) ? lo : 0;
+        M.scale[k] = ext > 0 && isfinite(ext) ? 1024.0 / ext : 0;
+    }
+    rt_parallel_for(nchunks, morton_chunk, &M);
+    for (int shift = 32; shift < 62; shift += 10) { /* LSD radix sort of the 30-bit codes, stable */
+        size_t count[1024] = {0};
+        for (int i = 0; i < n; i++) count[(key[i] >> shift) & 1023]++;
+        size_t sum = 0;
+        for (int d = 0; d < 1024; d++) {
+            size_t c = count[d];
+            count[d] = sum;
+            sum += c;
+        }
+        for (int i = 0; i < n; i++) tmp[count[(key[i] >> shift) & 1023]++] = key[i];
+        uint64_t *t = key;
+        key = tmp;
+        tmp = t;
+    }
+    free(tmp);
+    int *p = malloc(sizeof *p * cnt);
+    rt_bounds *s = p ? malloc(sizeof *s * cnt) : NULL;
+    if (!s) {
+        free(p);
+        free(key);
+        return -1;
+    }
+    for (int i = 0; i < n; i++) p[i] = (int)(uint32_t)key[i];
+    free(key);
+    gather_job G = {raw, scene, s, p, n};
+    rt_parallel_for(nchunks, gather_chunk, &G);
+    *sorted = s;
+    *perm = p;
+    return 0;
+}
+
+int rt_octree_build(const rt_bounds *raw, int n, const rt_bounds *scene, int max_depth, int leaf_size,
                     rt_accel_tree *out)
 {
-    (void)scene;
-    octree_builder B = {.bounds = bounds, .max_depth = max_depth, .leaf_size = leaf_size};
+    rt_bounds *bounds;
+    int *perm;
+    if (morton_order(raw, n, scene, &bounds, &perm)) return -1;
+    octree_builder B = {.bounds = bounds, .perm = perm, .max_depth = max_depth, .leaf_size = leaf_size};
     B.max_refs = (size_t)RT_OCT_REF_FACTOR * (size_t)n + 4096;
     onode root = {.off = 0, .n = n, .depth = 0, .first_child = -1, .nchildren = 0};
     B.cur = malloc(sizeof(int) * (size_t)n);
@@ -436,5 +667,7 @@ done:
     free(B.next);
     free(B.leaves);
     free(B.nodes);
+    free(bounds);
+    free(perm);
     return r;
 }
