@@ -44,11 +44,8 @@ typedef struct raw_token {
     int line, col;
 } raw_token;
 
-static int starts_with(const raw_token *t, const char *prefix)
-{
-    size_t n = strlen(prefix);
-    return t->len >= n && memcmp(t->s, prefix, n) == 0;
-}
+/* The token begins with the two bytes a b (the comment markers). */
+static int starts_with(const raw_token *t, char a, char b) { return t->len >= 2 && t->s[0] == a && t->s[1] == b; }
 
 /* Every space byte is <= ' ': most bytes are told apart by one comparison. */
 static int is_space_fast(char c) { return (unsigned char)c <= ' ' && is_space(c); }
@@ -88,8 +85,8 @@ static int skip_block_comment(rt_lexer *lx, const raw_token *open)
 {
     raw_token t;
     while (next_raw(lx, &t)) {
-        if (starts_with(&t, "*/")) return 0;
-        if (starts_with(&t, "/*"))
+        if (starts_with(&t, '*', '/')) return 0;
+        if (starts_with(&t, '/', '*'))
             rt_diag_warn(lx->diag, lx->file, t.line, t.col, "nested block comment ignored");
     }
     rt_diag_error(lx->diag, lx->file, open->line, open->col,
@@ -104,11 +101,11 @@ static rt_lex_status scan(rt_lexer *lx, rt_token *tok)
     raw_token t;
     for (;;) {
         if (!next_raw(lx, &t)) return RT_LEX_EOF;
-        if (starts_with(&t, "//")) {
+        if (starts_with(&t, '/', '/')) {
             skip_rest_of_line(lx);
             continue;
         }
-        if (starts_with(&t, "/*")) {
+        if (starts_with(&t, '/', '*')) {
             if (skip_block_comment(lx, &t) != 0) {
                 lx->failed = 1;
                 return RT_LEX_ERROR;
@@ -125,7 +122,7 @@ static rt_lex_status scan(rt_lexer *lx, rt_token *tok)
         lx->failed = 1;
         return RT_LEX_ERROR;
     }
-    for (size_t i = 0; i < t.len; i++) {
+    for (size_t i = 0; i < t.len; i++) { /* copied and checked in one pass */
         unsigned char c = (unsigned char)t.s[i];
         if (c < 0x20 || c == 0x7f) { /* spaces ended the token; other control bytes are no RAY text */
             rt_diag_error(lx->diag, lx->file, t.line, t.col + (int)i,
@@ -133,8 +130,8 @@ static rt_lex_status scan(rt_lexer *lx, rt_token *tok)
             lx->failed = 1;
             return RT_LEX_ERROR;
         }
+        tok->text[i] = (char)c;
     }
-    memcpy(tok->text, t.s, t.len);
     tok->text[t.len] = '\0';
     tok->line = t.line;
     tok->col = t.col;
@@ -198,18 +195,31 @@ rt_num_status rt_number_double(const char *text, double *out) { return number_of
 int rt_lexer_number_fast(rt_lexer *lx, double *out, int *line, int *col)
 {
     if (lx->has_ahead || lx->failed) return 0;
-    size_t pos = lx->pos;
+    const char *src = lx->src;
+    size_t pos = lx->pos, len = lx->len;
     int l = lx->line, c = lx->col;
-    raw_token t;
-    if (next_raw(lx, &t) && t.len <= RT_TOKEN_MAX && t.s[0] != '/' && number_of(t.s, t.len, out) == RT_NUM_OK) {
-        lx->end_line = lx->line;
-        lx->end_col = lx->col;
-        *line = t.line;
-        *col = t.col;
-        return 1;
+    for (; pos < len && is_space_fast(src[pos]); pos++) {
+        if (src[pos] == '\n')
+            l++, c = 1;
+        else
+            c++;
     }
-    lx->pos = pos, lx->line = l, lx->col = c; /* not taken: the token is read again by the slow path */
-    return 0;
+    /* the number read straight from the source: the token is that number
+     * when a space or the end follows it (a longer token, a comment or a
+     * bad number goes the slow way, which reads the token again) */
+    size_t room = len - pos < RT_TOKEN_MAX + 1 ? len - pos : RT_TOKEN_MAX + 1;
+    double v;
+    size_t n = room ? (size_t)rt_decimal_read(src + pos, room, &v) : 0;
+    if (n == 0 || n > RT_TOKEN_MAX || (pos + n < len && !is_space_fast(src[pos + n])) || !isfinite(v)) return 0;
+    *out = v;
+    *line = l;
+    *col = c;
+    lx->pos = pos + n;
+    lx->line = l;
+    lx->col = c + (int)n;
+    lx->end_line = lx->line;
+    lx->end_col = lx->col;
+    return 1;
 }
 
 rt_num_status rt_number_int(const char *text, int *out)

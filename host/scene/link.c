@@ -17,6 +17,11 @@ typedef struct linker {
     rt_loc at;
     char msg[512];
     rt_names materials, macros, includes, gradients;
+    /* the material names looked up last and what they found (names are
+     * interned: one pointer a text): a scene is mostly runs of a few */
+#define RT_LINK_MEMO 4
+    const char *memo_name[RT_LINK_MEMO];
+    int memo_material[RT_LINK_MEMO], memo_next;
 } linker;
 
 static void problem(linker *l, rt_loc at, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
@@ -33,7 +38,13 @@ static void problem(linker *l, rt_loc at, const char *fmt, ...)
 
 static int find_material(linker *l, const char *name)
 {
-    return rt_names_find(&l->materials, RT_NAME_TABLE(l->s->materials, rt_material), name);
+    for (int i = 0; i < RT_LINK_MEMO; i++)
+        if (l->memo_name[i] == name) return l->memo_material[i];
+    int m = rt_names_find(&l->materials, RT_NAME_TABLE(l->s->materials, rt_material), name);
+    l->memo_name[l->memo_next] = name;
+    l->memo_material[l->memo_next] = m;
+    l->memo_next = (l->memo_next + 1) % RT_LINK_MEMO;
+    return m;
 }
 
 static int find_macro(linker *l, const char *name)

@@ -92,14 +92,6 @@ static const char *const words[W_COUNT] = {
     [W_RAYFILE_INSTANCE] = "#rayfile_instance",
 };
 
-static word_id lookup_word(const char *text)
-{
-    if (text[0] != '#') return W_NONE;
-    for (int i = 0; i < W_COUNT; i++) /* the second byte first: one strcmp, mostly */
-        if (words[i][1] == text[1] && strcmp(words[i], text) == 0) return (word_id)i;
-    return W_NONE;
-}
-
 static int is_shape_word(word_id w) { return w >= W_GROUP_BEGIN && w < W_COUNT; }
 
 typedef struct parser {
@@ -113,7 +105,17 @@ typedef struct parser {
     int depth;               /* of includes: 0 for the top file */
     int nesting;             /* of groups, macros and CSG */
     rt_names materials, gradients, macros, includes; /* of this file's scene, by name */
+    word_id last_word;       /* the directive found last (a scene is mostly runs of one) */
 } parser;
+
+static word_id lookup_word(parser *p, const char *text)
+{
+    if (text[0] != '#') return W_NONE;
+    if (p->last_word != W_NONE && strcmp(words[p->last_word], text) == 0) return p->last_word;
+    for (int i = 0; i < W_COUNT; i++) /* the second byte first: one strcmp, mostly */
+        if (words[i][1] == text[1] && strcmp(words[i], text) == 0) return p->last_word = (word_id)i;
+    return W_NONE;
+}
 
 /* A list of shape items to append to: the scene's top level, a macro, a
  * group's or a CSG node's children. */
@@ -365,8 +367,8 @@ static int parse_flags(parser *p, const rt_token *dir, const flag_spec *specs, i
             return error_tok(p, dir, "missing '--' after flags of %s (end of file reached)", dir->text);
         if (strncmp(t.text, "--", 2) == 0) break;
         int k = -1;
-        for (int i = 0; i < nspecs; i++)
-            if (strcmp(t.text, specs[i].sym) == 0) k = i;
+        for (int i = 0; i < nspecs; i++) /* the second byte first: one strcmp, mostly */
+            if (specs[i].sym[1] == t.text[1] && strcmp(t.text, specs[i].sym) == 0) k = i;
         if (k < 0) {
             if (t.text[0] == '-') {
                 warn_at(p, t.line, t.col, "ignoring unrecognized flag '%s' for %s", t.text, dir->text);
@@ -771,7 +773,7 @@ static int parse_block(parser *p, const rt_token *open, word_id close, shape_lis
         if (st == RT_LEX_EOF)
             return error_tok(p, open, "missing %s for the %s opened at line %d (end of file reached)",
                              words[close], open->text, open->line);
-        word_id w = lookup_word(t.text);
+        word_id w = lookup_word(p, t.text);
         if (w == close) break;
         if (is_shape_word(w)) {
             if (parse_shape_item(p, &t, w, dst) != 0) return -1;
@@ -882,7 +884,7 @@ static int parse_transform_list(parser *p, const rt_token *dir, rt_mat4 *m)
         rt_lex_status st = rt_lexer_peek(&p->lx, &ahead);
         if (st == RT_LEX_ERROR) return -1;
         if (st == RT_LEX_EOF) return 0; /* the body reports the missing #group_end */
-        word_id w = lookup_word(ahead->text);
+        word_id w = lookup_word(p, ahead->text);
         if (ahead->text[0] != '#')
             return error_tok(p, ahead, "unexpected '%s' in the transform of %s (expected #translate, "
                              "#rotate, #scale, a shape or #group_end)", ahead->text, dir->text);
@@ -1145,7 +1147,7 @@ static int parse_body(parser *p)
         if (st == RT_LEX_ERROR) return -1;
         if (st == RT_LEX_EOF) return 0;
         if (t.text[0] != '#') return error_tok(p, &t, "unexpected '%s' (expected a directive)", t.text);
-        word_id w = lookup_word(t.text);
+        word_id w = lookup_word(p, t.text);
         int rc;
         switch (w) {
         case W_RAYFILE_END: return 0; /* the rest of the file is never looked at */
@@ -1180,6 +1182,7 @@ int rt_parse_file_text(rt_loader *ld, rt_scene *scene, const char *text, size_t 
         return -1;
     }
     p->ld = ld;
+    p->last_word = W_NONE;
     p->diag = ld->diag;
     p->scene = scene;
     p->file = file;
