@@ -369,13 +369,16 @@ static void fill(octree_builder *B, int i, fill_plan *fp)
 {
     onode *nd = &B->nodes[i];
     const int *prims = B->cur + nd->off;
-    if (fp->mask)
+    if (fp->mask) {
+        onode *child[8] = {0}; /* each present octant's node: children in octant order from first_child */
+        for (int o = 0, k = 0; o < 8; o++)
+            if ((fp->present >> o) & 1) child[o] = &B->nodes[nd->first_child + k++];
         for (int j = 0; j < nd->n; j++)
             for (unsigned r = fp->mask[j]; r; r &= r - 1) {
-                unsigned below = fp->present & ((1u << __builtin_ctz(r)) - 1);
-                onode *c = &B->nodes[nd->first_child + __builtin_popcount(below)];
+                onode *c = child[__builtin_ctz(r)];
                 B->next[c->off + (size_t)c->n++] = prims[j];
             }
+    }
     free(fp->mask);
     fp->mask = NULL;
 }
@@ -565,7 +568,7 @@ static void gather_chunk(void *ctx, int c)
     gather_job *J = ctx;
     int i1 = (c + 1) * RT_OCT_CHUNK < J->n ? (c + 1) * RT_OCT_CHUNK : J->n;
     for (int i = c * RT_OCT_CHUNK; i < i1; i++) {
-        if (i + 16 < i1) __builtin_prefetch(&J->raw[J->perm[i + 16]]); /* a scattered read: hide its miss */
+        if (i + 32 < i1) __builtin_prefetch(&J->raw[J->perm[i + 32]]); /* a scattered read: hide its miss */
         rt_bounds_sanitise(&J->raw[J->perm[i]], J->scene, J->out[i].lo, J->out[i].hi);
     }
 }
