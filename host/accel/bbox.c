@@ -50,10 +50,10 @@ typedef struct item {
     float lo[3];
     int id;
     float hi[3];
-    float pad;
-} item;
+} item; /* 28 bytes; a four-float load of hi reads the next item's first float (the arrays have one item more) */
 
-/* Four floats: SSE where there is SSE; the lane after x, y, z is unused. */
+/* Four floats: SSE where there is SSE; the lane after x, y, z is unused
+ * (loaded from whatever follows the three floats, and never read back). */
 #ifdef __SSE__
 typedef __m128 v4;
 static inline v4 v4_load(const float *p) { return _mm_loadu_ps(p); }
@@ -70,7 +70,7 @@ static inline void v4_store(float *p, v4 a) { _mm_storeu_ps(p, a); }
 typedef struct v4 {
     float f[4];
 } v4;
-static inline v4 v4_load(const float *p) { return (v4){{p[0], p[1], p[2], p[3]}}; }
+static inline v4 v4_load(const float *p) { return (v4){{p[0], p[1], p[2], 0}}; }
 static inline v4 v4_min(v4 a, v4 b)
 {
     for (int k = 0; k < 4; k++) a.f[k] = a.f[k] < b.f[k] ? a.f[k] : b.f[k];
@@ -538,7 +538,6 @@ static void fill_chunk(void *ctx, int c)
         item *it = &J->items[j];
         rt_bounds_sanitise(&J->raw[j], J->scene, it->lo, it->hi);
         it->id = j;
-        it->pad = 0;
     }
     bounds_of(J->items, j0, j1, &J->box[c], &J->cb[c]);
 }
@@ -547,14 +546,16 @@ int rt_bvh_build(const rt_bounds *raw, int n, const rt_bounds *scene, int leaf_s
 {
     bvh_builder B = {.leaf_size = leaf_size, .spawn = 1};
     int nchunks = (n + RT_BVH_FILL_CHUNK - 1) / RT_BVH_FILL_CHUNK;
-    B.items[0] = malloc(sizeof(item) * (size_t)n);
-    B.items[1] = malloc(sizeof(item) * (size_t)n);
+    B.items[0] = malloc(sizeof(item) * ((size_t)n + 1));
+    B.items[1] = malloc(sizeof(item) * ((size_t)n + 1));
     B.bin[0] = malloc((size_t)(n > 0 ? n : 1));
     B.bin[1] = malloc((size_t)(n > 0 ? n : 1));
     B.pool = new_pool();
     B.refs = rt_alloc_aligned(sizeof(int) * (size_t)(n > 0 ? n : 1));
     fbox *cbox = malloc(sizeof(fbox) * 2 * (size_t)(nchunks > 0 ? nchunks : 1));
     if (!B.items[0] || !B.items[1] || !B.bin[0] || !B.bin[1] || !B.pool || !B.refs || !cbox) goto fail;
+    memset(&B.items[0][n], 0, sizeof(item)); /* what the last item's four-float loads read past it */
+    memset(&B.items[1][n], 0, sizeof(item));
     fill_job J = {raw, scene, B.items[0], cbox, cbox + nchunks, n};
     rt_parallel_for(nchunks, fill_chunk, &J);
     fbox box, cb;
