@@ -25,17 +25,20 @@ int rt_octree_build(const rt_bounds *raw, int n, const rt_bounds *scene, int max
                     rt_accel_tree *out);
 int rt_bvh_build(const rt_bounds *raw, int n, const rt_bounds *scene, int leaf_size, rt_accel_tree *out);
 
-/* nextafterf(x, -FLT_MAX) and nextafterf(x, FLT_MAX) for x not NaN, without
- * the libm call (a tenth of the build): one step of the bit pattern. */
+/* nextafterf(x, -FLT_MAX) (up = 0) and nextafterf(x, FLT_MAX) (up = 1) for
+ * x not NaN, without the libm call (a tenth of the build): one step of the
+ * bit pattern toward y (tests/c/test_accel.c compares them bit for bit). */
 static inline float rt_float_step(float x, int up)
 {
-    if (x == (up ? FLT_MAX : -FLT_MAX)) return x;
+    float y = up ? FLT_MAX : -FLT_MAX;
+    if (x == y) return y;
+    int rise = x < y; /* an infinity steps back toward y */
     uint32_t u;
     memcpy(&u, &x, sizeof u);
     if (x == 0)
-        u = up ? 1u : 0x80000001u; /* the smallest subnormal of that sign */
+        u = rise ? 1u : 0x80000001u; /* the smallest subnormal of that sign */
     else
-        u = ((x > 0) == (up != 0)) ? u + 1 : u - 1;
+        u = ((x > 0) == rise) ? u + 1 : u - 1;
     memcpy(&x, &u, sizeof x);
     return x;
 }

@@ -8,7 +8,11 @@
 #include <string.h>
 #include <time.h>
 
+#include <float.h>
+#include <stdint.h>
+
 #include "accel/accel.h"
+#include "accel/build.h"
 
 #include "check.h"
 
@@ -247,8 +251,58 @@ static void test_threads(rt_accel kind)
     free(b);
 }
 
+/* The builders' float step is libm's nextafterf toward -FLT_MAX and
+ * FLT_MAX, bit for bit: zeros of both signs, subnormals, FLT_MAX, the
+ * infinities (a padded box past the float range) and random bit patterns. */
+static void test_float_step(void)
+{
+    float special[] = {0.0f, -0.0f, 1e-45f, -1e-45f, FLT_MIN, -FLT_MIN, 1.0f, -1.0f, FLT_MAX, -FLT_MAX,
+                       INFINITY, -INFINITY};
+    int bad = 0;
+    for (int i = 0; i < 200012; i++) {
+        float x;
+        if (i < 12) {
+            x = special[i];
+        } else {
+            uint32_t u = (uint32_t)(urand() * 4294967296.0);
+            memcpy(&x, &u, sizeof x);
+            if (isnan(x)) continue;
+        }
+        float d = rt_float_step(x, 0), u = rt_float_step(x, 1), nd = nextafterf(x, -FLT_MAX), nu = nextafterf(x, FLT_MAX);
+        bad += memcmp(&d, &nd, sizeof d) != 0 || memcmp(&u, &nu, sizeof u) != 0;
+    }
+    CHECK(bad == 0);
+}
+
+/* The octree builds over its primitives in Morton order and maps each
+ * leaf back: a leaf lists its primitives in increasing index, as a build
+ * in index order gives them (the kernels' traversal order within a leaf). */
+static void test_octree_leaf_order(void)
+{
+    enum { N = 20000 };
+    rt_bounds *b = malloc(sizeof *b * N);
+    random_boxes(b, N, 0.02);
+    rt_bounds s = scene_of(b, N);
+    rt_accel_tree t;
+    CHECK(rt_accel_build(b, N, &s, RT_ACCEL_OCTREE, 20, 4, &t) == 0);
+    int leaves = 0, sorted = 1;
+    for (int i = 0; i < t.nnodes; i++) {
+        const rt_node *nd = &t.nodes[i];
+        if (nd->first_child >= 0) continue;
+        leaves++;
+        for (int j = 1; j < nd->nprims; j++) sorted &= t.leaf_prims[nd->first_prim + j - 1] < t.leaf_prims[nd->first_prim + j];
+    }
+    CHECK(leaves > 100);
+    CHECK(sorted);
+    check_tree(&t, N);
+    rt_accel_free(&t);
+    free(b);
+}
+
 int main(void)
 {
+    test_float_step();
+    test_octree_leaf_order();
     test_threads(RT_ACCEL_BBOX);
     test_threads(RT_ACCEL_OCTREE);
     test_random(RT_ACCEL_BBOX);
