@@ -1,9 +1,8 @@
-/* rt_accel_build: dispatches on the kind (octree.c, bbox.c, which sanitise
- * the bounds as they copy them, or `none`: one leaf holding every
- * primitive), then does what all
- * kinds share: pads the node boxes for robust slab tests, computes the tree
- * depth and the exact traversal stack the kernel needs, counts bytes and
- * times the build. */
+/* rt_accel_build: dispatches on the kind (octree.c and bbox.c, which
+ * sanitise the bounds as they copy them, or `none`: one leaf holding every
+ * primitive), then does what all kinds share: pads the node boxes for robust
+ * slab tests, computes the tree depth and the exact traversal stack the
+ * kernel needs, counts bytes and times the build. */
 #define _POSIX_C_SOURCE 200809L
 #include "accel/accel.h"
 

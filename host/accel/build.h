@@ -43,10 +43,16 @@ static inline float rt_float_step(float x, int up)
     return x;
 }
 
-/* Primitive i's box as the builders use it (the rule of rt_accel_build):
- * lo <= hi on every axis, NaN replaced by the scene bounds, infinities
- * clamped to the float range, then grown by RT_PRIM_PAD_REL of its largest
- * coordinate magnitude and one float step. */
+/* A primitive's box as the builders use it: lo <= hi on every axis (a
+ * negative sphere radius or cylinder length gives swapped bounds; the
+ * kernels use |r|), NaN replaced by the scene bounds (such a primitive is
+ * then kept wherever the scene is), infinities clamped to the float range.
+ * Then it grows on every axis by RT_PRIM_PAD_REL of its largest coordinate
+ * magnitude and one float step: a float intersection test reports hits up
+ * to a few ulps of the primitive's coordinates off the true surface (a
+ * triangle 1e6 wide at z = -1 "hits" rays up to ~0.1 above its plane), and
+ * the structure must hold the primitive wherever its test can report a hit,
+ * or it would miss hits that testing every primitive finds. */
 #define RT_PRIM_PAD_REL (1.0 / 1048576.0) /* 2^-20, about 8 float ulps */
 static inline void rt_bounds_sanitise(const rt_bounds *b, const rt_bounds *scene, float lo_out[3], float hi_out[3])
 {
