@@ -15,10 +15,12 @@
  * A node becomes a leaf when it holds at most leaf_size primitives, when all
  * centroids coincide (nothing separates them: copies of one sphere, all
  * objects at one point), or at depth RT_BVH_MAX_DEPTH (the traversal stack
- * takes at most RT_BVH_WIDTH - 1 entries a level, so this bounds it). If the
- * binned split leaves one side empty, the node is split at the median instead. Work is O(n log n)
- * expected, O(n * RT_BVH_MAX_DEPTH) at worst; memory is n references and at
- * most 2n - 1 nodes (fewer after the collapse: the binary tree is freed). */
+ * takes at most RT_BVH_WIDTH - 1 entries a level, so this bounds it). If no
+ * cut between bins leaves both sides non-empty, the node is split at the
+ * median instead. Work is O(n log n) expected, O(n * RT_BVH_MAX_DEPTH) at
+ * worst; memory is n references, two arrays of n + 1 items (28 bytes) and
+ * their bins (a byte each) while building, and at most 2n - 1 nodes (fewer
+ * after the collapse: the binary tree is freed). */
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
