@@ -276,10 +276,10 @@ static void test_float_step(void)
 
 /* The octree builds over its primitives in Morton order and maps each
  * leaf back: a leaf lists its primitives in increasing index, as a build
- * in index order gives them (the kernels' traversal order within a leaf). */
-static void test_octree_leaf_order(void)
+ * in index order gives them; its first levels' large nodes (65,536
+ * primitives or more) are analysed in chunks: both sizes checked. */
+static void octree_leaf_order(int N)
 {
-    enum { N = 20000 };
     rt_bounds *b = malloc(sizeof *b * N);
     random_boxes(b, N, 0.02);
     rt_bounds s = scene_of(b, N);
@@ -297,6 +297,12 @@ static void test_octree_leaf_order(void)
     check_tree(&t, N);
     rt_accel_free(&t);
     free(b);
+}
+
+static void test_octree_leaf_order(void)
+{
+    octree_leaf_order(20000);
+    octree_leaf_order(300000);
 }
 
 int main(void)
