@@ -16,6 +16,27 @@ static const double pow10_exact[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6, 
 
 static int is_digit(char c) { return c >= '0' && c <= '9'; }
 
+/* An exponent part ("e", sign, digits) at *p: its value (saturated far past
+ * any double's range) with *p moved past it, or 0 with *p unmoved where no
+ * digit follows the "e" (then the "e" is not part of the number). */
+static int exponent_read(const char **pp, const char *end)
+{
+    const char *p = *pp;
+    int e = 0;
+    if (p < end && (*p == 'e' || *p == 'E')) {
+        const char *q = p + 1;
+        int eneg = 0;
+        if (q < end && (*q == '+' || *q == '-')) eneg = *q++ == '-';
+        if (q < end && is_digit(*q)) {
+            for (; q < end && is_digit(*q); q++)
+                if (e < 100000) e = 10 * e + (*q - '0');
+            if (eneg) e = -e;
+            *pp = q;
+        }
+    }
+    return e;
+}
+
 static int decimal_slow(const char *s, int n, double *out);
 
 /* Any length of mantissa: digits past the 19th significant one are dropped
@@ -50,18 +71,7 @@ static int decimal_read_long(const char *s, size_t len, double *out)
         }
     }
     if (mdigits == 0) return 0;
-    int e = 0;
-    if (p < end && (*p == 'e' || *p == 'E')) {
-        const char *q = p + 1;
-        int eneg = 0;
-        if (q < end && (*q == '+' || *q == '-')) eneg = *q++ == '-';
-        if (q < end && is_digit(*q)) {
-            for (; q < end && is_digit(*q); q++)
-                if (e < 100000) e = 10 * e + (*q - '0');
-            if (eneg) e = -e;
-            p = q;
-        }
-    }
+    int e = exponent_read(&p, end);
     int n = (int)(p - s);
     if (w == 0 && !dropped) { /* all digits zero: a signed zero whatever the exponent */
         *out = neg ? -0.0 : 0.0;
@@ -98,18 +108,7 @@ int rt_decimal_read(const char *s, size_t len, double *out)
     }
     if (mdigits == 0) return 0;
     if (mdigits > 19) return decimal_read_long(s, len, out);
-    int e = 0;
-    if (p < end && (*p == 'e' || *p == 'E')) {
-        const char *q = p + 1;
-        int eneg = 0;
-        if (q < end && (*q == '+' || *q == '-')) eneg = *q++ == '-';
-        if (q < end && is_digit(*q)) {
-            for (; q < end && is_digit(*q); q++)
-                if (e < 100000) e = 10 * e + (*q - '0');
-            if (eneg) e = -e;
-            p = q;
-        }
-    }
+    int e = exponent_read(&p, end);
     int n = (int)(p - s);
     if (w == 0) { /* all digits zero: a signed zero whatever the exponent */
         *out = neg ? -0.0 : 0.0;
