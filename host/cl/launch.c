@@ -250,35 +250,6 @@ double rt_pixel_error(const int64_t *m, long n)
     return worst;
 }
 
-/* Adaptive sampling's schedule: rounds of 2 up to 4 samples (the minimum),
- * then of 4 up to 32, then four rounds an octave (8 from 32 to 64, 16 to
- * 128, ...): counts 2, 4, 8, 12, ..., 32, 40, 48, 56, 64, 80, ... Every
- * round is an aligned block of the pixel's sequences (kernels/rng.cl
- * rng_sequence), a power of two that divides the count it ends at; a pixel
- * that needs many samples takes few launches (21 rounds to 256 samples),
- * and stops at most a quarter past the count that would have sufficed. */
-static long round_size(long n)
-{
-    if (n < 4) return 2;
-    long h = 1;
-    while (2 * h <= n) h *= 2;
-    return h / 4 > 4 ? h / 4 : 4;
-}
-
-long rt_adaptive_count(int r)
-{
-    long n = 0;
-    for (int i = 0; i <= r; i++) n += round_size(n);
-    return n;
-}
-
-int rt_adaptive_rounds(long n)
-{
-    int r = 0;
-    for (long c = round_size(0); c <= n; c += round_size(c)) r++;
-    return r;
-}
-
 /* Adaptive sampling's estimate works on whole rounds: a round's samples are
  * an aligned block of a stratified sequence, so its sum X_r is one
  * replicate, while the samples within it are not independent (stratified:
@@ -292,7 +263,7 @@ int rt_adaptive_rounds(long n)
  * (V <= n^2 2^32 <= 2^56), and the error is sqrt(V / ((R - 1) n^2)). */
 static int64_t round_spread(const int64_t *rq, const int64_t *s, long n, int c)
 {
-    long k = round_size(n - 1); /* the round that ended at n (n a count of the schedule) */
+    long k = rt_adaptive_round_size(n - 1); /* the round that ended at n (n a count of the schedule) */
     int64_t v = rq[c] / (RT_ADAPTIVE_K / k) * (n / k) - s[c] * s[c];
     return v > 0 ? v : 0;
 }
@@ -340,7 +311,7 @@ static void neighbourhood_pool(const int64_t *img, const int64_t *rq, long W, lo
             pool[y * W + x] = worst;
             if (!act[y * W + x]) continue;
             int r = (int)r0; /* the rounds the pixel takes at least: C / n <= target */
-            for (long c = n0; r < 250 && (double)contrast > gate * (double)c; c += round_size(c)) r++;
+            for (long c = n0; r < 250 && (double)contrast > gate * (double)c; c += rt_adaptive_round_size(c)) r++;
             act[y * W + x] = (unsigned char)(1 + r);
         }
 }
@@ -636,7 +607,7 @@ static int adaptive(render_run *R, char *err, size_t errlen)
     long stopped = 0;
     for (int r = 0, lo = 0, hi; lo < cfg->nsamples && !R->stats->interrupted; r++, lo = hi) {
         hi = rt_adaptive_count(r) < cfg->nsamples ? (int)rt_adaptive_count(r) : cfg->nsamples;
-        int64_t w = RT_ADAPTIVE_K / round_size(lo); /* rq's weight of this round's squared sums */
+        int64_t w = RT_ADAPTIVE_K / rt_adaptive_round_size(lo); /* rq's weight of this round's squared sums */
         R->act_before[0] = 0;
         for (long q = 0; q < R->nq; q++) {
             long p = pixel_of(R, q);

@@ -73,6 +73,8 @@ double rt_pixel_error(const int64_t *moments, long n);
 /* Adaptive sampling's schedule: the samples a pixel has after rounds
  * 0 .. r (2, 4, 8, 12, ..., 32, 40, ...), and the whole rounds in n samples. */
 long rt_adaptive_count(int r);
+/* The size of the round that starts at n samples. */
+long rt_adaptive_round_size(long n);
 int rt_adaptive_rounds(long n);
 /* A multiple of every round's size up to RT_MAX_SAMPLES' (the round sums'
  * weights, launch.c round_spread). */
