@@ -254,3 +254,29 @@ def test_cached_bucket_renders_a_small_scene_with_no_build(tmp_path):
     assert m.group(2) == "cached" and m.group(3).startswith("generic (auto:"), m.group(0)
     spec, _, _ = _render(other, tmp_path / "os.pfm", *opts, "--kernel", "specialised", env=env)
     assert np.array_equal(img.view(np.uint32), spec.view(np.uint32))
+
+
+def test_a_build_the_driver_cache_served_is_not_taken_as_the_compile_cost(tmp_path):
+    """The cost model prices a specialised build at this device's last build from source.
+    A build PoCL's own cache served (the same program compiled before under another rt
+    cache) takes a fraction of a second; recorded, it would make every later render
+    specialise and wait for a real compile. So a build under RT_MIN_COMPILE_SECONDS (0.5 s)
+    is not recorded. The second build below is served by PoCL's cache (the first filled
+    it), typically in 0.05-0.2 s; where load makes it slower than 0.5 s, recording it is
+    right and the test checks only that no value under 0.5 s was kept."""
+    scene = tmp_path / "s.ray"
+    scene.write_text("#version HMCCS155FALL2005\n#camera 0 0 5 0 0 -1 0 1 0 40\n#light_point -- 1 1 1 2 3 4 1 0 0\n"
+                     "#material -n m -- 0.1 0.1 0.1 0.7 0.2 0.2 0.2 0.2 0.2 0 0 0 0.3 0 1\n"
+                     "#sphere -m m -- 0 0 0 1\n#rayfile_end\n")
+    for name in ("a", "b"):
+        cache = tmp_path / name
+        cache.mkdir()
+        _, m, err = _render(scene, tmp_path / f"{name}.pfm", "-z", 8, 6, "--kernel", "specialised",
+                            env={"RT_CACHE_DIR": str(cache)})
+        assert m.group(2) == "cold", m.group(0)
+        took = float(re.search(r"stats: kernel build (\S+) s", err).group(1))
+        recorded = [float(v) for f in cache.glob("build-seconds-*.txt")
+                    for v in re.findall(r"specialised (\S+)", f.read_text())]
+        assert all(v < 0 or v >= 0.5 for v in recorded), recorded
+        if took < 0.5:
+            assert all(v < 0 for v in recorded), (took, recorded)

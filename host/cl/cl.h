@@ -70,6 +70,8 @@ int rt_cl_note_use(const rt_cl *cl, const rt_kernel_config *c);
 /* Seconds the last build from source of a generic (or a specialised)
  * program took on this device, or -1 if none was measured. */
 double rt_cl_build_seconds(const rt_cl *cl, int generic);
+/* Builds from source shorter than this are not recorded (a driver's cache served them). */
+#define RT_MIN_COMPILE_SECONDS 0.5
 
 /* The -D defines of c, and the full option string given to clBuildProgram.
  * Return 0, or -1 if buf is too small. */

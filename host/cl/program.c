@@ -405,8 +405,12 @@ int rt_cl_build(rt_cl *cl, const rt_kernel_config *c, rt_cl_program *out, char *
                 free(bin);
             }
         }
-        /* the binary's code generation included (PoCL does it on the query) */
-        record_seconds(cl, c->generic, rt_now() - t0);
+        /* the binary's code generation included (PoCL does it on the query).
+         * A build this fast was served by the driver's own cache (PoCL's,
+         * NVIDIA's): it says nothing of what compiling another program
+         * costs, and the cost model would then specialise every render. */
+        double seconds = rt_now() - t0;
+        if (seconds >= RT_MIN_COMPILE_SECONDS) record_seconds(cl, c->generic, seconds);
     }
     out->program = prog;
     out->kernel = clCreateKernel(prog, "rt_render", &e);
