@@ -58,36 +58,71 @@ static RT_INLINE uint rng_reverse(uint x)
     return ((x & 0x55555555U) << 1) | ((x >> 1) & 0x55555555U);
 }
 
-/* A hashed Owen scramble of a base-2 fraction (bit 31 its first digit):
- * each digit is flipped by a hash of the digits before it (the Laine-Karras
- * permutation on the reversed bits, as in Burley, "Practical Hash-based
- * Owen Scrambling", JCGT 2020). It maps every elementary interval onto one. */
-static RT_INLINE uint rng_owen(uint x, uint seed)
+/* The Laine-Karras permutation of Burley's hashed Owen scrambling, on a
+ * base-2 fraction with its first digit in bit 0 (the bits reversed): each
+ * digit flipped by a hash of the digits before it. */
+static RT_INLINE uint rng_lk(uint x, uint seed)
 {
-    x = rng_reverse(x);
     x += seed;
     x ^= x * 0x6c50b47cU;
     x ^= x * 0xb82f1e52U;
     x ^= x * 0xc7afe638U;
     x ^= x * 0x8d22f6e6U;
-    return rng_reverse(x);
+    return x;
 }
 
-/* Point k of the pixel's stream `stream` of a scrambled (0,2)-sequence (the
- * first two Sobol' dimensions), in [0,1)^2: the index shuffled by an Owen
- * scramble (which keeps every aligned block of 2^m indices an aligned
- * block), each coordinate Owen-scrambled. Every aligned block of 2^m points,
- * and so every prefix of 2^m, has one point in each cell of every 2^m-cell
- * grid of 2^a x 2^b cells: adaptive rounds of 4 stay stratified together
- * as a whole -j grid is. Each point is uniform on its own (unbiased). */
+/* A hashed Owen scramble of a base-2 fraction (bit 31 its first digit):
+ * each digit is flipped by a hash of the digits before it (the Laine-Karras
+ * permutation on the reversed bits, as in Burley, "Practical Hash-based
+ * Owen Scrambling", JCGT 2020). It maps every elementary interval onto one. */
+static RT_INLINE uint rng_owen(uint x, uint seed) { return rng_reverse(rng_lk(rng_reverse(x), seed)); }
+
+/* The scrambles of one stream of a pixel's (0,2)-sequence (rng_sequence):
+ * the index's and each coordinate's. A loop over one stream's points
+ * (a light's disk points) makes them once. */
+typedef struct rng_seq_t {
+    uint index, x, y;
+} rng_seq_t;
+
+static RT_INLINE rng_seq_t rng_sequence_seeds(const rng_t *r, uint stream)
+{
+    rng_seq_t q;
+    q.index = rng_mix(r->pixel ^ rng_mix(stream + 0x2545f491U));
+    q.x = rng_mix(q.index ^ 0x68e31da4U);
+    q.y = rng_mix(q.index ^ 0xb5297a4dU);
+    return q;
+}
+
+/* Point k of a scrambled (0,2)-sequence (the first two Sobol' dimensions),
+ * in [0,1)^2: the index shuffled by an Owen scramble (which keeps every
+ * aligned block of 2^m indices an aligned block), each coordinate
+ * Owen-scrambled. Every aligned block of 2^m points, and so every prefix of
+ * 2^m, has one point in each cell of every 2^m-cell grid of 2^a x 2^b
+ * cells: adaptive rounds of 4 stay stratified together as a whole -j grid
+ * is. Each point is uniform on its own (unbiased).
+ * The first coordinate is the index's bits reversed (the van der Corput
+ * radical inverse). The second is the Pascal matrix mod 2 times them: its
+ * digit m (bit 31 - m) is the parity of the index bits j with m a bit
+ * subset of j (Lucas), which five shift-and-mask steps (a superset sum over
+ * the 5-bit positions) give for all m at once, without a loop over the
+ * index's 32 bits. Both are Owen-scrambled on the reversed bits, so the
+ * reversal that makes each coordinate a fraction and the scramble's first
+ * reversal cancel. */
+static RT_INLINE real2 rng_sequence_point(const rng_seq_t *q, uint k)
+{
+    uint i = rng_owen(k, q->index), a = i;
+    a ^= (a >> 1) & 0x55555555U;
+    a ^= (a >> 2) & 0x33333333U;
+    a ^= (a >> 4) & 0x0f0f0f0fU;
+    a ^= (a >> 8) & 0x00ff00ffU;
+    a ^= (a >> 16) & 0x0000ffffU;
+    uint x = rng_reverse(rng_lk(i, q->x)), y = rng_reverse(rng_lk(a, q->y));
+    return (real2)((real)(x >> 8) * R(5.9604644775390625e-8), (real)(y >> 8) * R(5.9604644775390625e-8));
+}
+
+/* Point k of the pixel's stream `stream` (rng_sequence_point). */
 static RT_INLINE real2 rng_sequence(const rng_t *r, uint stream, uint k)
 {
-    uint seed = rng_mix(r->pixel ^ rng_mix(stream + 0x2545f491U));
-    uint i = rng_owen(k, seed), y = 0;
-    uint x = rng_reverse(i);
-    for (uint v = 1U << 31; i; i >>= 1, v ^= v >> 1)
-        if (i & 1U) y ^= v;
-    x = rng_owen(x, rng_mix(seed ^ 0x68e31da4U));
-    y = rng_owen(y, rng_mix(seed ^ 0xb5297a4dU));
-    return (real2)((real)(x >> 8) * R(5.9604644775390625e-8), (real)(y >> 8) * R(5.9604644775390625e-8));
+    rng_seq_t q = rng_sequence_seeds(r, stream);
+    return rng_sequence_point(&q, k);
 }

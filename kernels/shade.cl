@@ -119,11 +119,13 @@ static real3 light_visibility(const scene_t *S, __global const rt_dev_light *lt,
         real3 a, b;
         basis(L, &a, &b); /* the disk faces the point */
         real3 sum = (real3)(0, 0, 0);
-        uint stream = 2 + rng->dim; /* adaptive: this light's points over all the pixel's samples */
+        /* adaptive: this light's points over all the pixel's samples */
+        rng_seq_t seq = {0, 0, 0};
+        if (S->frame->round > 0) seq = rng_sequence_seeds(rng, 2 + rng->dim);
         for (int k = 0; k < n; k++) {
             real u = rng_next(rng), v = rng_next(rng);
             if (S->frame->flags & RT_FRAME_STRATIFIED) {
-                real2 w = S->frame->round > 0 ? rng_sequence(rng, stream, rng->sample * (uint)n + (uint)k)
+                real2 w = S->frame->round > 0 ? rng_sequence_point(&seq, rng->sample * (uint)n + (uint)k)
                                               : rng_stratum(u, v, k, n);
                 u = w.x, v = w.y;
             }

@@ -306,3 +306,85 @@ def test_every_feature_adaptive(name, opts, tmp_path):
     assert r.returncode == 0, r.stderr
     assert np.array_equal(img, read_pfm(split / "img.pfm"))
     assert np.array_equal(err, read_pfm(split / "err.pfm")[..., 0])
+
+
+SEQ_KERNEL = r"""
+#include "real.h"
+#include "layout.h"
+#include "rng.cl"
+
+__kernel void seq_k(uint seed, uint pixel, uint stream, __global const uint *k, __global float2 *out)
+{
+    int i = get_global_id(0);
+    rng_t r = rng_make(seed, pixel, 0);
+    out[i] = rng_sequence(&r, stream, k[i]);
+}
+"""
+
+M32 = 0xFFFFFFFF
+
+
+def _mix(x):
+    x ^= x >> 16
+    x = x * 0x7FEB352D & M32
+    x ^= x >> 15
+    x = x * 0x846CA68B & M32
+    return x ^ x >> 16
+
+
+def _reverse(x):
+    return int(f"{x:032b}"[::-1], 2)
+
+
+def _owen(x, seed):
+    x = (_reverse(x) + seed) & M32
+    for m in (0x6C50B47C, 0xB82F1E52, 0xC7AFE638, 0x8D22F6E6):
+        x ^= x * m & M32
+    return _reverse(x)
+
+
+def _sequence_ref(seed, pixel, stream, k):
+    """kernels/rng.cl rng_sequence by its definition: the index Owen-scrambled, the first
+    coordinate its radical inverse, the second the Sobol' direction numbers' sum (v_0 = 2^31,
+    v_{j+1} = v_j ^ v_j >> 1, one for each set bit of the index), each coordinate scrambled."""
+    px = _mix(_mix(seed ^ 0x9E3779B9) ^ pixel)
+    s = _mix(px ^ _mix((stream + 0x2545F491) & M32))
+    i = _owen(k, s)
+    y, v, j = 0, 1 << 31, i
+    while j:
+        if j & 1:
+            y ^= v
+        j >>= 1
+        v ^= v >> 1
+    x = _owen(_reverse(i), _mix(s ^ 0x68E31DA4))
+    y = _owen(y, _mix(s ^ 0xB5297A4D))
+    return (x >> 8) * 2.0 ** -24, (y >> 8) * 2.0 ** -24
+
+
+def test_sequence_points_are_the_scrambled_sobol_points(cl_context, cl_queue):
+    """The device's (0,2)-sequence (its second coordinate computed by a transform of the
+    index's bits, not a loop over them) gives exactly the points of the definition, and
+    every aligned block of 2^m points has one point in each cell of every 2^a x 2^b grid
+    (a + b = m): what keeps adaptive rounds stratified together. Exact: both are integer
+    operations, and a 24-bit integer times 2^-24 is exact in float."""
+    import pyopencl as cl
+
+    from rtutil import ROOT
+
+    prg = cl.Program(cl_context, SEQ_KERNEL).build(options=["-cl-std=CL1.2", "-I", str(ROOT / "kernels")])
+    rng = np.random.default_rng(5)
+    ks = np.concatenate([np.arange(256), rng.integers(0, 2 ** 32, 768, dtype=np.uint64)]).astype(np.uint32)
+    for seed, pixel, stream in ((1, 0, 0), (7, 4321, 1), (123456789, 99, 17)):
+        kbuf = cl.Buffer(cl_context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=ks)
+        out = np.empty((len(ks), 2), np.float32)
+        obuf = cl.Buffer(cl_context, cl.mem_flags.WRITE_ONLY, out.nbytes)
+        prg.seq_k(cl_queue, (len(ks),), None, np.uint32(seed), np.uint32(pixel), np.uint32(stream), kbuf, obuf)
+        cl.enqueue_copy(cl_queue, out, obuf)
+        ref = np.array([_sequence_ref(seed, pixel, stream, int(k)) for k in ks], np.float64)
+        assert np.array_equal(out.astype(np.float64), ref), (seed, pixel, stream)
+        pts = out[:256].astype(np.float64)  # indices 0..255: aligned blocks of every size up to 256
+        for m in range(1, 9):
+            for blk in pts.reshape(-1, 2 ** m, 2):
+                for a in range(m + 1):
+                    cells = (np.floor(blk[:, 0] * 2 ** a) * 2 ** (m - a) + np.floor(blk[:, 1] * 2 ** (m - a)))
+                    assert len(np.unique(cells)) == 2 ** m, (m, a)
