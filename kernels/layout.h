@@ -293,6 +293,10 @@ typedef struct rt_csg_node {
  * the rate of 16 pixels in a row); a launch of a few thousand pixels still
  * spans several runs spread over the image. A multiple of RT_PACKET. */
 #define RT_RUN 512
+/* Launch indices a grain: the unit of a launch's tiles, and of an adaptive
+ * round's list of grains still sampling (render.cl block_pixels). A
+ * multiple of every RT_PACKET. */
+#define RT_GRAIN_LEN 16
 #define RT_STRIP_W 128
 #define RT_STRIP_H 4
 /* Launch index k of a run (0 <= k < RT_RUN): its pixel's offset from the strip's corner. */

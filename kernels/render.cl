@@ -163,12 +163,18 @@ static RT_INLINE long4 fix_from_real(real3 c, real scale, real limit)
  * count of launch indices (0: none), their pixels in pix[] and px[], py[]
  * (pix -1: past the block or outside the image, which writes zeros) and
  * the first one's offset from first in *base. */
-static RT_INLINE int block_pixels(__constant const rt_frame *F, int first, int n, int order, int *pix, int *px,
-                                  int *py, int *base)
+static RT_INLINE int block_pixels(__constant const rt_frame *F, int first, int n, int order, __global const int *grains,
+                                  int *pix, int *px, int *py, int *base)
 {
     long q0 = (long)first / RT_PACKET * RT_PACKET + (long)get_global_id(0) * RT_PACKET;
     long qa = max(q0, (long)first), qb = min(q0 + RT_PACKET, (long)first + n);
     if (qa >= qb) return 0;
+    *base = (int)(qa - first);
+    int nl = (int)(qb - qa);
+    /* grains (adaptive rounds): [first, first + n) index a list of grains,
+     * RT_GRAIN_LEN launch indices from grains[i] each (RT_PACKET divides it),
+     * so a block is one grain's part: the same pixels as without the list */
+    if (grains) qa = (long)grains[qa / RT_GRAIN_LEN] + qa % RT_GRAIN_LEN, qb = qa + nl;
     int w = F->width, h = F->height;
     if (order == 0) { /* row-major: pixel q */
         int x = (int)(qa % w), y = (int)(qa / w);
@@ -187,8 +193,7 @@ static RT_INLINE int block_pixels(__constant const rt_frame *F, int first, int n
     }
     for (int k = 0; k < RT_PACKET; k++)
         pix[k] = k < qb - qa && px[k] < w && py[k] < h ? py[k] * w + px[k] : -1;
-    *base = (int)(qa - first);
-    return (int)(qb - qa);
+    return nl;
 }
 
 /* Camera sample s (jitter sample j of nj) of the block's pixels: rays o, d
@@ -258,16 +263,26 @@ static void packet_shadows(scene_t *S, const int *live, const real3 *o, const re
 #endif
 
 /* active (NULL: every pixel): a pixel whose byte is 0 is skipped and its
- * results are zeros (adaptive sampling's finished pixels). */
+ * results are zeros (adaptive sampling's finished pixels). grains (NULL:
+ * none): the launch covers entries [first_pixel, first_pixel + npixels) of
+ * a list of grains of the launch order (block_pixels), an adaptive round's
+ * grains with a pixel still sampling, so no work-item goes to a finished
+ * part of the image; the results are in the list's order. */
 __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_first, int sample_count,
-                        int order_stride, __global long *out, __global uint *stats, __global const uchar *active)
+                        int order_stride, __global long *out, __global uint *stats, __global const uchar *active,
+                        __global const int *grains)
 {
     int pix[RT_PACKET], px[RT_PACKET], py[RT_PACKET], base;
-    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, px, py, &base);
+    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, grains, pix, px, py, &base);
     if (!nlanes) return;
-    if (active)
-        for (int k = 0; k < RT_PACKET; k++)
+    bool any = true; /* a lane to trace: a block of finished pixels only writes its zeros */
+    if (active) {
+        any = false;
+        for (int k = 0; k < RT_PACKET; k++) {
             if (pix[k] >= 0 && !active[pix[k]]) pix[k] = -1;
+            any |= pix[k] >= 0;
+        }
+    }
     RT_SCENE_MAKE(S);
     stats_t st[RT_PACKET];
     long4 sum[RT_PACKET], m1[RT_PACKET], m2[RT_PACKET];
@@ -282,7 +297,7 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
     int nr = frame->round > 0 ? frame->round : nj; /* sub-pixel strata: a round's (adaptive) or the -j grid */
     int bits = fix_bits(nf * nj);
     real fix_scale = ldexp(R(1), bits), fix_limit = ldexp(R(1), 62 - bits) / (real)(nf * nj);
-    int s_end = min(sample_first + sample_count, nf * nj);
+    int s_end = any ? min(sample_first + sample_count, nf * nj) : sample_first;
     for (int s = sample_first; s < s_end; s++) {
         rng_t rng[RT_PACKET];
         real3 o[RT_PACKET], d[RT_PACKET];
@@ -359,7 +374,7 @@ __kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, int order_str
                       __global float *out_t, __global float *out_n)
 {
     int pix[RT_PACKET], px[RT_PACKET], py[RT_PACKET], base;
-    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, px, py, &base);
+    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, 0, pix, px, py, &base);
     if (!nlanes) return;
     RT_SCENE_MAKE(S);
     stats_t st[RT_PACKET];
@@ -398,7 +413,7 @@ __kernel void rt_shadow_rays(RT_SCENE_ARGS, int first_pixel, int npixels, int or
                              __global float *out_ray)
 {
     int pix[RT_PACKET], px[RT_PACKET], py[RT_PACKET], base;
-    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, px, py, &base);
+    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, 0, pix, px, py, &base);
     if (!nlanes) return;
     RT_SCENE_MAKE(S);
     rng_t rng[RT_PACKET];
@@ -439,7 +454,7 @@ __kernel void rt_shadow(RT_SCENE_ARGS, int first_pixel, int npixels, int order_s
                         __global int *out_occ)
 {
     int pix[RT_PACKET], px[RT_PACKET], py[RT_PACKET], base;
-    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, pix, px, py, &base);
+    int nlanes = block_pixels(frame, first_pixel, npixels, order_stride, 0, pix, px, py, &base);
     if (!nlanes) return;
     RT_SCENE_MAKE(S);
     stats_t st[RT_PACKET];

@@ -451,15 +451,15 @@ def test_memory_budget_counts_instancing_before_packing(tmp_path):
 
 def test_memory_budget_counts_the_image(tmp_path):
     """A scene of one sphere and a large image: the render's buffers a pixel (options.h
-    RT_PIXEL_*: 16 bytes; 16 + 84 + 89 with adaptive sampling) are in the estimate, checked
+    RT_PIXEL_*: 16 bytes; 16 + 84 + 94 with adaptive sampling) are in the estimate, checked
     before any of them is allocated, for the CLI and for a session whose size is changed."""
     scene = write(tmp_path / "s.ray", HEAD + MATERIAL + "#sphere -m m -- 0 0 0 1\n")
     out = tmp_path / "o.png"
     r = rt("-s", scene, "-d", out, "-z", 4096, 4096, "--max-memory", "200M")  # 4096^2 x 16 = 256 MiB
     assert r.returncode == 2 and "256 MiB of it the image's buffers" in r.stderr, r.stderr
-    # 1024^2 x 189 = 189 MiB with adaptive sampling, 16 MiB without
+    # 1024^2 x 194 = 194 MiB with adaptive sampling, 16 MiB without
     r = rt("-s", scene, "-d", out, "-z", 1024, 1024, "--target-error", "0.01", "--max-memory", "100M")
-    assert r.returncode == 2 and "189 MiB of it the image's buffers" in r.stderr, r.stderr
+    assert r.returncode == 2 and "194 MiB of it the image's buffers" in r.stderr, r.stderr
     assert not out.exists()
     import rtcl
     with rtcl.Session(scene, "-z", "8", "8", "--max-memory", "100M") as s:

@@ -99,11 +99,12 @@ double rt_memory_budget(const rt_options *o);
  * the float image and the 8-bit copy written out; with moments (an error or
  * sample image, adaptive sampling) the kernel's sums, the sample count and
  * the two float images; adaptive sampling's active byte, neighbourhood
- * floor, round sums and the sums the error image's calibration reads
- * (host/cl/launch.c). Part of the memory estimate. */
+ * floor, round sums and the sums the error image's calibration reads, and
+ * its table of each launch index's pixel (host/cl/launch.c). Part of the
+ * memory estimate. */
 #define RT_PIXEL_BYTES 16.0
 #define RT_PIXEL_MOMENT_BYTES 84.0
-#define RT_PIXEL_ADAPTIVE_BYTES 89.0
+#define RT_PIXEL_ADAPTIVE_BYTES 94.0
 double rt_image_bytes(const rt_options *o);
 
 /* The usage text (rt --help). */

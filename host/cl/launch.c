@@ -29,7 +29,7 @@
 #define RT_TARGET_LAUNCH_S 0.25
 /* Tiles are multiples of RT_GRAIN launch indices: one camera-ray packet
  * (kernels/render.cl), however long the runs of the launch order are. */
-#define RT_GRAIN 16
+#define RT_GRAIN RT_GRAIN_LEN
 /* Pixels a work-group: one packet on a CPU device (a work-item a packet,
  * kernels/render.cl), 16 work-items of a pixel each on a GPU. A CPU device
  * runs a work-group on one core, so small groups keep the cores busy to the
@@ -148,6 +148,7 @@ typedef struct launch_state {
     const cl_uint *host_stats[2];
     cl_long *acc; /* a tile's sums over its sample passes */
     cl_mem active; /* adaptive sampling: a byte a pixel, 0 once it has stopped */
+    cl_mem grains; /* adaptive sampling: the round's grains with a pixel still sampling */
 } launch_state;
 
 /* One launch: launch indices [first, first + n) (a tile), samples [sf, sf + k). */
@@ -174,6 +175,7 @@ static void release(launch_state *L, cl_command_queue q)
         if (L->done[i]) clReleaseEvent(L->done[i]);
     }
     if (L->active) clReleaseMemObject(L->active);
+    if (L->grains) clReleaseMemObject(L->grains);
     free(L->acc);
 }
 
@@ -212,15 +214,17 @@ static cl_int launch_fault(void)
 }
 
 /* The kernel arguments that stay for a render: the scene buffers, the launch
- * order and the active pixels (NULL: all). */
+ * order, the active pixels (NULL: all) and the grain list (NULL: none). */
 static cl_int set_fixed_args(const rt_cl_program *p, const launch_state *L, int nbufs, cl_int stride)
 {
     cl_int e = CL_SUCCESS;
     for (int i = 0; i < nbufs && e == CL_SUCCESS; i++)
         e = clSetKernelArg(p->kernel, (cl_uint)i, sizeof(cl_mem), &L->bufs[i]);
     if (e == CL_SUCCESS) e = clSetKernelArg(p->kernel, (cl_uint)nbufs + 4, sizeof stride, &stride);
+    if (e == CL_SUCCESS)
+        e = clSetKernelArg(p->kernel, (cl_uint)nbufs + 7, sizeof(cl_mem), L->active ? &L->active : NULL);
     return e != CL_SUCCESS ? e
-                           : clSetKernelArg(p->kernel, (cl_uint)nbufs + 7, sizeof(cl_mem), L->active ? &L->active : NULL);
+                           : clSetKernelArg(p->kernel, (cl_uint)nbufs + 8, sizeof(cl_mem), L->grains ? &L->grains : NULL);
 }
 
 #define CL_CHECK(call, what)                                                                                     \
@@ -283,12 +287,23 @@ static int64_t round_spread(const int64_t *rq, const int64_t *s, long n, int c)
  * Sums exact in int64; the double operations after them are those of
  * python/rtcl/renderer.py neighbourhood_pool. */
 static void neighbourhood_pool(const int64_t *img, const int64_t *rq, long W, long H, long r0, double target,
-                               double *pool, unsigned char *act)
+                               double *pool, unsigned char *act, int64_t *rows)
 {
     long n0 = rt_adaptive_count((int)r0 - 1);
     double rr = (double)n0 * (double)(r0 - 1);
     double gate = target * (double)n0 * (double)(1 << RT_MOMENT_BITS);
-    for (long y = 0; y < H; y++)
+    /* rows: each pixel's spreads (3 channels) for rows y - 1 .. y + 1, row
+     * yy in band yy % 3, computed once a row, not once a neighbour */
+    for (long yy = 0; yy < 2 && yy < H; yy++)
+        for (long x = 0; x < W; x++)
+            for (int c = 0; c < 3; c++)
+                rows[3 * (yy * W + x) + c] = round_spread(rq + 3 * (size_t)(yy * W + x), img + RT_OUT_MOMENTS * (size_t)(yy * W + x) + 3, n0, c);
+    for (long y = 0; y < H; y++) {
+        if (y + 1 < H && y >= 1)
+            for (long x = 0; x < W; x++)
+                for (int c = 0; c < 3; c++)
+                    rows[3 * ((y + 1) % 3 * W + x) + c] = round_spread(
+                        rq + 3 * (size_t)((y + 1) * W + x), img + RT_OUT_MOMENTS * (size_t)((y + 1) * W + x) + 3, n0, c);
         for (long x = 0; x < W; x++) {
             int64_t v[3] = {0, 0, 0}, contrast = 0;
             const int64_t *sp = img + RT_OUT_MOMENTS * (size_t)(y * W + x) + 3;
@@ -298,7 +313,7 @@ static void neighbourhood_pool(const int64_t *img, const int64_t *rq, long W, lo
                     size_t q = (size_t)(yy * W + xx);
                     const int64_t *sq = img + RT_OUT_MOMENTS * q + 3;
                     for (int c = 0; c < 3; c++) {
-                        v[c] += round_spread(rq + 3 * q, sq, n0, c);
+                        v[c] += rows[3 * (yy % 3 * W + xx) + c];
                         int64_t d = sq[c] > sp[c] ? sq[c] - sp[c] : sp[c] - sq[c];
                         if (d > contrast) contrast = d;
                     }
@@ -314,6 +329,7 @@ static void neighbourhood_pool(const int64_t *img, const int64_t *rq, long W, lo
             for (long c = n0; r < 250 && (double)contrast > gate * (double)c; c += rt_adaptive_round_size(c)) r++;
             act[y * W + x] = (unsigned char)(1 + r);
         }
+    }
 }
 
 double rt_adaptive_error(const int64_t *m, const int64_t *rq, long n, double pool)
@@ -373,6 +389,8 @@ typedef struct render_run {
     launch_state L;
     float *rgb;
     long W, H, total, stride, nq, cap;
+    long nv;              /* the launch indices a pass covers: nq, or an adaptive round's grains' */
+    int32_t *grains;      /* adaptive: the round's grains still sampling (first launch index each), ng of them */
     int packet, nbuf, ch; /* ch: int64 a launch index, 3 or RT_OUT_MOMENTS */
     int take_over;        /* cfg->on_launch put another program in *prog: from the next launch */
     double ps_done;       /* pixel-samples traced (the cost model's estimate) */
@@ -387,6 +405,8 @@ typedef struct render_run {
     int64_t *rq, *prev;  /* adaptive: each pixel's sum of squared round sums, and its sums before the round */
     int64_t *half;       /* adaptive: its sums at the largest power of two below its count (calibration) */
     double *pool;        /* adaptive: neighbourhood_pool, from the minimum rounds on */
+    int64_t *rows;       /* adaptive: neighbourhood_pool's three rows of spreads */
+    int32_t *pix;        /* adaptive: each launch index's pixel (rt_launch_pixel), made once, read every round */
 } render_run;
 
 /* Active pixels among launch indices [first, first + n) (all without a mask). */
@@ -396,7 +416,12 @@ static long active_in(const render_run *R, long first, long n)
 }
 
 /* Launch index q's pixel, or -1 past the image. */
-static long pixel_of(const render_run *R, long q) { return rt_launch_pixel(q, R->W, R->H, R->stride); }
+static long pixel_of(const render_run *R, long q)
+{
+    if (!R->pix) return rt_launch_pixel(q, R->W, R->H, R->stride);
+    q = R->grains[q / RT_GRAIN] + q % RT_GRAIN; /* the grain list's entry q */
+    return q < R->nq ? R->pix[q] : -1;
+}
 
 /* A finished tile's sums a (ch int64 a launch index from first) of samples
  * that make up a whole pixel (uniform renders) or a round of it. */
@@ -449,7 +474,7 @@ static int trace_pass(render_run *R, int s_lo, int s_hi, long progress_done, cha
     cl_kernel kernel = R->prog->kernel;
     cl_command_queue queue = R->cl->queue;
     int packet = R->packet, NBUF = R->nbuf, ch = R->ch;
-    long nq = R->nq, cap = R->cap;
+    long nq = R->nv, cap = R->cap;
     int ns = s_hi - s_lo; /* samples a pixel in this pass */
     long issue_first = 0, issue_n = 0; /* the tile being issued */
     int issue_sf = s_lo;               /* its next sample pass */
@@ -608,13 +633,26 @@ static int adaptive(render_run *R, char *err, size_t errlen)
     for (int r = 0, lo = 0, hi; lo < cfg->nsamples && !R->stats->interrupted; r++, lo = hi) {
         hi = rt_adaptive_count(r) < cfg->nsamples ? (int)rt_adaptive_count(r) : cfg->nsamples;
         int64_t w = RT_ADAPTIVE_K / rt_adaptive_round_size(lo); /* rq's weight of this round's squared sums */
+        /* the grains with a pixel still sampling: the round's launches cover
+         * those only (a finished grain's work-items would cost a launch as
+         * much as the round's samples once few pixels go on) */
+        long ng = 0;
+        for (long g = 0; g < R->nq; g += RT_GRAIN) {
+            int on = 0;
+            for (long q = g; q < g + RT_GRAIN && q < R->nq && !on; q++) on = R->pix[q] >= 0 && R->act[R->pix[q]];
+            if (on) R->grains[ng++] = (int32_t)g;
+        }
+        R->nv = ng * RT_GRAIN;
         R->act_before[0] = 0;
-        for (long q = 0; q < R->nq; q++) {
+        for (long q = 0; q < R->nv; q++) {
             long p = pixel_of(R, q);
             R->act_before[q + 1] = R->act_before[q] + (p >= 0 && R->act[p]);
         }
-        if (R->act_before[R->nq] == 0) break;
+        if (ng == 0) break;
         cl_int e = clEnqueueWriteBuffer(R->cl->queue, R->L.active, CL_TRUE, 0, (size_t)R->total, R->act, 0, NULL, NULL);
+        if (e == CL_SUCCESS)
+            e = clEnqueueWriteBuffer(R->cl->queue, R->L.grains, CL_TRUE, 0, sizeof(int32_t) * (size_t)ng, R->grains, 0,
+                                     NULL, NULL);
         if (e != CL_SUCCESS) {
             snprintf(err, errlen, "clEnqueueWriteBuffer (active pixels) failed: %s", rt_cl_error_name(e));
             return 1;
@@ -633,7 +671,7 @@ static int adaptive(render_run *R, char *err, size_t errlen)
         }
         if (R->stats->interrupted) break;
         if (r + 1 == cfg->min_rounds)
-            neighbourhood_pool(R->img, R->rq, R->W, R->H, r + 1, cfg->target_error, R->pool, R->act);
+            neighbourhood_pool(R->img, R->rq, R->W, R->H, r + 1, cfg->target_error, R->pool, R->act, R->rows);
         for (long p = 0; p < R->total; p++) {
             if (!R->act[p]) continue;
             long n = R->count[p];
@@ -686,6 +724,7 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
     R->W = W, R->H = H, R->total = total;
     R->stride = cfg->row_order ? 0 : rt_launch_stride(W, H);
     R->nq = rt_launch_count(W, H, R->stride);                 /* launch indices */
+    R->nv = R->nq;
     R->cap = R->nq < RT_MAX_TILE ? R->nq : RT_MAX_TILE; /* RT_MAX_TILE is a multiple of RT_GRAIN and RT_LOCAL_SIZE */
     int moments = cfg->moments || cfg->round > 0;
     R->ch = moments ? RT_OUT_MOMENTS : 3;
@@ -729,16 +768,22 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
     }
     if (cfg->round > 0) {
         R->act = malloc((size_t)total);
-        R->act_before = malloc(sizeof(long) * (size_t)(R->nq + 1));
+        R->act_before = malloc(sizeof(long) * (size_t)(R->nq + RT_GRAIN + 1)); /* over a round's grains' indices */
         R->pool = calloc((size_t)total, sizeof(double));
         R->rq = calloc((size_t)total * 3, sizeof(int64_t));
         R->prev = calloc((size_t)total * 3, sizeof(int64_t));
         R->half = calloc((size_t)total * 3, sizeof(int64_t));
+        R->rows = malloc(sizeof(int64_t) * 9 * (size_t)W);
+        R->pix = malloc(sizeof(int32_t) * (size_t)R->nq);
+        R->grains = malloc(sizeof(int32_t) * (size_t)(R->nq / RT_GRAIN + 1));
         if (R->act) memset(R->act, 1, (size_t)total);
+        for (long q = 0; R->pix && q < R->nq; q++) R->pix[q] = (int32_t)rt_launch_pixel(q, W, H, R->stride);
         L->active = clCreateBuffer(clp->ctx, CL_MEM_READ_ONLY, (size_t)total, NULL, &e);
         CL_CHECK(e, "clCreateBuffer (active pixels)");
+        L->grains = clCreateBuffer(clp->ctx, CL_MEM_READ_ONLY, sizeof(int32_t) * (size_t)(R->nq / RT_GRAIN + 1), NULL, &e);
+        CL_CHECK(e, "clCreateBuffer (grains)");
     }
-    if (!L->acc || (moments && (!R->img || !R->count)) || (cfg->round > 0 && (!R->act || !R->act_before || !R->pool || !R->rq || !R->prev || !R->half))) {
+    if (!L->acc || (moments && (!R->img || !R->count)) || (cfg->round > 0 && (!R->act || !R->act_before || !R->pool || !R->rq || !R->prev || !R->half || !R->rows || !R->pix || !R->grains))) {
         snprintf(err, errlen, "out of memory");
         goto fail;
     }
@@ -784,12 +829,12 @@ int rt_launch_render(rt_cl *clp, rt_cl_program *progp, const rt_launch_config *c
     stats->render_cpu_seconds = rt_cpu_now() - c0;
     release(L, clp->queue);
     free(R->img), free(R->count), free(R->act), free(R->act_before), free(R->pool), free(R->rq), free(R->prev);
-    free(R->half);
+    free(R->half), free(R->rows), free(R->pix), free(R->grains);
     return 0;
 fail:
     release(L, clp->queue);
     free(R->img), free(R->count), free(R->act), free(R->act_before), free(R->pool), free(R->rq), free(R->prev);
-    free(R->half);
+    free(R->half), free(R->rows), free(R->pix), free(R->grains);
     return 1;
 }
 

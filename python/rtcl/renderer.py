@@ -242,7 +242,8 @@ def render_sums(session: Session, ctx, queue, first_pixel=0, npixels=None, sampl
         items = lib.rt_stats_rows(first_pixel + done, n, packet)
         glob = (items + local_size - 1) // local_size * local_size
         knl(queue, (glob,), (local_size,), *bufs, np.int32(first_pixel + done), np.int32(n),
-            np.int32(sample_first), np.int32(sample_count), np.int32(0), out, st, active)  # order 0: row-major
+            np.int32(sample_first), np.int32(sample_count), np.int32(0), out, st, active,
+            None)  # order 0: row-major; no grain list (that is librt's schedule of its launches)
         cl.enqueue_copy(queue, sums[done:done + n], out)
         r = np.empty((items, STATS_PER_ROW), np.uint32)
         cl.enqueue_copy(queue, r, st)
