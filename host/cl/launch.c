@@ -294,16 +294,14 @@ static void neighbourhood_pool(const int64_t *img, const int64_t *rq, long W, lo
     double gate = target * (double)n0 * (double)(1 << RT_MOMENT_BITS);
     /* rows: each pixel's spreads (3 channels) for rows y - 1 .. y + 1, row
      * yy in band yy % 3, computed once a row, not once a neighbour */
-    for (long yy = 0; yy < 2 && yy < H; yy++)
-        for (long x = 0; x < W; x++)
-            for (int c = 0; c < 3; c++)
-                rows[3 * (yy * W + x) + c] = round_spread(rq + 3 * (size_t)(yy * W + x), img + RT_OUT_MOMENTS * (size_t)(yy * W + x) + 3, n0, c);
-    for (long y = 0; y < H; y++) {
-        if (y + 1 < H && y >= 1)
-            for (long x = 0; x < W; x++)
+    for (long y = -1; y < H; y++) {
+        for (long yy = y < 0 ? 0 : y + 1; yy <= y + 1 && yy < H; yy++) /* row 0 at the start, then row y + 1 */
+            for (long x = 0; x < W; x++) {
+                size_t q = (size_t)(yy * W + x);
                 for (int c = 0; c < 3; c++)
-                    rows[3 * ((y + 1) % 3 * W + x) + c] = round_spread(
-                        rq + 3 * (size_t)((y + 1) * W + x), img + RT_OUT_MOMENTS * (size_t)((y + 1) * W + x) + 3, n0, c);
+                    rows[3 * (yy % 3 * W + x) + c] = round_spread(rq + 3 * q, img + RT_OUT_MOMENTS * q + 3, n0, c);
+            }
+        if (y < 0) continue;
         for (long x = 0; x < W; x++) {
             int64_t v[3] = {0, 0, 0}, contrast = 0;
             const int64_t *sp = img + RT_OUT_MOMENTS * (size_t)(y * W + x) + 3;
@@ -654,7 +652,7 @@ static int adaptive(render_run *R, char *err, size_t errlen)
             e = clEnqueueWriteBuffer(R->cl->queue, R->L.grains, CL_TRUE, 0, sizeof(int32_t) * (size_t)ng, R->grains, 0,
                                      NULL, NULL);
         if (e != CL_SUCCESS) {
-            snprintf(err, errlen, "clEnqueueWriteBuffer (active pixels) failed: %s", rt_cl_error_name(e));
+            snprintf(err, errlen, "clEnqueueWriteBuffer (active pixels, grains) failed: %s", rt_cl_error_name(e));
             return 1;
         }
         if (trace_pass(R, lo, hi, stopped, err, errlen)) return 1;
