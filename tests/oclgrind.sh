@@ -2,7 +2,8 @@
 # Kernels under Oclgrind (Debian's oclgrind, an OpenCL 1.2 device simulator):
 # renders a fixed set of small scenes and feature options (maps and bump maps,
 # CSG, soft and coloured shadows, fisheye, depth of field, reflection and
-# refraction, double precision, every acceleration: none, bbox, octree) with
+# refraction, double precision, adaptive rounds (their lists of the grains
+# still sampling), every acceleration: none, bbox, octree) with
 # the build/rt binary on Oclgrind's device, with its data-race and API checks
 # and kernels built without optimisation (-cl-opt-disable: every load and
 # store stays in the code Oclgrind interprets). Each case runs on both paths:
@@ -70,6 +71,7 @@ CASES=(
   "maps-bump|16 12|scenes/maps.ray|-r 1 -b"
   "glass|16 12|scenes/glass.ray|-r 3 -k"
   "lights-soft|8 6|scenes/lights.ray|-h 2 -j 2 --light-radius 0.3"
+  "lights-adaptive|16 12|scenes/lights.ray|-h 2 -j 16 --light-radius 0.3 --target-error 0.02"
   "sampling-dof|8 6|scenes/sampling.ray|-f 2 --sampler random"
   "showcase-fisheye|16 12|scenes/showcase.ray|-r 1 -e 150"
   "showcase-double|8 6|scenes/showcase.ray|-r 1 --precision double"
