@@ -280,3 +280,59 @@ def test_a_build_the_driver_cache_served_is_not_taken_as_the_compile_cost(tmp_pa
         assert all(v < 0 or v >= 0.5 for v in recorded), recorded
         if took < 0.5:
             assert all(v < 0 for v in recorded), (took, recorded)
+
+
+ESTIMATE = re.compile(r"(?:less|more) than a (\S+) s build \(est\.: (\S+) units of compile cost at (\S+) s, "
+                      r"the median of (\d+) builds\)")
+
+
+def test_a_specialised_build_is_priced_by_its_compile_cost(tmp_path):
+    """The cost model prices a specialised build as its compile cost (host/cl/config.c
+    rt_cl_config_weight: 1 for spheres alone, more for each feature's code, a hierarchy and
+    packets) times the median seconds a unit took in the builds recorded on this device. So
+    a build from source of one program records its seconds per unit, from which that same
+    program is priced at what its build took, and a larger one (the many-feature scene with a
+    bounding-box tree and packets) higher, in proportion; rt --warm-cache's buckets, small
+    programs, no longer price the showcase's build at a bucket's."""
+    sphere = tmp_path / "s.ray"
+    sphere.write_text("#version HMCCS155FALL2005\n#camera 0 0 5 0 0 -1 0 1 0 40\n#light_point -- 1 1 1 2 3 4 1 0 0\n"
+                      "#material -n m -- 0.1 0.1 0.1 0.7 0.2 0.2 0.2 0.2 0.2 0 0 0 0.3 0 1\n"
+                      "#sphere -m m -- 0 0 0 1\n#rayfile_end\n")
+    opts = ("-z", 96, 72, "-j", 4, "-r", 2)
+    cache, _ = _tmp_cache_with_generic(tmp_path)
+    # a build from source (PoCL's cache empty too): seconds, not a cache's fraction of one
+    (tmp_path / "pocl").mkdir()
+    _, m, err = _render(sphere, tmp_path / "sp.pfm", *opts, "--kernel", "specialised",
+                        env={"RT_CACHE_DIR": str(cache), "POCL_CACHE_DIR": str(tmp_path / "pocl")}, timeout=600)
+    assert m.group(2) == "cold", m.group(0)
+    took = float(re.search(r"stats: kernel build (\S+) s", err).group(1))
+    (record,) = cache.glob("build-seconds-*.txt")
+    lines = record.read_text().splitlines()
+    rates = [float(v) for v in lines[1].split()[1:]]
+    assert lines[1].startswith("per-unit ") and len(rates) == 1, lines
+    # the same program, now priced by auto (the cached specialised program moved aside so that
+    # the generic one renders and the model runs): its weight times the rate is what it took
+    key = KEY.search(err).group(1)
+    (cache / f"{key}.bin").rename(tmp_path / "spec.bin")
+    _, m, _ = _render(sphere, tmp_path / "a.pfm", *opts, env={"RT_CACHE_DIR": str(cache)})
+    est = ESTIMATE.search(m.group(3))
+    assert m.group(3).startswith("generic") and est, m.group(0)
+    cost, weight, rate, n = float(est.group(1)), float(est.group(2)), float(est.group(3)), int(est.group(4))
+    assert n == 1 and abs(rate - rates[0]) <= 0.001 * rates[0], (est.group(0), rates)
+    # 3 significant digits in --stats, build seconds to the millisecond (the kernel's creation after)
+    assert abs(cost - took) <= 0.01 * took + 0.01, (cost, took)
+    assert 1 <= weight < 1.5, weight  # spheres, recursion and -j: near the unit
+
+    # the median of the builds recorded (here written in: 2, 3 and 9 s a unit), times each
+    # program's weight; the many-feature scene with a hierarchy weighs several times more
+    record.write_text(lines[0] + "\nper-unit 2.0 9.0 3.0\n")
+    many = _scene(tmp_path, "x")
+    prices = {}
+    for name, path, extra in (("sphere", sphere, ()), ("many", many, ("--accel", "bbox"))):
+        _, m, _ = _render(path, tmp_path / f"{name}.pfm", *opts, *extra, env={"RT_CACHE_DIR": str(cache)})
+        est = ESTIMATE.search(m.group(3))
+        assert est and est.group(4) == "3" and float(est.group(3)) == 3.0, m.group(0)
+        prices[name] = (float(est.group(1)), float(est.group(2)))
+        assert abs(prices[name][0] - 3.0 * prices[name][1]) <= 0.01 * prices[name][0], m.group(0)
+    assert prices["sphere"][1] == weight
+    assert prices["many"][1] > 3 * prices["sphere"][1], prices

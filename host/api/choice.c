@@ -213,16 +213,30 @@ void rt_program_consider(rt_program_choice *pc, double remaining)
     if (!pc->pending) return;
     pc->pending = 0;
     double gain = env_number("RT_TEST_GAIN", pc->gain);
-    double measured = rt_cl_build_seconds(pc->cl, 0);
+    double rate;
+    int nbuilds;
+    double measured = rt_cl_build_estimate(pc->cl, &pc->special, &rate, &nbuilds);
     double cost = env_number("RT_TEST_BUILD_SECONDS", measured >= 0 ? measured : RT_DEFAULT_BUILD_SECONDS);
+    /* how the build was priced, for --stats */
+    char basis[128] = "";
+    if (getenv("RT_TEST_BUILD_SECONDS") && *getenv("RT_TEST_BUILD_SECONDS"))
+        snprintf(basis, sizeof basis, " (RT_TEST_BUILD_SECONDS)");
+    else if (rate > 0)
+        snprintf(basis, sizeof basis, " (est.: %.3g units of compile cost at %.3g s, the median of %d builds)",
+                 rt_cl_config_weight(&pc->special), rate, nbuilds);
+    else if (measured >= 0)
+        snprintf(basis, sizeof basis, " (the last specialised build's)");
+    else
+        snprintf(basis, sizeof basis, " (assumed: none measured)");
     /* this render's rest, and as many whole renders to come as came before
      * (interactive: RT_INTERACTIVE_RENDERS more) */
     int future = pc->past + (pc->eager ? RT_INTERACTIVE_RENDERS : 0);
     double saved = gain > 1 ? remaining * (1 - 1 / gain) * (1 + future) : 0;
     if (saved <= cost) {
         snprintf(pc->why, sizeof pc->why,
-                 "%s (auto: %s%.3g s left, %d renders to come, would save %.3g s at %.2fx, less than a %.3g s build)",
-                 pc->name, pc->note, remaining, future, saved, gain, cost);
+                 "%s (auto: %s%.3g s left, %d renders to come, would save %.3g s at %.2fx, less than a %.3g s "
+                 "build%s)",
+                 pc->name, pc->note, remaining, future, saved, gain, cost, basis);
         return;
     }
     if (!rt_cl_cache_enabled()) {
@@ -237,8 +251,8 @@ void rt_program_consider(rt_program_choice *pc, double remaining)
     }
     snprintf(pc->why, sizeof pc->why,
              "%s, then specialised (auto: %s%.3g s left, %d renders to come, saves %.3g s at %.2fx, more than a "
-             "%.3g s build)",
-             pc->name, pc->note, remaining, future, saved, gain, cost);
+             "%.3g s build%s)",
+             pc->name, pc->note, remaining, future, saved, gain, cost, basis);
 }
 
 int rt_program_take_over(rt_program_choice *pc, int launch)

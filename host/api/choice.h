@@ -13,7 +13,9 @@
  * cost model weighs the render time left times the gain, for this render
  * and as many more as there were before it (renders of the same feature
  * set are counted beside the cache: a scene rendered again and again
- * will be again), against this device's measured build time; if it pays, the specialised
+ * will be again), against the specialised build's estimated time (its
+ * compile cost, cl/cl.h rt_cl_config_weight, times the seconds a unit took
+ * in this device's recent builds, rt_cl_build_estimate); if it pays, the specialised
  * program is built on a thread while the generic one renders, and takes
  * over at a launch boundary (images are identical, so the switch is not
  * seen). */

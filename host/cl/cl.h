@@ -70,6 +70,16 @@ int rt_cl_note_use(const rt_cl *cl, const rt_kernel_config *c);
 /* Seconds the last build from source of a generic (or a specialised)
  * program took on this device, or -1 if none was measured. */
 double rt_cl_build_seconds(const rt_cl *cl, int generic);
+/* Estimated seconds a build from source of c's (specialised) program takes
+ * on this device: its compile cost (rt_cl_config_weight) times the median
+ * seconds a unit took in the last specialised-style builds recorded (the
+ * buckets' after rt --warm-cache), *rate that median and *nbuilds their
+ * number; with none recorded, the last such build's seconds (*rate -1), or
+ * -1. */
+double rt_cl_build_estimate(const rt_cl *cl, const rt_kernel_config *c, double *rate, int *nbuilds);
+/* Relative compile cost of c's program: 1 for spheres alone without a
+ * hierarchy, more for each feature's code (host/cl/config.c). */
+double rt_cl_config_weight(const rt_kernel_config *c);
 /* Builds from source shorter than this are not recorded (a driver's cache served them). */
 #define RT_MIN_COMPILE_SECONDS 0.5
 

@@ -3,6 +3,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
 
+#include "accel/accel.h"
 #include "cl/cl.h"
 #include "cl/launch.h"
 
@@ -42,6 +43,38 @@ int rt_cl_config_defines(const rt_kernel_config *c, char *buf, size_t n)
     if (c->packet > 1 && c->generic) r |= add(buf, n, &len, "RT_PACKET_ANY", 0);
     if (c->double_precision) r |= add(buf, n, &len, "RT_DOUBLE", 0);
     return r;
+}
+
+/* Compile cost of each RT_KF_* feature's code, in bit order, in units of a
+ * program of spheres alone without a hierarchy (1.0: 4.6 CPU seconds on
+ * the 2-core development machine). From CPU seconds of specialised builds
+ * from source (empty caches) on that machine: spheres alone 4.6 s;
+ * scenes/primitives.ray's program (six shapes, transforms, recursion)
+ * 8.1 s; glass.ray's (three shapes, transforms, transparency) 8.0 s; the
+ * showcase's without a hierarchy (six shapes, CSG, spot lights,
+ * transparency, texture and pattern maps) 12.9 s, with its bounding-box
+ * tree and packets 24.0 s; spheres with a bounding-box tree 6.5 s, with
+ * it and packets 12.9 s (an octree's: 13.7 s); spheres with -j and fisheye
+ * 5.2 s. The features these builds do not separate get their share by
+ * the size of their code. Estimates are good to about a fifth. */
+static const double feature_weight[RT_KF_COUNT] = {
+    0.00 /* sphere: in the unit */, 0.08 /* triangle */, 0.08 /* box */, 0.10 /* cylinder */, 0.10 /* cone */,
+    0.16 /* torus */, 0.35 /* CSG */, 0.10 /* transforms */, 0.05 /* spot lights */, 0.35 /* transmission */,
+    0.05 /* jitter */, 0.10 /* soft shadows */, 0.05 /* depth of field */, 0.05 /* fisheye */,
+    0.10 /* colour shadows */, 0.10 /* texture maps */, 0.10 /* bump maps */, 0.05 /* transparency maps */,
+    0.10 /* cut-outs */, 0.20 /* patterns */};
+
+double rt_cl_config_weight(const rt_kernel_config *c)
+{
+    double w = 1.0;
+    for (int k = 0; k < RT_KF_COUNT; k++)
+        if (c->features & (1u << k)) w += feature_weight[k];
+    if (c->ray_stack > 0) w += 0.15; /* the recursion's loop and stack */
+    if (c->accel == RT_ACCEL_NONE) return w;
+    /* a hierarchy: the traversal, and the packet code, which holds every
+     * shape test again (the builds with a tree and packets: 1.34 w + 1.49) */
+    int kinds = c->accel < 0 ? 2 : 1; /* the generic program's bbox and octree */
+    return w * (c->packet > 1 ? 1.34 : 1.1) + kinds * (c->packet > 1 ? 1.49 : 0.4);
 }
 
 /* Adaptive sampling's schedule: rounds of 2 up to 4 samples (the minimum),

@@ -289,43 +289,89 @@ int rt_cl_note_use(const rt_cl *cl, const rt_kernel_config *c)
     return n;
 }
 
-/* Measured seconds of a build from source on this device, kept beside the
- * cache (one file per device: the generic and the latest specialised build). */
+/* Measured seconds of builds from source on this device, kept beside the
+ * cache (one file per device): the generic program's last build, the last
+ * specialised-style build (a bucket's or a scene's own), and the seconds a
+ * unit of compile cost (rt_cl_config_weight) took in the last
+ * RT_BUILD_RATES of those, from which a specialised build is estimated. */
+#define RT_BUILD_RATES 8
+typedef struct build_record {
+    double generic, specialised;
+    double rate[RT_BUILD_RATES];
+    int nrate;
+} build_record;
+
 static void seconds_path(const rt_cl *cl, const char *dir, char *path, size_t n)
 {
     snprintf(path, n, "%s/build-seconds-%016llx.txt", dir, (unsigned long long)hash_device(cl));
 }
 
-static void read_seconds(const rt_cl *cl, double s[2])
+static void read_seconds(const rt_cl *cl, build_record *r)
 {
-    s[0] = s[1] = -1;
+    memset(r, 0, sizeof *r);
+    r->generic = r->specialised = -1;
     char dir[1024], path[1200];
     if (!use_cache(dir, sizeof dir)) return;
     seconds_path(cl, dir, path, sizeof path);
     FILE *f = fopen(path, "r");
     if (!f) return;
-    if (fscanf(f, "generic %lf specialised %lf", &s[0], &s[1]) != 2) s[0] = s[1] = -1;
+    if (fscanf(f, "generic %lf specialised %lf", &r->generic, &r->specialised) != 2) {
+        r->generic = r->specialised = -1;
+    } else {
+        int got = 0; /* the line is absent in a file an older rt wrote */
+        if (fscanf(f, " per-unit%n", &got) < 0) got = 0;
+        double v;
+        while (got && r->nrate < RT_BUILD_RATES && fscanf(f, "%lf", &v) == 1)
+            if (v > 0) r->rate[r->nrate++] = v;
+    }
     fclose(f);
 }
 
-static void record_seconds(const rt_cl *cl, int generic, double seconds)
+static void record_seconds(const rt_cl *cl, const rt_kernel_config *c, double seconds)
 {
-    char dir[1024], path[1200], text[128];
+    char dir[1024], path[1200], text[512];
     if (!use_cache(dir, sizeof dir)) return;
-    double s[2];
-    read_seconds(cl, s);
-    s[generic ? 0 : 1] = seconds;
+    build_record r;
+    read_seconds(cl, &r);
+    if (c->generic) {
+        r.generic = seconds;
+    } else {
+        r.specialised = seconds;
+        if (r.nrate == RT_BUILD_RATES) memmove(r.rate, r.rate + 1, sizeof r.rate[0] * --r.nrate);
+        r.rate[r.nrate++] = seconds / rt_cl_config_weight(c);
+    }
     seconds_path(cl, dir, path, sizeof path);
-    int n = snprintf(text, sizeof text, "generic %.3f specialised %.3f\n", s[0], s[1]);
+    int n = snprintf(text, sizeof text, "generic %.3f specialised %.3f\nper-unit", r.generic, r.specialised);
+    for (int i = 0; i < r.nrate; i++) n += snprintf(text + n, sizeof text - (size_t)n, " %.4f", r.rate[i]);
+    n += snprintf(text + n, sizeof text - (size_t)n, "\n");
     mkdirs(dir);
     write_file(path, NULL, 0, text, (size_t)n);
 }
 
 double rt_cl_build_seconds(const rt_cl *cl, int generic)
 {
-    double s[2];
-    read_seconds(cl, s);
-    return s[generic ? 0 : 1];
+    build_record r;
+    read_seconds(cl, &r);
+    return generic ? r.generic : r.specialised;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+double rt_cl_build_estimate(const rt_cl *cl, const rt_kernel_config *c, double *rate, int *nbuilds)
+{
+    build_record r;
+    read_seconds(cl, &r);
+    *nbuilds = r.nrate;
+    *rate = -1;
+    if (!r.nrate) return r.specialised; /* an older rt's record: its last build, unscaled */
+    qsort(r.rate, (size_t)r.nrate, sizeof r.rate[0], cmp_double);
+    int h = r.nrate / 2;
+    *rate = r.nrate % 2 ? r.rate[h] : 0.5 * (r.rate[h - 1] + r.rate[h]);
+    return *rate * rt_cl_config_weight(c);
 }
 
 static int finish_build(rt_cl *cl, cl_program prog, const char *opts, char *err, size_t errlen)
@@ -410,7 +456,7 @@ int rt_cl_build(rt_cl *cl, const rt_kernel_config *c, rt_cl_program *out, char *
          * NVIDIA's): it says nothing of what compiling another program
          * costs, and the cost model would then specialise every render. */
         double seconds = rt_now() - t0;
-        if (seconds >= RT_MIN_COMPILE_SECONDS) record_seconds(cl, c->generic, seconds);
+        if (seconds >= RT_MIN_COMPILE_SECONDS) record_seconds(cl, c, seconds);
     }
     out->program = prog;
     out->kernel = clCreateKernel(prog, "rt_render", &e);
