@@ -221,6 +221,15 @@ static inline void bin_reset(bins *bn, int i)
     bn->cnt[i] = 0, bn->lo[i] = bn->clo[i] = lo, bn->hi[i] = bn->chi[i] = hi;
 }
 
+/* The set of bins used, from their counts: once after a pass, not an
+ * update of one word an item (a chain through memory). */
+static inline void bins_used(bins *bn)
+{
+    uint32_t u = 0;
+    for (int i = 0; i < RT_BVH_BINS; i++) u |= (uint32_t)(bn->cnt[i] != 0) << i;
+    bn->used = u;
+}
+
 static void bins_empty(bins *bn)
 {
     for (int i = 0; i < RT_BVH_BINS; i++) bin_reset(bn, i);
@@ -233,15 +242,31 @@ static void bins_reset(bins *bn)
     bn->used = 0;
 }
 
+/* Adds an item to bin `bin` (bins_used then marks the bins it filled). */
 static inline void bins_add(bins *bn, int bin, const item *it)
 {
     v4 lo = v4_load(it->lo), hi = v4_load(it->hi), c = v4_centre(lo, hi);
-    bn->used |= 1u << bin;
     bn->cnt[bin]++;
     bn->lo[bin] = v4_min(bn->lo[bin], lo);
     bn->hi[bin] = v4_max(bn->hi[bin], hi);
     bn->clo[bin] = v4_min(bn->clo[bin], c);
     bn->chi[bin] = v4_max(bn->chi[bin], c);
+}
+
+/* dst += src (src's bins joined into dst's): counts add; min and max keep
+ * the later one of equal values (+0 and -0), as bins_add does item by item,
+ * so bins joined in item order are bit for bit those of one pass. */
+static void bins_merge(bins *dst, const bins *src)
+{
+    for (uint32_t u = src->used; u; u &= u - 1) {
+        int i = __builtin_ctz(u);
+        dst->cnt[i] += src->cnt[i];
+        dst->lo[i] = v4_min(dst->lo[i], src->lo[i]);
+        dst->hi[i] = v4_max(dst->hi[i], src->hi[i]);
+        dst->clo[i] = v4_min(dst->clo[i], src->clo[i]);
+        dst->chi[i] = v4_max(dst->chi[i], src->chi[i]);
+    }
+    dst->used |= src->used;
 }
 
 static void bounds_of(const item *it, int begin, int end, fbox *box, fbox *cb)
@@ -268,6 +293,139 @@ static int is_leaf(const bvh_builder *B, int n, int depth, const fbox *cb, binni
     bg->c0 = cb->lo[axis];
     bg->scale = ext > 0 ? (float)(RT_BVH_BINS / (double)ext) : 0;
     return n <= B->leaf_size || depth >= RT_BVH_MAX_DEPTH || !(ext > 0);
+}
+
+/* Bins items[j0, j1) of a node by g into bn, each item's bin into bin[j]. */
+static inline void bin_items(const item *it, uint8_t *bin, int j0, int j1, const binning *g, bins *bn)
+{
+    for (int j = j0; j < j1; j++) {
+        int b = bin_at(centre_of(&it[j], g->axis), g->c0, g->scale);
+        bin[j] = (uint8_t)b;
+        bins_add(bn, b, &it[j]);
+    }
+    bins_used(bn);
+}
+
+/* Copies src[j0, j1) to dst, those of bins below split from at[0] on and
+ * the others from at[1] on, in order, binning each for its child (kg, into
+ * kb[0] or kb[1]; its bin beside it in dbin). */
+static inline void split_items(const item *src, const uint8_t *sbin, item *dst, uint8_t *dbin, int j0, int j1,
+                               int split, const binning kg[2], int at[2], bins kb[2])
+{
+    int l = at[0], r = at[1]; /* in registers, not at[right]++ through memory */
+    for (int j = j0; j < j1; j++) {
+        const item *it = &src[j];
+        int right = sbin[j] >= split;
+        const binning *g = &kg[right]; /* a leaf child's scale is 0: its bins are filled and unused */
+        int b = bin_at(centre_of(it, g->axis), g->c0, g->scale);
+        int to = right ? r : l;
+        r += right, l += !right;
+        dst[to] = *it;
+        dbin[to] = (uint8_t)b;
+        bins_add(&kb[right], b, it);
+    }
+    at[0] = l, at[1] = r;
+    bins_used(&kb[0]);
+    bins_used(&kb[1]);
+}
+
+/* The first levels' large nodes are binned and split on every core: their
+ * items in chunks of RT_BVH_PAR_CHUNK, each chunk binned into bins of its
+ * own and copied to offsets counted beforehand, the chunks' bins joined in
+ * chunk order (bins_merge), which gives what one pass gives whatever the
+ * thread count. Smaller nodes, and those of the subtree tasks (which run in
+ * parallel already), take one pass. */
+#define RT_BVH_PAR_CHUNK 4096
+#define RT_BVH_PAR_MIN (4 * RT_BVH_PAR_CHUNK)
+
+typedef struct pass_job {
+    const item *src;
+    item *dst;
+    const uint8_t *sbin;
+    uint8_t *dbin;
+    int begin, end;
+    int split;    /* first bin of the right child (a split) */
+    binning g[2]; /* the children's binnings; binning alone: g[0], the node's */
+    int *at;      /* a split, per chunk: where its left and right items go */
+    bins *kb;     /* per chunk: its bins (two for a split) */
+} pass_job;
+
+static inline void chunk_range(const pass_job *J, int c, int *j0, int *j1)
+{
+    *j0 = J->begin + c * RT_BVH_PAR_CHUNK;
+    *j1 = J->end - *j0 > RT_BVH_PAR_CHUNK ? *j0 + RT_BVH_PAR_CHUNK : J->end;
+}
+
+static void bin_chunk(void *ctx, int c)
+{
+    const pass_job *J = ctx;
+    int j0, j1;
+    chunk_range(J, c, &j0, &j1);
+    bins_empty(&J->kb[c]);
+    bin_items(J->src, J->dbin, j0, j1, &J->g[0], &J->kb[c]);
+}
+
+static void count_chunk(void *ctx, int c)
+{
+    const pass_job *J = ctx;
+    int j0, j1, r = 0;
+    chunk_range(J, c, &j0, &j1);
+    for (int j = j0; j < j1; j++) r += J->sbin[j] >= J->split;
+    J->at[2 * c + 1] = r;
+}
+
+static void split_chunk(void *ctx, int c)
+{
+    const pass_job *J = ctx;
+    int j0, j1;
+    chunk_range(J, c, &j0, &j1);
+    bins *kb = &J->kb[2 * c];
+    bins_empty(&kb[0]);
+    bins_empty(&kb[1]);
+    split_items(J->src, J->sbin, J->dst, J->dbin, j0, j1, J->split, J->g, &J->at[2 * c], kb);
+}
+
+/* bin_items over [begin, end) in chunks on every core (bin: the node's own). */
+static int bin_par(const item *src, uint8_t *bin, int begin, int end, const binning *g, bins *bn)
+{
+    int nchunks = (end - begin + RT_BVH_PAR_CHUNK - 1) / RT_BVH_PAR_CHUNK;
+    pass_job J = {.src = src, .dbin = bin, .begin = begin, .end = end, .g = {*g}};
+    J.kb = malloc(sizeof *J.kb * (size_t)nchunks);
+    if (!J.kb) return -1;
+    rt_parallel_for(nchunks, bin_chunk, &J);
+    for (int c = 0; c < nchunks; c++) bins_merge(bn, &J.kb[c]);
+    free(J.kb);
+    return 0;
+}
+
+/* split_items over [begin, end) (mid: the right child's first item) in
+ * chunks on every core. */
+static int split_par(const item *src, const uint8_t *sbin, item *dst, uint8_t *dbin, int begin, int mid, int end,
+                     int split, const binning kg[2], bins kb[2])
+{
+    int nchunks = (end - begin + RT_BVH_PAR_CHUNK - 1) / RT_BVH_PAR_CHUNK;
+    pass_job J = {src, dst, sbin, dbin, begin, end, split, {kg[0], kg[1]}, NULL, NULL};
+    J.at = malloc(sizeof *J.at * 2 * (size_t)nchunks);
+    J.kb = malloc(sizeof *J.kb * 2 * (size_t)nchunks);
+    if (!J.at || !J.kb) {
+        free(J.at);
+        free(J.kb);
+        return -1;
+    }
+    rt_parallel_for(nchunks, count_chunk, &J);
+    int at[2] = {begin, mid};
+    for (int c = 0; c < nchunks; c++) {
+        int j0, j1;
+        chunk_range(&J, c, &j0, &j1);
+        int right = J.at[2 * c + 1];
+        J.at[2 * c] = at[0], J.at[2 * c + 1] = at[1];
+        at[0] += j1 - j0 - right, at[1] += right;
+    }
+    rt_parallel_for(nchunks, split_chunk, &J);
+    for (int c = 0; c < nchunks; c++) bins_merge(&kb[0], &J.kb[2 * c]), bins_merge(&kb[1], &J.kb[2 * c + 1]);
+    free(J.at);
+    free(J.kb);
+    return 0;
 }
 
 /* Builds the subtree of node `ni` over items[buf][begin, end), whose bounds
@@ -297,11 +455,13 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth, int buf,
         own = malloc(sizeof *own);
         if (!own) return -1;
         bins_empty(own);
-        for (int j = begin; j < end; j++) {
-            int b = bin_at(centre_of(&src[j], bg.axis), bg.c0, bg.scale);
-            sbin[j] = (uint8_t)b;
-            bins_add(own, b, &src[j]);
-        }
+        if (B->spawn && n >= RT_BVH_PAR_MIN) {
+            if (bin_par(src, sbin, begin, end, &bg, own)) {
+                free(own);
+                return -1;
+            }
+        } else
+            bin_items(src, sbin, begin, end, &bg, own);
         bn = own;
     }
     if (B->spawn && depth == RT_BVH_TASK_DEPTH && n >= RT_BVH_TASK_MIN) {
@@ -378,16 +538,11 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth, int buf,
         kleaf[0] = is_leaf(B, nleft, depth + 1, &lc, &kg[0]);
         kleaf[1] = is_leaf(B, n - nleft, depth + 1, &rc, &kg[1]);
         kb = &B->pool[2 * (depth + 1)];
-        int at[2] = {begin, mid};
-        for (int j = begin; j < end; j++) {
-            const item *it = &src[j];
-            int right = sbin[j] >= best_split;
-            const binning *g = &kg[right]; /* a leaf child's scale is 0: its bins are filled and unused */
-            int b = bin_at(centre_of(it, g->axis), g->c0, g->scale);
-            int to = at[right]++;
-            dst[to] = *it;
-            dbin[to] = (uint8_t)b;
-            bins_add(&kb[right], b, it);
+        if (B->spawn && n >= RT_BVH_PAR_MIN) {
+            if (split_par(src, sbin, dst, dbin, begin, mid, end, best_split, kg, kb)) return -1;
+        } else {
+            int at[2] = {begin, mid};
+            split_items(src, sbin, dst, dbin, begin, end, best_split, kg, at, kb);
         }
     }
     int first = new_nodes(B, 2);
