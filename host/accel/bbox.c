@@ -159,11 +159,41 @@ static inline void fbox_grow_v4(fbox *b, v4 lo, v4 hi)
     fbox_grow(b, l, h);
 }
 
+/* area of the box lo, hi (their first three lanes), in double as area() */
+static inline double area_v4(v4 lo, v4 hi)
+{
+    float l[4], h[4];
+    v4_store(l, lo);
+    v4_store(h, hi);
+    double e0 = (double)h[0] - l[0], e1 = (double)h[1] - l[1], e2 = (double)h[2] - l[2];
+    if (e0 < 0) return 0; /* empty */
+    return e0 * e1 + e1 * e2 + e2 * e0;
+}
+
+static inline void fbox_of_v4(fbox *b, v4 lo, v4 hi)
+{
+    float l[4], h[4];
+    v4_store(l, lo);
+    v4_store(h, hi);
+    memcpy(b->lo, l, sizeof b->lo);
+    memcpy(b->hi, h, sizeof b->hi);
+}
+
 static double area(const fbox *b)
 {
     double e0 = (double)b->hi[0] - b->lo[0], e1 = (double)b->hi[1] - b->lo[1], e2 = (double)b->hi[2] - b->lo[2];
     if (e0 < 0) return 0; /* empty */
     return e0 * e1 + e1 * e2 + e2 * e0;
+}
+
+/* Room for cap nodes: a binary tree over n items has at most 2n - 1, and
+ * reserving that (untouched pages cost no memory) spares the copies of a
+ * growing array. */
+static int reserve_nodes(bvh_builder *B, int cap)
+{
+    B->nodes = rt_alloc_aligned(sizeof *B->nodes * (size_t)(cap > 1 ? cap : 1)); /* the output needs no realign */
+    B->cap = B->nodes ? (cap > 1 ? cap : 1) : 0;
+    return B->nodes ? 0 : -1;
 }
 
 static int new_nodes(bvh_builder *B, int count)
@@ -221,15 +251,6 @@ static inline void bin_reset(bins *bn, int i)
     bn->cnt[i] = 0, bn->lo[i] = bn->clo[i] = lo, bn->hi[i] = bn->chi[i] = hi;
 }
 
-/* The set of bins used, from their counts: once after a pass, not an
- * update of one word an item (a chain through memory). */
-static inline void bins_used(bins *bn)
-{
-    uint32_t u = 0;
-    for (int i = 0; i < RT_BVH_BINS; i++) u |= (uint32_t)(bn->cnt[i] != 0) << i;
-    bn->used = u;
-}
-
 static void bins_empty(bins *bn)
 {
     for (int i = 0; i < RT_BVH_BINS; i++) bin_reset(bn, i);
@@ -242,15 +263,23 @@ static void bins_reset(bins *bn)
     bn->used = 0;
 }
 
-/* Adds an item to bin `bin` (bins_used then marks the bins it filled). */
-static inline void bins_add(bins *bn, int bin, const item *it)
+/* Adds an item to bin `bin`; the caller marks it in used (kept in a
+ * register over a pass, not a word in memory updated an item). */
+static inline void bins_add_v(bins *bn, int bin, v4 lo, v4 hi, v4 c)
 {
-    v4 lo = v4_load(it->lo), hi = v4_load(it->hi), c = v4_centre(lo, hi);
     bn->cnt[bin]++;
     bn->lo[bin] = v4_min(bn->lo[bin], lo);
     bn->hi[bin] = v4_max(bn->hi[bin], hi);
     bn->clo[bin] = v4_min(bn->clo[bin], c);
     bn->chi[bin] = v4_max(bn->chi[bin], c);
+}
+
+/* Lane k of a (its centroid along axis k: the same float as centre_of). */
+static inline float v4_lane(v4 a, int k)
+{
+    float f[4];
+    v4_store(f, a);
+    return f[k];
 }
 
 /* dst += src (src's bins joined into dst's): counts add; min and max keep
@@ -298,12 +327,15 @@ static int is_leaf(const bvh_builder *B, int n, int depth, const fbox *cb, binni
 /* Bins items[j0, j1) of a node by g into bn, each item's bin into bin[j]. */
 static inline void bin_items(const item *it, uint8_t *bin, int j0, int j1, const binning *g, bins *bn)
 {
+    uint32_t used = bn->used;
     for (int j = j0; j < j1; j++) {
-        int b = bin_at(centre_of(&it[j], g->axis), g->c0, g->scale);
+        v4 lo = v4_load(it[j].lo), hi = v4_load(it[j].hi), c = v4_centre(lo, hi);
+        int b = bin_at(v4_lane(c, g->axis), g->c0, g->scale);
         bin[j] = (uint8_t)b;
-        bins_add(bn, b, &it[j]);
+        used |= 1u << b;
+        bins_add_v(bn, b, lo, hi, c);
     }
-    bins_used(bn);
+    bn->used = used;
 }
 
 /* Copies src[j0, j1) to dst, those of bins below split from at[0] on and
@@ -312,21 +344,25 @@ static inline void bin_items(const item *it, uint8_t *bin, int j0, int j1, const
 static inline void split_items(const item *src, const uint8_t *sbin, item *dst, uint8_t *dbin, int j0, int j1,
                                int split, const binning kg[2], int at[2], bins kb[2])
 {
-    int l = at[0], r = at[1]; /* in registers, not at[right]++ through memory */
+    /* write positions and used sets in registers, not at[right]++ through memory */
+    int l = at[0], r = at[1];
+    uint32_t ul = kb[0].used, ur = kb[1].used;
     for (int j = j0; j < j1; j++) {
         const item *it = &src[j];
         int right = sbin[j] >= split;
         const binning *g = &kg[right]; /* a leaf child's scale is 0: its bins are filled and unused */
-        int b = bin_at(centre_of(it, g->axis), g->c0, g->scale);
+        v4 lo = v4_load(it->lo), hi = v4_load(it->hi), c = v4_centre(lo, hi);
+        int b = bin_at(v4_lane(c, g->axis), g->c0, g->scale);
         int to = right ? r : l;
+        uint32_t bit = 1u << b, rmask = 0u - (uint32_t)right;
         r += right, l += !right;
+        ur |= bit & rmask, ul |= bit & ~rmask;
         dst[to] = *it;
         dbin[to] = (uint8_t)b;
-        bins_add(&kb[right], b, it);
+        bins_add_v(&kb[right], b, lo, hi, c);
     }
     at[0] = l, at[1] = r;
-    bins_used(&kb[0]);
-    bins_used(&kb[1]);
+    kb[0].used = ul, kb[1].used = ur;
 }
 
 /* The first levels' large nodes are binned and split on every core: their
@@ -483,42 +519,47 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth, int buf,
     /* binned SAH over the bins used: an empty bin changes neither side's
      * box nor count, so a cut just after one costs what the cut before it
      * did and never wins (the first of equal costs is taken) */
-    int occ[RT_BVH_BINS], nocc = 0;
-    fbox bb[RT_BVH_BINS], bc[RT_BVH_BINS]; /* bounds and centroid bounds of the used bins, in bin order */
-    for (uint32_t u = bn->used; u; u &= u - 1) {
-        int i = __builtin_ctz(u);
-        occ[nocc] = i;
-        fbox_empty(&bb[nocc]), fbox_empty(&bc[nocc]);
-        fbox_grow_v4(&bb[nocc], bn->lo[i], bn->hi[i]);
-        fbox_grow_v4(&bc[nocc], bn->clo[i], bn->chi[i]);
-        nocc++;
-    }
+    int occ[RT_BVH_BINS], nocc = 0; /* the used bins, in bin order */
+    for (uint32_t u = bn->used; u; u &= u - 1) occ[nocc++] = __builtin_ctz(u);
     double right_area[RT_BVH_BINS]; /* of the used bins after the k-th */
     int right_cnt[RT_BVH_BINS];
-    fbox acc;
-    fbox_empty(&acc);
+    const v4 vmax = v4_set1(FLT_MAX), vmin = v4_set1(-FLT_MAX);
+    v4 alo = vmax, ahi = vmin; /* a side's box, grown bin by bin as fbox_grow does */
     int c = 0;
     for (int k = nocc - 1; k > 0; k--) {
-        fbox_grow(&acc, bb[k].lo, bb[k].hi);
-        c += bn->cnt[occ[k]];
-        right_area[k - 1] = area(&acc);
+        int i = occ[k];
+        alo = v4_min(alo, bn->lo[i]), ahi = v4_max(ahi, bn->hi[i]);
+        c += bn->cnt[i];
+        right_area[k - 1] = area_v4(alo, ahi);
         right_cnt[k - 1] = c;
     }
-    fbox_empty(&acc);
+    alo = vmax, ahi = vmin;
     c = 0;
     double best = DBL_MAX;
     int best_k = -1, nleft = 0;
     for (int k = 0; k + 1 < nocc; k++) { /* left = used bins [0, k] */
-        fbox_grow(&acc, bb[k].lo, bb[k].hi);
-        c += bn->cnt[occ[k]];
-        double cost = area(&acc) * c + right_area[k] * right_cnt[k];
+        int i = occ[k];
+        alo = v4_min(alo, bn->lo[i]), ahi = v4_max(ahi, bn->hi[i]);
+        c += bn->cnt[i];
+        double cost = area_v4(alo, ahi) * c + right_area[k] * right_cnt[k];
         if (cost < best) best = cost, best_k = k, nleft = c;
     }
     int best_split = best_k >= 0 ? occ[best_k] + 1 : -1; /* the first bin on the right */
+    fbox lb, lc, rb, rc; /* the children's bounds: from the bins, or counted again after a median split */
+    if (best_split > 0) {
+        v4 b[2][4] = {{vmax, vmin, vmax, vmin}, {vmax, vmin, vmax, vmin}}; /* box and centroid box a side */
+        for (int k = 0; k < nocc; k++) {
+            int i = occ[k];
+            v4 *d = b[k > best_k];
+            d[0] = v4_min(d[0], bn->lo[i]), d[1] = v4_max(d[1], bn->hi[i]);
+            d[2] = v4_min(d[2], bn->clo[i]), d[3] = v4_max(d[3], bn->chi[i]);
+        }
+        fbox_of_v4(&lb, b[0][0], b[0][1]), fbox_of_v4(&lc, b[0][2], b[0][3]);
+        fbox_of_v4(&rb, b[1][0], b[1][1]), fbox_of_v4(&rc, b[1][2], b[1][3]);
+    }
     free(own);
     own = NULL;
     bn = NULL;
-    fbox lb, lc, rb, rc; /* the children's bounds: from the bins, or counted again after a median split */
     int mid = begin + nleft;
     bins *kb = NULL; /* the children's bins, filled as the items are copied */
     int kleaf[2] = {1, 1};
@@ -529,11 +570,6 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth, int buf,
         bounds_of(src, mid, end, &rb, &rc);
         memcpy(dst + begin, src + begin, sizeof *src * (size_t)n);
     } else {
-        fbox_empty(&lb), fbox_empty(&lc), fbox_empty(&rb), fbox_empty(&rc);
-        for (int k = 0; k < nocc; k++) {
-            fbox_grow(k <= best_k ? &lb : &rb, bb[k].lo, bb[k].hi);
-            fbox_grow(k <= best_k ? &lc : &rc, bc[k].lo, bc[k].hi);
-        }
         binning kg[2];
         kleaf[0] = is_leaf(B, nleft, depth + 1, &lc, &kg[0]);
         kleaf[1] = is_leaf(B, n - nleft, depth + 1, &rc, &kg[1]);
@@ -587,7 +623,7 @@ static void build_task(void *ctx, int t)
     L->pool = new_pool();
     L->refs = P->top->refs;
     L->leaf_size = P->top->leaf_size;
-    P->failed[t] = !L->pool || new_nodes(L, 1) < 0 ||
+    P->failed[t] = !L->pool || reserve_nodes(L, 2 * (task->end - task->begin) - 1) || new_nodes(L, 1) < 0 ||
                    build(L, 0, task->begin, task->end, task->depth, task->buf, &task->box, &task->cb, &task->bn);
     free(L->pool);
     L->pool = NULL;
@@ -646,20 +682,27 @@ static int collapse(const rt_node *bin, int bi, bvh_builder *W, int wi)
 {
     if (bin[bi].first_child < 0) return 0;
     int kids[RT_BVH_WIDTH], nk = 0;
-    for (int c = 0; c < bin[bi].nchildren; c++) kids[nk++] = bin[bi].first_child + c;
+    double ka[RT_BVH_WIDTH]; /* each kid's area (-1: a leaf), computed once */
+    for (int c = 0; c < bin[bi].nchildren; c++) {
+        int i = bin[bi].first_child + c;
+        ka[nk] = bin[i].first_child >= 0 ? node_area(&bin[i]) : -1;
+        kids[nk++] = i;
+    }
     while (nk < RT_BVH_WIDTH) {
         int best = -1;
         double ba = -1;
-        for (int k = 0; k < nk; k++) {
-            const rt_node *c = &bin[kids[k]];
-            if (c->first_child >= 0 && c->nchildren <= RT_BVH_WIDTH - nk + 1 && node_area(c) > ba)
-                ba = node_area(c), best = k;
-        }
+        for (int k = 0; k < nk; k++)
+            if (ka[k] > ba && bin[kids[k]].nchildren <= RT_BVH_WIDTH - nk + 1) ba = ka[k], best = k;
         if (best < 0) break;
         const rt_node *c = &bin[kids[best]];
         int add = c->nchildren - 1;
         memmove(kids + best + 1 + add, kids + best + 1, sizeof(int) * (size_t)(nk - best - 1));
-        for (int j = 0; j < c->nchildren; j++) kids[best + j] = c->first_child + j;
+        memmove(ka + best + 1 + add, ka + best + 1, sizeof(double) * (size_t)(nk - best - 1));
+        for (int j = 0; j < c->nchildren; j++) {
+            int i = c->first_child + j;
+            kids[best + j] = i;
+            ka[best + j] = bin[i].first_child >= 0 ? node_area(&bin[i]) : -1;
+        }
         nk += add;
     }
     int first = new_nodes(W, nk);
@@ -721,7 +764,9 @@ int rt_bvh_build(const rt_bounds *raw, int n, const rt_bounds *scene, int leaf_s
     for (int c = 0; c < nchunks; c++) fbox_grow(&box, J.box[c].lo, J.box[c].hi), fbox_grow(&cb, J.cb[c].lo, J.cb[c].hi);
     free(cbox);
     cbox = NULL;
-    if (new_nodes(&B, 1) < 0 || build(&B, 0, 0, n, 0, 0, &box, &cb, NULL) || run_tasks(&B)) goto fail;
+    if (reserve_nodes(&B, 2 * n - 1) || new_nodes(&B, 1) < 0 || build(&B, 0, 0, n, 0, 0, &box, &cb, NULL) ||
+        run_tasks(&B))
+        goto fail;
     free(B.items[0]);
     free(B.items[1]);
     free(B.bin[0]);
@@ -731,7 +776,7 @@ int rt_bvh_build(const rt_bounds *raw, int n, const rt_bounds *scene, int leaf_s
     B.bin[0] = B.bin[1] = NULL;
     B.pool = NULL;
     bvh_builder Wd = {0};
-    if (new_nodes(&Wd, 1) < 0) goto fail;
+    if (reserve_nodes(&Wd, B.nnodes) || new_nodes(&Wd, 1) < 0) goto fail; /* the wide tree has fewer nodes */
     Wd.nodes[0] = B.nodes[0];
     Wd.nodes[0].first_child = -1;
     Wd.nodes[0].nchildren = 0;
