@@ -48,9 +48,13 @@ static int build_single_leaf(int n, const rt_bounds *scene, rt_accel_tree *out)
     return 0;
 }
 
-static void pad_boxes(rt_accel_tree *t)
+/* Pads nodes [c PAD_CHUNK, (c + 1) PAD_CHUNK), a chunk on each core. */
+#define PAD_CHUNK 16384
+static void pad_chunk(void *ctx, int c)
 {
-    for (int i = 0; i < t->nnodes; i++)
+    rt_accel_tree *t = ctx;
+    int i1 = t->nnodes - c * PAD_CHUNK > PAD_CHUNK ? (c + 1) * PAD_CHUNK : t->nnodes;
+    for (int i = c * PAD_CHUNK; i < i1; i++)
         for (int k = 0; k < 3; k++) {
             double lo = t->nodes[i].lo[k], hi = t->nodes[i].hi[k];
             double m = fabs(lo) > fabs(hi) ? fabs(lo) : fabs(hi);
@@ -59,6 +63,8 @@ static void pad_boxes(rt_accel_tree *t)
             t->nodes[i].hi[k] = rt_float_step((float)(hi + pad), 1);
         }
 }
+
+static void pad_boxes(rt_accel_tree *t) { rt_parallel_for((t->nnodes + PAD_CHUNK - 1) / PAD_CHUNK, pad_chunk, t); }
 
 /* The traversal (kernels/accel.cl) tests a node's children, goes on with the
  * nearest one and pushes the others (at most nchildren - 1). So the stack a

@@ -26,9 +26,6 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
-#ifdef __SSE__
-#include <xmmintrin.h>
-#endif
 
 #include "accel/build.h"
 #include "util/aligned.h"
@@ -53,44 +50,6 @@ typedef struct item {
     int id;
     float hi[3];
 } item; /* 28 bytes; a four-float load of hi reads the next item's first float (the arrays have one item more) */
-
-/* Four floats: SSE where there is SSE; the lane after x, y, z is unused
- * (loaded from whatever follows the three floats, and never read back). */
-#ifdef __SSE__
-typedef __m128 v4;
-static inline v4 v4_load(const float *p) { return _mm_loadu_ps(p); }
-static inline v4 v4_min(v4 a, v4 b) { return _mm_min_ps(a, b); } /* a < b ? a : b, as minf */
-static inline v4 v4_max(v4 a, v4 b) { return _mm_max_ps(a, b); } /* a > b ? a : b, as maxf */
-static inline v4 v4_centre(v4 lo, v4 hi)
-{
-    const v4 h = _mm_set1_ps(0.5f);
-    return _mm_add_ps(_mm_mul_ps(h, lo), _mm_mul_ps(h, hi));
-}
-static inline v4 v4_set1(float x) { return _mm_set1_ps(x); }
-static inline void v4_store(float *p, v4 a) { _mm_storeu_ps(p, a); }
-#else
-typedef struct v4 {
-    float f[4];
-} v4;
-static inline v4 v4_load(const float *p) { return (v4){{p[0], p[1], p[2], 0}}; }
-static inline v4 v4_min(v4 a, v4 b)
-{
-    for (int k = 0; k < 4; k++) a.f[k] = a.f[k] < b.f[k] ? a.f[k] : b.f[k];
-    return a;
-}
-static inline v4 v4_max(v4 a, v4 b)
-{
-    for (int k = 0; k < 4; k++) a.f[k] = a.f[k] > b.f[k] ? a.f[k] : b.f[k];
-    return a;
-}
-static inline v4 v4_centre(v4 lo, v4 hi)
-{
-    for (int k = 0; k < 4; k++) lo.f[k] = 0.5f * lo.f[k] + 0.5f * hi.f[k];
-    return lo;
-}
-static inline v4 v4_set1(float x) { return (v4){{x, x, x, x}}; }
-static inline void v4_store(float *p, v4 a) { memcpy(p, a.f, sizeof a.f); }
-#endif
 
 /* A node's SAH bins: count, bounds and centroid bounds of each, and the
  * set of bins used (a small node's SAH and its reset visit those alone). */
@@ -372,7 +331,7 @@ static inline void split_items(const item *src, const uint8_t *sbin, item *dst, 
  * thread count. Smaller nodes, and those of the subtree tasks (which run in
  * parallel already), take one pass. */
 #define RT_BVH_PAR_CHUNK 4096
-#define RT_BVH_PAR_MIN (4 * RT_BVH_PAR_CHUNK)
+#define RT_BVH_PAR_MIN (2 * RT_BVH_PAR_CHUNK)
 
 typedef struct pass_job {
     const item *src;
@@ -607,13 +566,15 @@ static bins *new_pool(void)
 
 typedef struct task_pool {
     const bvh_builder *top;
+    const int *order; /* the tasks, largest first (the last ones to finish are then small) */
     bvh_builder *local; /* one per task: its subtree, local node 0 its root */
     unsigned char *failed; /* one per task: out of memory */
 } task_pool;
 
-static void build_task(void *ctx, int t)
+static void build_task(void *ctx, int k)
 {
     task_pool *P = ctx;
+    int t = P->order[k];
     const bvh_task *task = &P->top->tasks[t];
     bvh_builder *L = &P->local[t];
     L->items[0] = P->top->items[0];
@@ -634,14 +595,23 @@ static int run_tasks(bvh_builder *B)
 {
     if (B->ntasks == 0) return 0;
     task_pool P = {.top = B};
+    int *order = malloc(sizeof *order * (size_t)B->ntasks);
     P.local = calloc((size_t)B->ntasks, sizeof *P.local);
     P.failed = calloc((size_t)B->ntasks, 1);
-    if (!P.local || !P.failed) {
+    if (!order || !P.local || !P.failed) {
+        free(order);
         free(P.local);
         free(P.failed);
         return -1;
     }
+    for (int t = 0; t < B->ntasks; t++) { /* insertion sort by size, descending, ties by index: a few dozen */
+        int k = t, size = B->tasks[t].end - B->tasks[t].begin;
+        for (; k > 0 && B->tasks[order[k - 1]].end - B->tasks[order[k - 1]].begin < size; k--) order[k] = order[k - 1];
+        order[k] = t;
+    }
+    P.order = order;
     rt_parallel_for(B->ntasks, build_task, &P);
+    free(order);
     int r = 0;
     for (int t = 0; t < B->ntasks; t++) r |= P.failed[t] ? -1 : 0;
     free(P.failed);

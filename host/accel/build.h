@@ -18,6 +18,9 @@
 #include <float.h>
 #include <stdint.h>
 #include <string.h>
+#ifdef __SSE__
+#include <xmmintrin.h>
+#endif
 
 /* Both take the bounds as given (raw) and sanitise each as they copy it
  * into their own arrays (rt_bounds_sanitise): no sanitised copy beside them. */
@@ -76,6 +79,45 @@ static inline void rt_bounds_sanitise(const rt_bounds *b, const rt_bounds *scene
         hi_out[k] = rt_float_step((float)(hi[k] + pad), 1);
     }
 }
+
+/* Four floats: SSE where there is SSE; the lane after x, y, z is unused
+ * (loaded from whatever follows the three floats, which must be readable:
+ * the builders' arrays have room past their last entry; never read back). */
+#ifdef __SSE__
+typedef __m128 v4;
+static inline v4 v4_load(const float *p) { return _mm_loadu_ps(p); }
+static inline v4 v4_min(v4 a, v4 b) { return _mm_min_ps(a, b); } /* a < b ? a : b, as minf */
+static inline v4 v4_max(v4 a, v4 b) { return _mm_max_ps(a, b); } /* a > b ? a : b, as maxf */
+static inline v4 v4_centre(v4 lo, v4 hi)
+{
+    const v4 h = _mm_set1_ps(0.5f);
+    return _mm_add_ps(_mm_mul_ps(h, lo), _mm_mul_ps(h, hi));
+}
+static inline v4 v4_set1(float x) { return _mm_set1_ps(x); }
+static inline void v4_store(float *p, v4 a) { _mm_storeu_ps(p, a); }
+#else
+typedef struct v4 {
+    float f[4];
+} v4;
+static inline v4 v4_load(const float *p) { return (v4){{p[0], p[1], p[2], 0}}; }
+static inline v4 v4_min(v4 a, v4 b)
+{
+    for (int k = 0; k < 4; k++) a.f[k] = a.f[k] < b.f[k] ? a.f[k] : b.f[k];
+    return a;
+}
+static inline v4 v4_max(v4 a, v4 b)
+{
+    for (int k = 0; k < 4; k++) a.f[k] = a.f[k] > b.f[k] ? a.f[k] : b.f[k];
+    return a;
+}
+static inline v4 v4_centre(v4 lo, v4 hi)
+{
+    for (int k = 0; k < 4; k++) lo.f[k] = 0.5f * lo.f[k] + 0.5f * hi.f[k];
+    return lo;
+}
+static inline v4 v4_set1(float x) { return (v4){{x, x, x, x}}; }
+static inline void v4_store(float *p, v4 a) { memcpy(p, a.f, sizeof a.f); }
+#endif
 
 /* The thread count rt_accel_set_threads asked for (>= 1). */
 int rt_accel_threads(void);

@@ -180,7 +180,10 @@ typedef struct pass_out {
     size_t sum;
 } pass_out;
 
-/* the box of the primitives' parts that do not cover the node's extent, on each axis */
+/* The box of the primitives' parts that do not cover the node's extent, on
+ * each axis. Clipped to the node's box once at the end: the least of
+ * max(lo_j, c) is max(least lo_j, c), bit for bit (equal values: both keep
+ * c, or the same one of the lo_j, by the rules of dmin and dmax). */
 static void pass_centre(const pass_ctx *P, int j0, int j1, pass_out *o)
 {
     obox sb;
@@ -189,19 +192,22 @@ static void pass_centre(const pass_ctx *P, int j0, int j1, pass_out *o)
         const rt_bounds *b = &P->B->bounds[P->prims[j]];
         for (int k = 0; k < 3; k++)
             if (!((double)b->lo[k] <= P->box.lo[k] && (double)b->hi[k] >= P->box.hi[k])) {
-                sb.lo[k] = dmin(sb.lo[k], dmax((double)b->lo[k], P->box.lo[k]));
-                sb.hi[k] = dmax(sb.hi[k], dmin((double)b->hi[k], P->box.hi[k]));
+                sb.lo[k] = dmin(sb.lo[k], (double)b->lo[k]);
+                sb.hi[k] = dmax(sb.hi[k], (double)b->hi[k]);
             }
     }
+    for (int k = 0; k < 3; k++)
+        if (sb.lo[k] <= sb.hi[k]) /* some primitive, not the empty box */
+            sb.lo[k] = dmax(sb.lo[k], P->box.lo[k]), sb.hi[k] = dmin(sb.hi[k], P->box.hi[k]);
     o->sb = sb;
 }
 
 /* octants of each primitive, child counts and tight boxes */
 static void pass_octants(const pass_ctx *P, int j0, int j1, pass_out *out)
 {
-    int count[8];
-    obox tight[8];
-    for (int o = 0; o < 8; o++) box_empty(&tight[o]), count[o] = 0;
+    int count[8] = {0};
+    v4 tlo[8], thi[8]; /* each octant's primitives' box, in float (exact), clipped to its cell at the end */
+    for (int o = 0; o < 8; o++) tlo[o] = v4_set1(FLT_MAX), thi[o] = v4_set1(-FLT_MAX);
     size_t sum = 0;
     for (int j = j0; j < j1; j++) {
         const rt_bounds *b = &P->B->bounds[P->prims[j]];
@@ -211,19 +217,27 @@ static void pass_octants(const pass_ctx *P, int j0, int j1, pass_out *out)
                 m &= ((double)b->lo[k] <= P->mid[k] ? P->low_of[k] : 0u) |
                      ((double)b->hi[k] >= P->mid[k] ? P->high_of[k] : 0u);
         P->mask[j] = (uint8_t)m;
+        v4 lo = v4_load(b->lo), hi = v4_load(b->hi);
         for (unsigned r = m; r; r &= r - 1) {
             int o = __builtin_ctz(r);
             count[o]++;
             sum++;
-            for (int k = 0; k < 3; k++) {
-                double lo = dmax((double)b->lo[k], P->cell[o].lo[k]), hi = dmin((double)b->hi[k], P->cell[o].hi[k]);
-                tight[o].lo[k] = dmin(tight[o].lo[k], lo);
-                tight[o].hi[k] = dmax(tight[o].hi[k], hi);
-            }
+            tlo[o] = v4_min(tlo[o], lo), thi[o] = v4_max(thi[o], hi);
         }
     }
+    /* as pass_centre: clipping the least lo (greatest hi) is the least of the clipped, bit for bit; the
+     * float min and max keep the same one of equal values as dmin and dmax */
+    for (int o = 0; o < 8; o++) {
+        box_empty(&out->tight[o]);
+        if (!count[o]) continue;
+        float l[4], h[4];
+        v4_store(l, tlo[o]);
+        v4_store(h, thi[o]);
+        for (int k = 0; k < 3; k++)
+            out->tight[o].lo[k] = dmax((double)l[k], P->cell[o].lo[k]),
+            out->tight[o].hi[k] = dmin((double)h[k], P->cell[o].hi[k]);
+    }
     memcpy(out->count, count, sizeof count);
-    memcpy(out->tight, tight, sizeof tight);
     out->sum = sum;
 }
 
@@ -429,7 +443,7 @@ static int split_level(octree_builder *B, int i0, int i1)
 {
     int n = i1 - i0, r = 0;
     level_job J = {.B = B, .f0 = i0};
-    J.plans = calloc((size_t)(n < RT_OCT_BATCH ? n : RT_OCT_BATCH), sizeof *J.plans);
+    J.plans = malloc(sizeof *J.plans * (size_t)(n < RT_OCT_BATCH ? n : RT_OCT_BATCH)); /* analyse sets each */
     J.fills = calloc((size_t)n, sizeof *J.fills);
     if (!J.plans || !J.fills) r = -1;
     B->nnext = 0;
@@ -544,8 +558,10 @@ static void morton_chunk(void *ctx, int c)
     morton_job *J = ctx;
     int i1 = (c + 1) * RT_OCT_CHUNK < J->n ? (c + 1) * RT_OCT_CHUNK : J->n;
     for (int i = c * RT_OCT_CHUNK; i < i1; i++) {
-        float lo[3], hi[3];
-        rt_bounds_sanitise(&J->raw[i], J->scene, lo, hi);
+        /* the raw bounds' centre: any order gives the tree, so the bounds
+         * are sanitised once, in the gather (a NaN or infinite centre
+         * takes an end of the range: q > 0 and q < 1023 are false for NaN) */
+        const float *lo = J->raw[i].lo, *hi = J->raw[i].hi;
         uint32_t code = 0;
         for (int k = 0; k < 3; k++) {
             double q = (0.5 * ((double)lo[k] + hi[k]) - J->lo[k]) * J->scale[k];
@@ -609,12 +625,13 @@ static int morton_order(const rt_bounds *raw, int n, const rt_bounds *scene, rt_
     }
     free(tmp);
     int *p = malloc(sizeof *p * cnt);
-    rt_bounds *s = p ? malloc(sizeof *s * cnt) : NULL;
+    rt_bounds *s = p ? malloc(sizeof *s * (cnt + 1)) : NULL; /* one more: a four-float load of the last hi */
     if (!s) {
         free(p);
         free(key);
         return -1;
     }
+    memset(&s[cnt], 0, sizeof *s);
     for (int i = 0; i < n; i++) p[i] = (int)(uint32_t)key[i];
     free(key);
     gather_job G = {raw, scene, s, p, n};
