@@ -159,41 +159,84 @@ int rt_accel_threads(void)
     return n > RT_ACCEL_MAX_THREADS ? RT_ACCEL_MAX_THREADS : (int)n;
 }
 
+/* A parallel loop's state, on the heap and counted: the caller returns once
+ * every item is done, without waiting for a helper thread that has not
+ * been scheduled yet (on a loaded machine a thread created now may start a
+ * time slice later; it then finds nothing left, touches only this and
+ * exits). */
 typedef struct pfor {
     int n, chunk;
     atomic_int next;
+    atomic_int refs;
     void (*fn)(void *, int);
     void *ctx;
+    pthread_mutex_t mu;
+    pthread_cond_t cv;
+    int done; /* items finished (under mu) */
 } pfor;
+
+static void pfor_release(pfor *P)
+{
+    if (atomic_fetch_sub(&P->refs, 1) != 1) return;
+    pthread_mutex_destroy(&P->mu);
+    pthread_cond_destroy(&P->cv);
+    free(P);
+}
+
+static void pfor_run(pfor *P)
+{
+    for (;;) {
+        int i0 = atomic_fetch_add(&P->next, P->chunk);
+        if (i0 >= P->n) return;
+        int i1 = i0 + P->chunk < P->n ? i0 + P->chunk : P->n;
+        for (int i = i0; i < i1; i++) P->fn(P->ctx, i);
+        pthread_mutex_lock(&P->mu);
+        P->done += i1 - i0;
+        if (P->done == P->n) pthread_cond_broadcast(&P->cv);
+        pthread_mutex_unlock(&P->mu);
+    }
+}
 
 static void *pfor_worker(void *arg)
 {
-    pfor *P = arg;
-    for (;;) {
-        int i0 = atomic_fetch_add(&P->next, P->chunk);
-        if (i0 >= P->n) return NULL;
-        int i1 = i0 + P->chunk < P->n ? i0 + P->chunk : P->n;
-        for (int i = i0; i < i1; i++) P->fn(P->ctx, i);
-    }
+    pfor_run(arg);
+    pfor_release(arg);
+    return NULL;
 }
 
 void rt_parallel_for(int n, void (*fn)(void *ctx, int i), void *ctx)
 {
     int nthreads = rt_accel_threads();
     if (nthreads > n) nthreads = n;
-    if (nthreads <= 1) {
+    pfor *P = nthreads > 1 ? malloc(sizeof *P) : NULL;
+    if (!P) { /* one thread, or no memory for more */
         for (int i = 0; i < n; i++) fn(ctx, i);
         return;
     }
     /* chunks: a few per thread, so a slow item or a descheduled thread leaves work to the others */
-    pfor P = {.n = n, .chunk = n / (16 * nthreads) > 1 ? n / (16 * nthreads) : 1, .fn = fn, .ctx = ctx};
-    atomic_init(&P.next, 0);
-    pthread_t th[RT_ACCEL_MAX_THREADS];
-    int started = 0;
-    for (int i = 1; i < nthreads; i++)
-        if (pthread_create(&th[started], NULL, pfor_worker, &P) == 0) started++;
-    pfor_worker(&P); /* this thread too: with no thread started it does every item */
-    for (int i = 0; i < started; i++) pthread_join(th[i], NULL);
+    P->n = n, P->chunk = n / (16 * nthreads) > 1 ? n / (16 * nthreads) : 1;
+    P->fn = fn, P->ctx = ctx, P->done = 0;
+    atomic_init(&P->next, 0);
+    atomic_init(&P->refs, 1);
+    pthread_mutex_init(&P->mu, NULL);
+    pthread_cond_init(&P->cv, NULL);
+    pthread_attr_t at;
+    int detached = pthread_attr_init(&at) == 0;
+    if (detached && pthread_attr_setdetachstate(&at, PTHREAD_CREATE_DETACHED) != 0) {
+        pthread_attr_destroy(&at);
+        detached = 0;
+    }
+    for (int i = 1; detached && i < nthreads; i++) {
+        pthread_t th;
+        atomic_fetch_add(&P->refs, 1);
+        if (pthread_create(&th, &at, pfor_worker, P) != 0) atomic_fetch_sub(&P->refs, 1);
+    }
+    if (detached) pthread_attr_destroy(&at);
+    pfor_run(P); /* this thread too: with no thread started it does every item */
+    pthread_mutex_lock(&P->mu);
+    while (P->done < n) pthread_cond_wait(&P->cv, &P->mu);
+    pthread_mutex_unlock(&P->mu);
+    pfor_release(P);
 }
 
 void rt_accel_free(rt_accel_tree *t)
