@@ -329,9 +329,10 @@ static inline void split_items(const item *src, const uint8_t *sbin, item *dst, 
  * own and copied to offsets counted beforehand, the chunks' bins joined in
  * chunk order (bins_merge), which gives what one pass gives whatever the
  * thread count. Smaller nodes, and those of the subtree tasks (which run in
- * parallel already), take one pass. */
+ * parallel already), take one pass; so does every node when
+ * rt_bvh_par_min (build.h) is raised past n. */
 #define RT_BVH_PAR_CHUNK 4096
-#define RT_BVH_PAR_MIN (2 * RT_BVH_PAR_CHUNK)
+int rt_bvh_par_min = 2 * RT_BVH_PAR_CHUNK;
 
 typedef struct pass_job {
     const item *src;
@@ -450,7 +451,7 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth, int buf,
         own = malloc(sizeof *own);
         if (!own) return -1;
         bins_empty(own);
-        if (B->spawn && n >= RT_BVH_PAR_MIN) {
+        if (B->spawn && n >= rt_bvh_par_min) {
             if (bin_par(src, sbin, begin, end, &bg, own)) {
                 free(own);
                 return -1;
@@ -533,7 +534,7 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth, int buf,
         kleaf[0] = is_leaf(B, nleft, depth + 1, &lc, &kg[0]);
         kleaf[1] = is_leaf(B, n - nleft, depth + 1, &rc, &kg[1]);
         kb = &B->pool[2 * (depth + 1)];
-        if (B->spawn && n >= RT_BVH_PAR_MIN) {
+        if (B->spawn && n >= rt_bvh_par_min) {
             if (split_par(src, sbin, dst, dbin, begin, mid, end, best_split, kg, kb)) return -1;
         } else {
             int at[2] = {begin, mid};

@@ -127,6 +127,11 @@ int rt_accel_threads(void);
  * done. fn must not depend on which thread or in what order items run. */
 void rt_parallel_for(int n, void (*fn)(void *ctx, int i), void *ctx);
 
+/* Nodes of this many items or more are binned and split in chunks on every
+ * core (bbox.c); the tree is the one of a single pass whatever it is, which
+ * tests/c/test_accel.c checks by raising it past n. */
+extern int rt_bvh_par_min;
+
 /* Deepest BVH level: bounds the kernel stack (one entry per level). */
 #define RT_BVH_MAX_DEPTH 48
 

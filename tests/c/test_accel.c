@@ -251,6 +251,42 @@ static void test_threads(rt_accel kind)
     free(b);
 }
 
+/* The BVH's first levels are binned and split in chunks on every core, the
+ * chunks' bins joined in order; the tree must be byte for byte the one that
+ * single passes over each node give (rt_bvh_par_min raised past n), on 1
+ * and 3 threads. Boxes of mixed sizes, with repeated centroids (copies of
+ * a few boxes) so that equal values meet in the joins. */
+static void test_bvh_chunked(void)
+{
+    enum { N = 70000 };
+    rt_bounds *b = malloc(sizeof *b * N);
+    random_boxes(b, N / 2, 0.004);
+    random_boxes(b + N / 2, N / 4, 0.03);
+    for (int i = 3 * N / 4; i < N; i++) b[i] = b[i % 64]; /* copies */
+    rt_bounds s = scene_of(b, N);
+    int saved = rt_bvh_par_min;
+    rt_accel_tree ref;
+    rt_accel_set_threads(1);
+    rt_bvh_par_min = N + 1; /* single passes only */
+    CHECK(rt_accel_build(b, N, &s, RT_ACCEL_BBOX, 20, 4, &ref) == 0);
+    rt_bvh_par_min = saved;
+    CHECK(saved < N / 4); /* the root and its children are split in chunks */
+    static const int counts[] = {1, 3};
+    for (int c = 0; c < 2; c++) {
+        rt_accel_tree t;
+        rt_accel_set_threads(counts[c]);
+        CHECK(rt_accel_build(b, N, &s, RT_ACCEL_BBOX, 20, 4, &t) == 0);
+        CHECK(t.nnodes == ref.nnodes && memcmp(t.nodes, ref.nodes, sizeof(rt_node) * (size_t)t.nnodes) == 0);
+        CHECK(t.nleaf_prims == ref.nleaf_prims &&
+              memcmp(t.leaf_prims, ref.leaf_prims, sizeof(int) * (size_t)t.nleaf_prims) == 0);
+        rt_accel_free(&t);
+    }
+    check_tree(&ref, N);
+    rt_accel_set_threads(0);
+    rt_accel_free(&ref);
+    free(b);
+}
+
 /* The builders' float step is libm's nextafterf toward -FLT_MAX and
  * FLT_MAX, bit for bit: zeros of both signs, subnormals, FLT_MAX, the
  * infinities (a padded box past the float range) and random bit patterns. */
@@ -311,6 +347,7 @@ int main(void)
     test_octree_leaf_order();
     test_threads(RT_ACCEL_BBOX);
     test_threads(RT_ACCEL_OCTREE);
+    test_bvh_chunked();
     test_random(RT_ACCEL_BBOX);
     test_random(RT_ACCEL_OCTREE);
     test_random(RT_ACCEL_NONE);
