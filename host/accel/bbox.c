@@ -82,6 +82,8 @@ typedef struct bvh_builder {
     int *refs; /* a leaf's range of item ids is written here */
     rt_node *nodes;
     int nnodes, cap;
+    int base;  /* the index of nodes[0] in the whole tree's array: a subtree task's nodes are a span of it */
+    int fixed; /* nodes is such a span: it cannot grow */
     int leaf_size;
     /* top-level builder: subtrees at RT_BVH_TASK_DEPTH are left as tasks */
     int spawn;
@@ -158,6 +160,7 @@ static int reserve_nodes(bvh_builder *B, int cap)
 static int new_nodes(bvh_builder *B, int count)
 {
     if (B->nnodes + count > B->cap) {
+        if (B->fixed) return -1; /* a span holds its bound: not reached */
         int cap = B->cap ? 2 * B->cap : 64;
         while (cap < B->nnodes + count) cap *= 2;
         rt_node *p = realloc(B->nodes, sizeof *p * (size_t)cap);
@@ -545,7 +548,7 @@ static int build(bvh_builder *B, int ni, int begin, int end, int depth, int buf,
     int r = first < 0 ? -1 : 0;
     if (r == 0) {
         nd = &B->nodes[ni]; /* new_nodes may move the array */
-        nd->first_child = first;
+        nd->first_child = B->base + first;
         nd->nchildren = 2;
         r = build(B, first, begin, mid, depth + 1, buf ^ 1, &lb, &lc, kb && !kleaf[0] ? &kb[0] : NULL);
     }
@@ -568,6 +571,7 @@ static bins *new_pool(void)
 typedef struct task_pool {
     const bvh_builder *top;
     const int *order; /* the tasks, largest first (the last ones to finish are then small) */
+    const int *base;  /* each task's span of the top's nodes */
     bvh_builder *local; /* one per task: its subtree, local node 0 its root */
     unsigned char *failed; /* one per task: out of memory */
 } task_pool;
@@ -585,18 +589,26 @@ static void build_task(void *ctx, int k)
     L->pool = new_pool();
     L->refs = P->top->refs;
     L->leaf_size = P->top->leaf_size;
-    P->failed[t] = !L->pool || reserve_nodes(L, 2 * (task->end - task->begin) - 1) || new_nodes(L, 1) < 0 ||
+    L->nodes = P->top->nodes + P->base[t]; /* its span: 2 n - 1 nodes, the most a subtree of n items has */
+    L->cap = 2 * (task->end - task->begin) - 1;
+    L->base = P->base[t];
+    L->fixed = 1;
+    P->failed[t] = !L->pool || new_nodes(L, 1) < 0 ||
                    build(L, 0, task->begin, task->end, task->depth, task->buf, &task->box, &task->cb, &task->bn);
     free(L->pool);
     L->pool = NULL;
 }
 
-/* Builds the tasks' subtrees and appends them to B's nodes in task order. */
-static int run_tasks(bvh_builder *B)
+/* Builds the tasks' subtrees, each straight into its own span of B's nodes
+ * after the top's (reserved: see rt_bvh_build), in place of its root there.
+ * The spans' unused tails are never referenced (the collapse follows child
+ * links) and never touched. *count: the nodes in use. */
+static int run_tasks(bvh_builder *B, int *count)
 {
+    *count = B->nnodes;
     if (B->ntasks == 0) return 0;
     task_pool P = {.top = B};
-    int *order = malloc(sizeof *order * (size_t)B->ntasks);
+    int *order = malloc(sizeof *order * 2 * (size_t)B->ntasks), *base = order + B->ntasks;
     P.local = calloc((size_t)B->ntasks, sizeof *P.local);
     P.failed = calloc((size_t)B->ntasks, 1);
     if (!order || !P.local || !P.failed) {
@@ -605,31 +617,26 @@ static int run_tasks(bvh_builder *B)
         free(P.failed);
         return -1;
     }
-    for (int t = 0; t < B->ntasks; t++) { /* insertion sort by size, descending, ties by index: a few dozen */
-        int k = t, size = B->tasks[t].end - B->tasks[t].begin;
+    int r = 0, at = B->nnodes;
+    for (int t = 0; t < B->ntasks; t++) {
+        int k = t, size = B->tasks[t].end - B->tasks[t].begin; /* insertion sort by size, descending: a few dozen */
         for (; k > 0 && B->tasks[order[k - 1]].end - B->tasks[order[k - 1]].begin < size; k--) order[k] = order[k - 1];
         order[k] = t;
+        base[t] = at;
+        at += 2 * size - 1;
     }
+    if (at > B->cap) r = -1; /* the reservation holds them: not reached */
     P.order = order;
-    rt_parallel_for(B->ntasks, build_task, &P);
-    free(order);
-    int r = 0;
+    P.base = base;
+    if (r == 0) rt_parallel_for(B->ntasks, build_task, &P);
     for (int t = 0; t < B->ntasks; t++) r |= P.failed[t] ? -1 : 0;
-    free(P.failed);
     for (int t = 0; t < B->ntasks && r == 0; t++) {
-        const bvh_builder *L = &P.local[t];
-        int base = new_nodes(B, L->nnodes - 1); /* local node j > 0 becomes base + j - 1 */
-        if (base < 0) {
-            r = -1;
-            break;
-        }
-        for (int j = 0; j < L->nnodes; j++) {
-            rt_node nd = L->nodes[j];
-            if (nd.first_child >= 0) nd.first_child += base - 1;
-            B->nodes[j == 0 ? B->tasks[t].node : base + j - 1] = nd;
-        }
+        B->nodes[B->tasks[t].node] = B->nodes[base[t]]; /* the task's root, its children already global */
+        *count += P.local[t].nnodes - 1;
     }
-    for (int t = 0; t < B->ntasks; t++) free(P.local[t].nodes);
+    B->nnodes = at;
+    free(order);
+    free(P.failed);
     free(P.local);
     return r;
 }
@@ -735,8 +742,11 @@ int rt_bvh_build(const rt_bounds *raw, int n, const rt_bounds *scene, int leaf_s
     for (int c = 0; c < nchunks; c++) fbox_grow(&box, J.box[c].lo, J.box[c].hi), fbox_grow(&cb, J.cb[c].lo, J.cb[c].hi);
     free(cbox);
     cbox = NULL;
-    if (reserve_nodes(&B, 2 * n - 1) || new_nodes(&B, 1) < 0 || build(&B, 0, 0, n, 0, 0, &box, &cb, NULL) ||
-        run_tasks(&B))
+    /* a binary tree over n items has at most 2n - 1 nodes; each task's span
+     * holds its root again: at most 2^RT_BVH_TASK_DEPTH of them */
+    int nbin = 0;
+    if (reserve_nodes(&B, 2 * n - 1 + (1 << RT_BVH_TASK_DEPTH)) || new_nodes(&B, 1) < 0 ||
+        build(&B, 0, 0, n, 0, 0, &box, &cb, NULL) || run_tasks(&B, &nbin))
         goto fail;
     free(B.items[0]);
     free(B.items[1]);
@@ -747,7 +757,7 @@ int rt_bvh_build(const rt_bounds *raw, int n, const rt_bounds *scene, int leaf_s
     B.bin[0] = B.bin[1] = NULL;
     B.pool = NULL;
     bvh_builder Wd = {0};
-    if (reserve_nodes(&Wd, B.nnodes) || new_nodes(&Wd, 1) < 0) goto fail; /* the wide tree has fewer nodes */
+    if (reserve_nodes(&Wd, nbin) || new_nodes(&Wd, 1) < 0) goto fail; /* the wide tree has fewer nodes */
     Wd.nodes[0] = B.nodes[0];
     Wd.nodes[0].first_child = -1;
     Wd.nodes[0].nchildren = 0;
