@@ -21,6 +21,9 @@
 #ifdef __SSE__
 #include <xmmintrin.h>
 #endif
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 /* Both take the bounds as given (raw) and sanitise each as they copy it
  * into their own arrays (rt_bounds_sanitise): no sanitised copy beside them. */
@@ -57,6 +60,28 @@ static inline float rt_float_step(float x, int up)
  * the structure must hold the primitive wherever its test can report a hit,
  * or it would miss hits that testing every primitive finds. */
 #define RT_PRIM_PAD_REL (1.0 / 1048576.0) /* 2^-20, about 8 float ulps */
+
+/* rt_float_step on the first three of four floats at once (SSE2: the
+ * sanitising's steps were a fifth of the BVH build), bit for bit (tests/c/
+ * test_accel.c compares them); scalar elsewhere. */
+static inline void rt_float_step3(float x[4], int up)
+{
+#ifdef __SSE2__
+    __m128 v = _mm_loadu_ps(x), y = _mm_set1_ps(up ? FLT_MAX : -FLT_MAX), z = _mm_setzero_ps();
+    __m128i u = _mm_castps_si128(v);
+    __m128i rise = _mm_castps_si128(_mm_cmplt_ps(v, y)), pos = _mm_castps_si128(_mm_cmpgt_ps(v, z));
+    __m128i inc = _mm_xor_si128(_mm_xor_si128(pos, rise), _mm_set1_epi32(-1)); /* (x > 0) == rise */
+    __m128i r = _mm_add_epi32(u, _mm_sub_epi32(_mm_and_si128(inc, _mm_set1_epi32(2)), _mm_set1_epi32(1)));
+    __m128i zr = _mm_or_si128(_mm_and_si128(rise, _mm_set1_epi32(1)),
+                              _mm_andnot_si128(rise, _mm_set1_epi32((int)0x80000001u))); /* the smallest subnormal */
+    __m128i zero = _mm_castps_si128(_mm_cmpeq_ps(v, z)), eqy = _mm_castps_si128(_mm_cmpeq_ps(v, y));
+    r = _mm_or_si128(_mm_and_si128(zero, zr), _mm_andnot_si128(zero, r));
+    r = _mm_or_si128(_mm_and_si128(eqy, _mm_castps_si128(y)), _mm_andnot_si128(eqy, r));
+    _mm_storeu_ps(x, _mm_castsi128_ps(r));
+#else
+    for (int k = 0; k < 3; k++) x[k] = rt_float_step(x[k], up);
+#endif
+}
 static inline void rt_bounds_sanitise(const rt_bounds *b, const rt_bounds *scene, float lo_out[3], float hi_out[3])
 {
     double lo[3], hi[3], m = 0;
@@ -74,10 +99,13 @@ static inline void rt_bounds_sanitise(const rt_bounds *b, const rt_bounds *scene
         if (c > m) m = c;
     }
     double pad = RT_PRIM_PAD_REL * m;
-    for (int k = 0; k < 3; k++) {
-        lo_out[k] = rt_float_step((float)(lo[k] - pad), 0);
-        hi_out[k] = rt_float_step((float)(hi[k] + pad), 1);
-    }
+    float l[4], h[4];
+    for (int k = 0; k < 3; k++) l[k] = (float)(lo[k] - pad), h[k] = (float)(hi[k] + pad);
+    l[3] = h[3] = 0;
+    rt_float_step3(l, 0);
+    rt_float_step3(h, 1);
+    memcpy(lo_out, l, 3 * sizeof *l);
+    memcpy(hi_out, h, 3 * sizeof *h);
 }
 
 /* Four floats: SSE where there is SSE; the lane after x, y, z is unused

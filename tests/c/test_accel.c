@@ -287,14 +287,15 @@ static void test_bvh_chunked(void)
     free(b);
 }
 
-/* The builders' float step is libm's nextafterf toward -FLT_MAX and
- * FLT_MAX, bit for bit: zeros of both signs, subnormals, FLT_MAX, the
- * infinities (a padded box past the float range) and random bit patterns. */
+/* The builders' float step (one float and three at once) is libm's
+ * nextafterf toward -FLT_MAX and FLT_MAX, bit for bit: zeros of both
+ * signs, subnormals, FLT_MAX, the infinities (a padded box past the float
+ * range) and random bit patterns. */
 static void test_float_step(void)
 {
     float special[] = {0.0f, -0.0f, 1e-45f, -1e-45f, FLT_MIN, -FLT_MIN, 1.0f, -1.0f, FLT_MAX, -FLT_MAX,
                        INFINITY, -INFINITY};
-    int bad = 0;
+    int bad = 0, bad3 = 0;
     for (int i = 0; i < 200012; i++) {
         float x;
         if (i < 12) {
@@ -306,8 +307,21 @@ static void test_float_step(void)
         }
         float d = rt_float_step(x, 0), u = rt_float_step(x, 1), nd = nextafterf(x, -FLT_MAX), nu = nextafterf(x, FLT_MAX);
         bad += memcmp(&d, &nd, sizeof d) != 0 || memcmp(&u, &nu, sizeof u) != 0;
+        /* the three-lane step: x in one lane, its neighbours' values in the others */
+        int lane = i % 3;
+        float v[2][4] = {{special[(i + 1) % 12], special[(i + 5) % 12], special[(i + 7) % 12], 0}};
+        v[0][lane] = x;
+        memcpy(v[1], v[0], sizeof v[0]);
+        rt_float_step3(v[0], 0);
+        rt_float_step3(v[1], 1);
+        for (int k = 0; k < 3; k++) {
+            float src = k == lane ? x : special[(i + (k == 0 ? 1 : k == 1 ? 5 : 7)) % 12];
+            float ed = nextafterf(src, -FLT_MAX), eu = nextafterf(src, FLT_MAX);
+            bad3 += memcmp(&v[0][k], &ed, sizeof ed) != 0 || memcmp(&v[1][k], &eu, sizeof eu) != 0;
+        }
     }
     CHECK(bad == 0);
+    CHECK(bad3 == 0);
 }
 
 /* The octree builds over its primitives in Morton order and maps each
