@@ -484,13 +484,45 @@ static int int_order(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-static void emit(octree_builder *B, int i)
+/* The ranges, depth first: each leaf's (node, where its list is in leaves)
+ * is noted in *todo; its list is written later, on every core (emit_leaves). */
+typedef struct leaf_todo {
+    int node;
+    size_t from;
+} leaf_todo;
+
+static void emit(octree_builder *B, int i, leaf_todo *todo, int *ntodo)
 {
     onode *nd = &B->nodes[i];
     int first = B->nout;
     if (nd->first_child < 0) {
-        int *o = B->out_prims + B->nout;
-        const int *l = B->leaves + nd->off;
+        todo[(*ntodo)++] = (leaf_todo){i, nd->off};
+        B->nout += nd->n;
+    } else {
+        for (int c = 0; c < nd->nchildren; c++) emit(B, nd->first_child + c, todo, ntodo);
+    }
+    nd->off = (size_t)first;
+    nd->n = B->nout - first;
+}
+
+/* Each leaf's list mapped back to the primitives' indices and sorted, a
+ * chunk of leaves on each core (the leaves' ranges are disjoint). */
+#define RT_OCT_EMIT_CHUNK 1024
+typedef struct emit_job {
+    octree_builder *B;
+    const leaf_todo *todo;
+    int ntodo;
+} emit_job;
+
+static void emit_chunk(void *ctx, int c)
+{
+    emit_job *J = ctx;
+    const octree_builder *B = J->B;
+    int t1 = J->ntodo - c * RT_OCT_EMIT_CHUNK > RT_OCT_EMIT_CHUNK ? (c + 1) * RT_OCT_EMIT_CHUNK : J->ntodo;
+    for (int t = c * RT_OCT_EMIT_CHUNK; t < t1; t++) {
+        const onode *nd = &B->nodes[J->todo[t].node];
+        int *o = B->out_prims + nd->off;
+        const int *l = B->leaves + J->todo[t].from;
         for (int j = 0; j < nd->n; j++) o[j] = B->perm[l[j]];
         if (nd->n > 16) {
             qsort(o, (size_t)nd->n, sizeof *o, int_order);
@@ -501,12 +533,7 @@ static void emit(octree_builder *B, int i)
                 o[k] = v;
             }
         }
-        B->nout += nd->n;
-    } else {
-        for (int c = 0; c < nd->nchildren; c++) emit(B, nd->first_child + c);
     }
-    nd->off = (size_t)first;
-    nd->n = B->nout - first;
 }
 
 /* The nodes as rt_node, written over the builder's own array (rt_node i
@@ -641,6 +668,27 @@ static int morton_order(const rt_bounds *raw, int n, const rt_bounds *scene, rt_
     return 0;
 }
 
+/* The root's list (every primitive) and box, a chunk on each core. */
+typedef struct root_job {
+    const rt_bounds *bounds;
+    int *cur;
+    obox *box; /* one per chunk */
+    int n;
+} root_job;
+
+static void root_chunk(void *ctx, int c)
+{
+    root_job *J = ctx;
+    int j1 = (c + 1) * RT_OCT_CHUNK < J->n ? (c + 1) * RT_OCT_CHUNK : J->n;
+    obox b;
+    box_empty(&b);
+    for (int j = c * RT_OCT_CHUNK; j < j1; j++) {
+        J->cur[j] = j;
+        for (int k = 0; k < 3; k++) b.lo[k] = dmin(b.lo[k], J->bounds[j].lo[k]), b.hi[k] = dmax(b.hi[k], J->bounds[j].hi[k]);
+    }
+    J->box[c] = b;
+}
+
 int rt_octree_build(const rt_bounds *raw, int n, const rt_bounds *scene, int max_depth, int leaf_size,
                     rt_accel_tree *out)
 {
@@ -653,14 +701,13 @@ int rt_octree_build(const rt_bounds *raw, int n, const rt_bounds *scene, int max
     B.cur = malloc(sizeof(int) * (size_t)n);
     int r = -1;
     if (!B.cur) goto done;
+    int nchunks = (n + RT_OCT_CHUNK - 1) / RT_OCT_CHUNK;
+    root_job R = {bounds, B.cur, malloc(sizeof(obox) * (size_t)(nchunks > 0 ? nchunks : 1)), n};
+    if (!R.box) goto done;
+    rt_parallel_for(nchunks, root_chunk, &R);
     box_empty(&root.box);
-    for (int j = 0; j < n; j++) {
-        B.cur[j] = j;
-        for (int k = 0; k < 3; k++) {
-            root.box.lo[k] = dmin(root.box.lo[k], bounds[j].lo[k]);
-            root.box.hi[k] = dmax(root.box.hi[k], bounds[j].hi[k]);
-        }
-    }
+    for (int c = 0; c < nchunks; c++) box_join(&root.box, &R.box[c]); /* in chunk order: the serial loop's box */
+    free(R.box);
     B.refs = (size_t)n;
     if (push_node(&B, &root)) goto done;
     /* breadth first: the budget of rule 2 is spent level by level */
@@ -675,7 +722,13 @@ int rt_octree_build(const rt_bounds *raw, int n, const rt_bounds *scene, int max
     out->leaf_prims = rt_alloc_aligned(sizeof(int) * (B.refs > 0 ? B.refs : 1));
     if (!out->leaf_prims) goto done;
     B.out_prims = out->leaf_prims;
-    emit(&B, 0);
+    leaf_todo *todo = malloc(sizeof *todo * (size_t)(B.nnodes > 0 ? B.nnodes : 1));
+    if (!todo) goto done;
+    int ntodo = 0;
+    emit(&B, 0, todo, &ntodo);
+    emit_job E = {&B, todo, ntodo};
+    rt_parallel_for((ntodo + RT_OCT_EMIT_CHUNK - 1) / RT_OCT_EMIT_CHUNK, emit_chunk, &E);
+    free(todo);
     free(B.leaves);
     B.leaves = NULL;
     out->nnodes = B.nnodes;
