@@ -616,6 +616,30 @@ static void gather_chunk(void *ctx, int c)
     }
 }
 
+typedef struct radix_job {
+    const uint64_t *from;
+    uint64_t *to;
+    size_t *count; /* 1024 a chunk: its digits' counts, then where its keys of each digit go */
+    int n, shift;
+} radix_job;
+
+static void radix_count(void *ctx, int c)
+{
+    radix_job *J = ctx;
+    size_t *count = J->count + (size_t)c * 1024;
+    memset(count, 0, sizeof *count * 1024);
+    int i1 = (c + 1) * RT_OCT_CHUNK < J->n ? (c + 1) * RT_OCT_CHUNK : J->n;
+    for (int i = c * RT_OCT_CHUNK; i < i1; i++) count[(J->from[i] >> J->shift) & 1023]++;
+}
+
+static void radix_scatter(void *ctx, int c)
+{
+    radix_job *J = ctx;
+    size_t *at = J->count + (size_t)c * 1024;
+    int i1 = (c + 1) * RT_OCT_CHUNK < J->n ? (c + 1) * RT_OCT_CHUNK : J->n;
+    for (int i = c * RT_OCT_CHUNK; i < i1; i++) J->to[at[(J->from[i] >> J->shift) & 1023]++] = J->from[i];
+}
+
 /* The sanitised bounds in Morton order (*sorted) and the order (*perm). */
 static int morton_order(const rt_bounds *raw, int n, const rt_bounds *scene, rt_bounds **sorted, int **perm)
 {
@@ -636,20 +660,31 @@ static int morton_order(const rt_bounds *raw, int n, const rt_bounds *scene, rt_
         M.scale[k] = ext > 0 && isfinite(ext) ? 1024.0 / ext : 0;
     }
     rt_parallel_for(nchunks, morton_chunk, &M);
-    for (int shift = 32; shift < 62; shift += 10) { /* LSD radix sort of the 30-bit codes, stable */
-        size_t count[1024] = {0};
-        for (int i = 0; i < n; i++) count[(key[i] >> shift) & 1023]++;
+    /* LSD radix sort of the 30-bit codes, stable: each chunk's digits
+     * counted and its keys scattered on every core, a chunk's keys of one
+     * digit after those of the chunks before it */
+    radix_job R = {.n = n, .count = malloc(sizeof *R.count * 1024 * (size_t)(nchunks > 0 ? nchunks : 1))};
+    if (!R.count) {
+        free(key);
+        free(tmp);
+        return -1;
+    }
+    for (R.shift = 32; R.shift < 62; R.shift += 10) {
+        R.from = key, R.to = tmp;
+        rt_parallel_for(nchunks, radix_count, &R);
         size_t sum = 0;
-        for (int d = 0; d < 1024; d++) {
-            size_t c = count[d];
-            count[d] = sum;
-            sum += c;
-        }
-        for (int i = 0; i < n; i++) tmp[count[(key[i] >> shift) & 1023]++] = key[i];
+        for (int d = 0; d < 1024; d++)
+            for (int c = 0; c < nchunks; c++) {
+                size_t k = R.count[(size_t)c * 1024 + d];
+                R.count[(size_t)c * 1024 + d] = sum;
+                sum += k;
+            }
+        rt_parallel_for(nchunks, radix_scatter, &R);
         uint64_t *t = key;
         key = tmp;
         tmp = t;
     }
+    free(R.count);
     free(tmp);
     int *p = malloc(sizeof *p * cnt);
     rt_bounds *s = p ? malloc(sizeof *s * (cnt + 1)) : NULL; /* one more: a four-float load of the last hi */
