@@ -54,14 +54,19 @@ static void pad_chunk(void *ctx, int c)
 {
     rt_accel_tree *t = ctx;
     int i1 = t->nnodes - c * PAD_CHUNK > PAD_CHUNK ? (c + 1) * PAD_CHUNK : t->nnodes;
-    for (int i = c * PAD_CHUNK; i < i1; i++)
+    for (int i = c * PAD_CHUNK; i < i1; i++) {
+        float l[4] = {0}, h[4] = {0};
         for (int k = 0; k < 3; k++) {
             double lo = t->nodes[i].lo[k], hi = t->nodes[i].hi[k];
             double m = fabs(lo) > fabs(hi) ? fabs(lo) : fabs(hi);
             double pad = RT_BOX_PAD_REL * (m + (hi - lo));
-            t->nodes[i].lo[k] = rt_float_step((float)(lo - pad), 0);
-            t->nodes[i].hi[k] = rt_float_step((float)(hi + pad), 1);
+            l[k] = (float)(lo - pad), h[k] = (float)(hi + pad);
         }
+        rt_float_step3(l, 0);
+        rt_float_step3(h, 1);
+        memcpy(t->nodes[i].lo, l, sizeof t->nodes[i].lo);
+        memcpy(t->nodes[i].hi, h, sizeof t->nodes[i].hi);
+    }
 }
 
 static void pad_boxes(rt_accel_tree *t) { rt_parallel_for((t->nnodes + PAD_CHUNK - 1) / PAD_CHUNK, pad_chunk, t); }

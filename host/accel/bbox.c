@@ -262,14 +262,13 @@ static void bins_merge(bins *dst, const bins *src)
 
 static void bounds_of(const item *it, int begin, int end, fbox *box, fbox *cb)
 {
-    fbox_empty(box);
-    fbox_empty(cb);
+    v4 lo = v4_set1(FLT_MAX), hi = v4_set1(-FLT_MAX), clo = lo, chi = hi; /* fbox_grow's rule, four floats */
     for (int j = begin; j < end; j++) {
-        float c[3];
-        for (int k = 0; k < 3; k++) c[k] = centre_of(&it[j], k);
-        fbox_grow(box, it[j].lo, it[j].hi);
-        fbox_grow(cb, c, c);
+        v4 l = v4_load(it[j].lo), h = v4_load(it[j].hi), c = v4_centre(l, h);
+        lo = v4_min(lo, l), hi = v4_max(hi, h), clo = v4_min(clo, c), chi = v4_max(chi, c);
     }
+    fbox_of_v4(box, lo, hi);
+    fbox_of_v4(cb, clo, chi);
 }
 
 /* The node of n items with centroid bounds cb at depth stays a leaf. Else
