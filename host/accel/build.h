@@ -151,8 +151,10 @@ static inline void v4_store(float *p, v4 a) { memcpy(p, a.f, sizeof a.f); }
 int rt_accel_threads(void);
 
 /* fn(ctx, i) for i in [0, n), on up to rt_accel_threads() threads (this
- * one among them), items handed out one at a time; returns when all are
- * done. fn must not depend on which thread or in what order items run. */
+ * one among them), items handed out a few at a time; returns when all are
+ * done (a helper thread that starts later finds none left and exits; it
+ * touches only the loop's own counted state). fn must not depend on which
+ * thread or in what order items run. */
 void rt_parallel_for(int n, void (*fn)(void *ctx, int i), void *ctx);
 
 /* Nodes of this many items or more are binned and split in chunks on every
