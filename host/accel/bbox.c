@@ -20,7 +20,9 @@
  * median instead. Work is O(n log n) expected, O(n * RT_BVH_MAX_DEPTH) at
  * worst; memory is n references, two arrays of n + 1 items (28 bytes) and
  * their bins (a byte each) while building, and at most 2n - 1 nodes (fewer
- * after the collapse: the binary tree is freed). */
+ * after the collapse: the binary tree is freed). Node arrays are reserved
+ * at their bound and only the nodes made are touched (untouched pages cost
+ * no memory); the wide tree's array keeps that reservation. */
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
@@ -110,14 +112,6 @@ static void fbox_empty(fbox *b)
 static inline void fbox_grow(fbox *b, const float lo[3], const float hi[3])
 {
     for (int k = 0; k < 3; k++) b->lo[k] = minf(b->lo[k], lo[k]), b->hi[k] = maxf(b->hi[k], hi[k]);
-}
-
-static inline void fbox_grow_v4(fbox *b, v4 lo, v4 hi)
-{
-    float l[4], h[4];
-    v4_store(l, lo);
-    v4_store(h, hi);
-    fbox_grow(b, l, h);
 }
 
 /* area of the box lo, hi (their first three lanes), in double as area() */
@@ -245,7 +239,7 @@ static inline float v4_lane(v4 a, int k)
 }
 
 /* dst += src (src's bins joined into dst's): counts add; min and max keep
- * the later one of equal values (+0 and -0), as bins_add does item by item,
+ * the later one of equal values (+0 and -0), as bins_add_v does item by item,
  * so bins joined in item order are bit for bit those of one pass. */
 static void bins_merge(bins *dst, const bins *src)
 {
