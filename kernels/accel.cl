@@ -46,14 +46,14 @@ static RT_HOT bool accel_keep(hit_t *hit, bool found, real t, real3 n, int id)
 }
 
 /* Tests primitive i over the ray's own interval and keeps its hit if nearer. */
-static RT_HOT bool accel_try(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
+static RT_HOT bool accel_try(const scene_t *S, int i, real3 o, real3 d, real3 inv, real tmin, real tmax0, hit_t *hit,
                              uint *tests)
 {
     real t;
     real3 nn;
     int id = i;
     (*tests)++;
-    bool found = prim_hit(S, i, o, d, tmin, tmax0, &t, &nn, &id);
+    bool found = prim_hit(S, i, o, d, inv, tmin, tmax0, &t, &nn, &id);
     return accel_keep(hit, found, t, nn, id);
 }
 
@@ -87,8 +87,8 @@ static RT_HOT ref_t ref_at(const scene_t *S, int j)
 }
 
 /* accel_try for a leaf's reference. */
-static RT_HOT bool accel_try_ref(const scene_t *S, ref_t r, real3 o, real3 d, real tmin, real tmax0, hit_t *hit,
-                                 uint *tests)
+static RT_HOT bool accel_try_ref(const scene_t *S, ref_t r, real3 o, real3 d, real3 inv, real tmin, real tmax0,
+                                 hit_t *hit, uint *tests)
 {
     real t;
     real3 nn;
@@ -100,7 +100,7 @@ static RT_HOT bool accel_try_ref(const scene_t *S, ref_t r, real3 o, real3 d, re
 #ifdef RT_HAS_TRIANGLE
     case RT_REF_TRIANGLE: found = triangle_hit(r.g, o, d, tmin, tmax0, &t, &nn); break;
 #endif
-    default: return accel_try(S, r.prim, o, d, tmin, tmax0, hit, tests);
+    default: return accel_try(S, r.prim, o, d, inv, tmin, tmax0, hit, tests);
     }
     (*tests)++;
     return accel_keep(hit, found, t, nn, r.prim);
@@ -204,14 +204,10 @@ static RT_INLINE bool node_enter(__global const rt_node *nd, real3 o, real3 inv,
                       inv.z, tmin, tmax, tnear);
 }
 
-/* 1/d for the slab tests. 1/0 = inf would give 0 * inf = NaN for an origin
- * on a slab plane; a finite huge value gives 0 there and keeps every other
- * sign right. */
-static RT_INLINE real3 slab_inv(real3 d) { return clamp(R(1) / d, (real3)(-RT_REAL_MAX), (real3)(RT_REAL_MAX)); }
-
-/* Tests refs[first, first + count). True when any-hit mode found a blocker. */
-static RT_HOT bool accel_refs(const scene_t *S, int first, int count, real3 o, real3 d, real tmin, real tmax0,
-                              hit_t *hit, bool any_hit, uint *tests, mailbox_t *mb)
+/* Tests refs[first, first + count) (inv: slab_inv(d)). True when any-hit
+ * mode found a blocker. */
+static RT_HOT bool accel_refs(const scene_t *S, int first, int count, real3 o, real3 d, real3 inv, real tmin,
+                              real tmax0, hit_t *hit, bool any_hit, uint *tests, mailbox_t *mb)
 {
     for (int j = 0; j < count; j++) {
         ref_t r = ref_at(S, first + j);
@@ -221,7 +217,7 @@ static RT_HOT bool accel_refs(const scene_t *S, int first, int count, real3 o, r
             MAILBOX_PUSH(*mb, r.prim);
         }
 #endif
-        if (accel_try_ref(S, r, o, d, tmin, tmax0, hit, tests) && any_hit) return true;
+        if (accel_try_ref(S, r, o, d, inv, tmin, tmax0, hit, tests) && any_hit) return true;
     }
     return false;
 }
@@ -234,8 +230,9 @@ static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t 
 #if defined(RT_ACCEL_NONE) || defined(RT_ACCEL_ANY)
     if (ACCEL_NONE(S->frame)) {
         int n = S->frame->nprims;
+        real3 inv = slab_inv(d);
         for (int i = 0; i < n; i++) {
-            if (accel_try(S, i, o, d, tmin, tmax0, hit, tests) && any) return;
+            if (accel_try(S, i, o, d, inv, tmin, tmax0, hit, tests) && any) return;
         }
         return;
     }
@@ -256,7 +253,7 @@ static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t 
         int fc = nd->first_child;
         int next = -1;
         if (fc < 0) {
-            if (accel_refs(S, nd->first_prim, nd->nprims, o, d, tmin, tmax0, hit, any, tests, &mb)) return;
+            if (accel_refs(S, nd->first_prim, nd->nprims, o, d, inv, tmin, tmax0, hit, any, tests, &mb)) return;
         } else {
             int nc = min(nd->nchildren, RT_MAX_CHILDREN);
             int ids[RT_MAX_CHILDREN];
@@ -285,7 +282,7 @@ static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t 
                     } else {
                         st->overflow++;
                         __global const rt_node *c = nodes + ids[j];
-                        if (accel_refs(S, c->first_prim, c->nprims, o, d, tmin, tmax0, hit, any, tests, &mb)) return;
+                        if (accel_refs(S, c->first_prim, c->nprims, o, d, inv, tmin, tmax0, hit, any, tests, &mb)) return;
                     }
                 }
             }

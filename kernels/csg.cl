@@ -10,7 +10,8 @@
  *   two differ, t is on the boundary of the solid and is the hit; otherwise
  *   the ray is cast on from just past t (lo = t + tol). The loop is bounded
  *   (below). A ray that misses the object's padded box has no event that
- *   could be a hit and is answered at once; a member's hit past the new lo
+ *   could be a hit and is answered at once (by prim_hit, before csg_hit is
+ *   called); a member's hit past the new lo
  *   found by an earlier pass is reused rather than recomputed, with the same
  *   bits (csg_cacheable).
  *
@@ -151,29 +152,6 @@ static int csg_eval(const scene_t *S, int first, int root, real3 p, const int *g
     return (int)(stk & 3UL);
 }
 
-/* Does the ray meet the object's box (d[1..6], padded by the host: pack.c
- * csg_kernel_box) within (tmin, tmax)? Every boundary point lies in it, so a
- * ray that misses it has no hit and no event that could be one. The
- * widening covers the rounding of the entry and exit distances. */
-#ifdef RT_DOUBLE
-#define RT_CSG_BOX_REL R(1e-12)
-#else
-#define RT_CSG_BOX_REL R(1e-5)
-#endif
-#define CSG_MIN(a, b) ((a) < (b) ? (a) : (b)) /* a compare and a select (fmin: three) */
-#define CSG_MAX(a, b) ((a) > (b) ? (a) : (b))
-static RT_INLINE bool csg_box_enter(__global const float *b, real3 o, real3 d, real tmin, real tmax)
-{
-    real3 inv = clamp(R(1) / d, (real3)(-RT_REAL_MAX), (real3)(RT_REAL_MAX)); /* no 0 * inf */
-    real3 t0 = ((real3)(b[0], b[1], b[2]) - o) * inv, t1 = ((real3)(b[3], b[4], b[5]) - o) * inv;
-    real3 n3 = CSG_MIN(t0, t1), f3 = CSG_MAX(t0, t1);
-    real tn = CSG_MAX(CSG_MAX(n3.x, n3.y), n3.z), tf = CSG_MIN(CSG_MIN(f3.x, f3.y), f3.z);
-    tn -= fabs(tn) * RT_CSG_BOX_REL;
-    tf += fabs(tf) * RT_CSG_BOX_REL;
-    /* a NaN (inf - inf of an overflowed distance) takes the bound: the ray enters */
-    return CSG_MAX(tn, tmin) <= CSG_MIN(tf, tmax);
-}
-
 /* Members whose nearest hit csg_hit remembers between events (the first
  * RT_CSG_CACHE of an object). A member's hit in (lo, tmax) is the smallest
  * of a set of roots that does not depend on lo for the sphere, box,
@@ -195,10 +173,11 @@ static RT_INLINE bool csg_cacheable(const scene_t *S, int m)
     return q->type != RT_PRIM_TORUS;
 }
 
+/* The ray's first boundary point of CSG object i in (tmin, tmax), for a
+ * ray that enters its box (csg_box_enter, tested by the caller). */
 static RT_RARE bool csg_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n,
                             int *id)
 {
-    if (!csg_box_enter(S->prims[i].d + 1, o, d, tmin, tmax)) return false;
     int root = as_int(S->prims[i].d[0]);
     __global const rt_csg_node *R = S->csg_nodes + root;
     int first = R->first_prim, end = R->first_prim + R->nprims, first_node = R->first_node;

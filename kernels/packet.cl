@@ -198,6 +198,24 @@ static RT_INLINE lanei triangle_lanes(const __global float *g, const packet_t *P
 }
 #endif
 
+#ifdef RT_HAS_CSG
+/* csg_box_enter (scene.cl) for the lanes of mask m over (0, tmax0[k])
+ * (tmax0 0: (0, inf)), its operations lane by lane: the lanes that enter. */
+static RT_INLINE lanei csg_box_lanes(__global const float *b, const packet_t *P, const float *tmax0, lanei m)
+{
+#pragma OPENCL FP_CONTRACT OFF
+    lanef x0 = ((lanef)(b[0]) - P->ox) * P->ix, x1 = ((lanef)(b[3]) - P->ox) * P->ix;
+    lanef y0 = ((lanef)(b[1]) - P->oy) * P->iy, y1 = ((lanef)(b[4]) - P->oy) * P->iy;
+    lanef z0 = ((lanef)(b[2]) - P->oz) * P->iz, z1 = ((lanef)(b[5]) - P->oz) * P->iz;
+    lanef tn = CSG_MAX(CSG_MAX(CSG_MIN(x0, x1), CSG_MIN(y0, y1)), CSG_MIN(z0, z1));
+    lanef tf = CSG_MIN(CSG_MIN(CSG_MAX(x0, x1), CSG_MAX(y0, y1)), CSG_MAX(z0, z1));
+    tn -= fabs(tn) * RT_CSG_BOX_REL;
+    tf += fabs(tf) * RT_CSG_BOX_REL;
+    lanef tmax = tmax0 ? LANES_LOAD(0, tmax0) : (lanef)(RT_INF);
+    return m & (CSG_MAX(tn, (lanef)(0)) <= CSG_MIN(tf, tmax));
+}
+#endif
+
 /* Tests refs[first, first + count) lane by lane with the scalar code
  * (accel_refs, its mailbox) for the lanes of mask m, over each lane's own
  * interval (0, tmax0[k]) (tmax0 0: (0, inf)), any-hit or nearest; overflow:
@@ -218,7 +236,8 @@ static void packet_refs_scalar(scene_t *S, packet_t *P, int first, int count, la
         S->loop_limit = &st[k].loop_limit;
         hit[k].t = ht[k];
         hit[k].prim = hp[k];
-        accel_refs(S, first, count, o[k], d[k], 0, tmax0 ? tmax0[k] : RT_INF, &hit[k], any, &tests[k], &mb[k]);
+        accel_refs(S, first, count, o[k], d[k], slab_inv(d[k]), 0, tmax0 ? tmax0[k] : RT_INF, &hit[k], any, &tests[k],
+                   &mb[k]);
         if (hit[k].prim != hp[k] || hit[k].t != ht[k]) { /* found here: hit[k].n is its normal */
             ht[k] = hit[k].t;
             hp[k] = hit[k].prim;
@@ -242,7 +261,14 @@ static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_nod
         ref_t r = ref_at(S, first + j);
         int kind = r.kind, i = r.prim;
         if (kind == RT_REF_OTHER) {
-            packet_refs_scalar(S, P, first + j, 1, m, o, d, tmax0, any, hit, st, tests, mb, false);
+            lanei mm = m;
+#ifdef RT_HAS_CSG
+            if (S->prims[i].type == RT_PRIM_CSG) { /* the lanes that miss its box: a test made, no hit */
+                mm = csg_box_lanes(S->prims[i].d + 1, P, tmax0, m);
+                P->tests += m & ~mm;
+            }
+#endif
+            if (lanes_any(mm)) packet_refs_scalar(S, P, first + j, 1, mm, o, d, tmax0, any, hit, st, tests, mb, false);
             if (any) {
                 m &= P->hp < (lanei)(0);
                 if (!lanes_any(m)) break;

@@ -124,18 +124,49 @@ static RT_HOT bool prim_surface_hit(const scene_t *S, int i, real3 o, real3 d, r
     return h;
 }
 
+/* 1/d for the slab tests. 1/0 = inf would give 0 * inf = NaN for an origin
+ * on a slab plane; a finite huge value gives 0 there and keeps every other
+ * sign right. */
+static RT_INLINE real3 slab_inv(real3 d) { return clamp(R(1) / d, (real3)(-RT_REAL_MAX), (real3)(RT_REAL_MAX)); }
+
 #ifdef RT_HAS_CSG
 static bool csg_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n, int *id);
+
+/* Does the ray o + t d (inv: slab_inv(d)) meet CSG object's box b (its
+ * d[1..6], padded by the host: pack.c csg_kernel_box) within (tmin, tmax)?
+ * Every boundary point lies in it, so a ray that misses it has no hit and
+ * no event that could be one (csg.cl). The widening covers the rounding of
+ * the entry and exit distances. Tested here, before the call of csg_hit:
+ * most CSG objects tested in a leaf are missed by the ray. Packets test it
+ * lane by lane with the same arithmetic (packet.cl csg_box_lanes). */
+#ifdef RT_DOUBLE
+#define RT_CSG_BOX_REL R(1e-12)
+#else
+#define RT_CSG_BOX_REL R(1e-5)
+#endif
+#define CSG_MIN(a, b) ((a) < (b) ? (a) : (b)) /* a compare and a select (fmin: three) */
+#define CSG_MAX(a, b) ((a) > (b) ? (a) : (b))
+static RT_INLINE bool csg_box_enter(__global const float *b, real3 o, real3 inv, real tmin, real tmax)
+{
+    real3 t0 = ((real3)(b[0], b[1], b[2]) - o) * inv, t1 = ((real3)(b[3], b[4], b[5]) - o) * inv;
+    real3 n3 = CSG_MIN(t0, t1), f3 = CSG_MAX(t0, t1);
+    real tn = CSG_MAX(CSG_MAX(n3.x, n3.y), n3.z), tf = CSG_MIN(CSG_MIN(f3.x, f3.y), f3.z);
+    tn -= fabs(tn) * RT_CSG_BOX_REL;
+    tf += fabs(tf) * RT_CSG_BOX_REL;
+    /* a NaN (inf - inf of an overflowed distance) takes the bound: the ray enters */
+    return CSG_MAX(tn, tmin) <= CSG_MIN(tf, tmax);
+}
 #endif
 
 /* Nearest hit of top-level object i in (tmin, tmax); *n unnormalised world
  * normal; *id the primitive whose surface was hit (i itself, or for a CSG
- * object the member, csg.cl). */
-static RT_HOT bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real tmin, real tmax, real *t, real3 *n,
-                            int *id)
+ * object the member, csg.cl). inv: slab_inv(d), for a CSG object's box. */
+static RT_HOT bool prim_hit(const scene_t *S, int i, real3 o, real3 d, real3 inv, real tmin, real tmax, real *t,
+                            real3 *n, int *id)
 {
 #ifdef RT_HAS_CSG
-    if (S->prims[i].type == RT_PRIM_CSG) return csg_hit(S, i, o, d, tmin, tmax, t, n, id);
+    if (S->prims[i].type == RT_PRIM_CSG)
+        return csg_box_enter(S->prims[i].d + 1, o, inv, tmin, tmax) && csg_hit(S, i, o, d, tmin, tmax, t, n, id);
 #endif
     return prim_surface_hit(S, i, o, d, tmin, tmax, t, n);
 }
