@@ -249,6 +249,24 @@ static void packet_refs_scalar(scene_t *S, packet_t *P, int first, int count, la
     P->stale = LANES_LOAD(0, sk);
 }
 
+/* Reference j (object i) of kind RT_REF_OTHER for the lanes of mask m,
+ * lane by lane; a CSG object only for the lanes that enter its box (the
+ * others count a test with no hit, as accel_try does). Out of line: in the
+ * leaf loop its code cost the packet traversal of every scene (registers). */
+static RT_RARE void packet_other(scene_t *S, packet_t *P, int j, int i, lanei m, const real3 *o, const real3 *d,
+                                 const float *tmax0, bool any, hit_t *hit, stats_t *st, uint *tests, mailbox_t *mb)
+{
+#ifdef RT_HAS_CSG
+    if (S->prims[i].type == RT_PRIM_CSG) {
+        lanei in = csg_box_lanes(S->prims[i].d + 1, P, tmax0, m);
+        P->tests += m & ~in;
+        m = in;
+        if (!lanes_any(m)) return;
+    }
+#endif
+    packet_refs_scalar(S, P, j, 1, m, o, d, tmax0, any, hit, st, tests, mb, false);
+}
+
 /* Tests the primitives of leaf nd for the lanes of mask *m. Any-hit: a
  * lane that finds a blocker leaves *m, and the leaf ends when none is left. */
 static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_node *nd, lanei *mp, const real3 *o,
@@ -261,14 +279,7 @@ static RT_INLINE void packet_leaf(scene_t *S, packet_t *P, __global const rt_nod
         ref_t r = ref_at(S, first + j);
         int kind = r.kind, i = r.prim;
         if (kind == RT_REF_OTHER) {
-            lanei mm = m;
-#ifdef RT_HAS_CSG
-            if (S->prims[i].type == RT_PRIM_CSG) { /* the lanes that miss its box: a test made, no hit */
-                mm = csg_box_lanes(S->prims[i].d + 1, P, tmax0, m);
-                P->tests += m & ~mm;
-            }
-#endif
-            if (lanes_any(mm)) packet_refs_scalar(S, P, first + j, 1, mm, o, d, tmax0, any, hit, st, tests, mb, false);
+            packet_other(S, P, first + j, i, m, o, d, tmax0, any, hit, st, tests, mb);
             if (any) {
                 m &= P->hp < (lanei)(0);
                 if (!lanes_any(m)) break;

@@ -97,15 +97,36 @@ static RT_INLINE long round_long(real v)
     return (long)copysign(r, v);
 }
 
-static RT_INLINE long fix1(real v, real scale, real limit)
-{
-    v = isnan(v) ? R(0) : clamp(v, -limit, limit);
-    return round_long(v * scale); /* the product exact: a power-of-two scale */
-}
-
+/* Sample c in fixed point: each channel clamped to [-limit, limit] (NaN:
+ * 0), times scale, rounded to the nearest integer, ties to even (as
+ * round_long), the three channels as one vector. The clamp is a compare
+ * and a select (clamp's NaN rule costs more, and no NaN is left to it);
+ * the product is exact: a power-of-two scale. */
 static RT_INLINE long4 fix_from_real(real3 c, real scale, real limit)
 {
-    return (long4)(fix1(c.x, scale, limit), fix1(c.y, scale, limit), fix1(c.z, scale, limit), 0);
+#ifdef RT_DOUBLE
+    real big = R(4503599627370496.0);
+#else
+    real big = R(8388608.0);
+#endif
+    real3 v = c < (real3)(-limit) ? (real3)(-limit) : c;
+    v = v > (real3)(limit) ? (real3)(limit) : v;
+    v = isnan(c) ? (real3)(R(0)) : v;
+    v *= scale;
+    real3 a = fabs(v);
+    real3 r = copysign(a < (real3)(big) ? (a + big) - big : a, v);
+    return (long4)((long)r.x, (long)r.y, (long)r.z, 0);
+}
+
+/* 2^e, exactly, for e in the normal range (-126 to 127 in float): the
+ * fixed-point scale and clamp, by integer operations (no ldexp). */
+static RT_INLINE real pow2i(int e)
+{
+#ifdef RT_DOUBLE
+    return as_double((long)(e + 1023) << 52);
+#else
+    return as_float((e + 127) << 23);
+#endif
 }
 #ifdef RT_HAS_SPHERE
 #include "prim_sphere.cl"
@@ -296,7 +317,7 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
     int nf = max(1, frame->blur_rays); /* 1 without a lens (host/api/features.c) */
     int nr = frame->round > 0 ? frame->round : nj; /* sub-pixel strata: a round's (adaptive) or the -j grid */
     int bits = fix_bits(nf * nj);
-    real fix_scale = ldexp(R(1), bits), fix_limit = ldexp(R(1), 62 - bits) / (real)(nf * nj);
+    real fix_scale = pow2i(bits), fix_limit = pow2i(62 - bits) / (real)(nf * nj);
     int s_end = any ? min(sample_first + sample_count, nf * nj) : sample_first;
     for (int s = sample_first; s < s_end; s++) {
         rng_t rng[RT_PACKET];
