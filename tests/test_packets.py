@@ -272,3 +272,52 @@ def test_generic_program_shadow_packets_same_image(tmp_path):
         imgs[name] = read_pfm(out)
     assert np.array_equal(imgs["generic"], imgs["scalar"]), \
         f"{np.count_nonzero(np.any(imgs['generic'] != imgs['scalar'], -1))} pixels differ"
+
+
+def csg_grid_scene(path):
+    """A floor under a 5 x 4 grid of CSG objects a little apart, alternately a
+    die (a box and a sphere intersected, a sphere subtracted) and a glass lens
+    (two spheres intersected): the hierarchy's leaves hold several objects,
+    so most rays that reach a leaf miss most of its CSG objects' boxes (the
+    box test made for a packet's lanes at once, packet.cl csg_box_lanes)."""
+    L = ["#version HMCCS155FALL2005", "#camera 0 -7.5 6 0 7.5 -6 0 0 1 30", "#background 0.1 0.1 0.2",
+         "#ambient 0.2 0.2 0.2", "#light_point -- 1 1 1 -4 -6 10 1 0 0",
+         "#material -n ivory -- 0.3 0.3 0.3 0.8 0.8 0.7 0.3 0.3 0.3 0 0 0 0.5 0 1",
+         "#material -n red -- 0.3 0.05 0.05 0.8 0.1 0.1 0.2 0.2 0.2 0 0 0 0.5 0 1",
+         "#material -n glass -- 0 0 0 0.9 0.95 1 0.1 0.1 0.1 0 0 0 0.9 0.9 1.5",
+         "#material -n floor -- 0.2 0.2 0.2 0.6 0.6 0.6 0.1 0.1 0.1 0 0 0 0.2 0 1",
+         "#triangle -m floor -- -10 -10 0 10 -10 0 10 10 0", "#triangle -m floor -- -10 -10 0 10 10 0 -10 10 0"]
+    for i in range(5):
+        for j in range(4):
+            x, y = -4 + 2 * i, -3 + 2 * j
+            if (i + j) % 2:
+                L += ["#csg_begin -o intersection --", f"#sphere -m glass -- {x} {y} 0.2 0.8",
+                      f"#sphere -m glass -- {x} {y} 1.2 0.8", "#csg_end"]
+            else:
+                L += ["#csg_begin -o difference --", "#csg_begin -o intersection --",
+                      f"#box -m ivory -- {x} {y} 0.6 1.2 1.2 1.2", f"#sphere -m ivory -- {x} {y} 0.6 0.82", "#csg_end",
+                      f"#sphere -m red -- {x + 0.3} {y - 0.3} 1.15 0.35", "#csg_end"]
+    path.write_text("\n".join(L) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("accel", ["octree", "bbox"])
+def test_packets_of_many_csg_objects(tmp_path, cl_context, cl_queue, monkeypatch, accel):
+    """Camera-ray and shadow-ray packets over many CSG objects a leaf, whose
+    boxes are tested for the packet's lanes at once before the lanes that
+    enter one are tested one by one: the image (reflection and refraction
+    to depth 3) and every shadow ray's answer are those of one ray a
+    work-item, to the bit; a box test that dropped a lane that reaches its
+    object would lose that object's surface there."""
+    path = csg_grid_scene(tmp_path / "grid.ray")
+    imgs, occs = {}, {}
+    for packet in (1, 16):
+        with session(path, "--accel", accel, "-r", "3", packet=packet, monkeypatch=monkeypatch) as s:
+            imgs[packet], _ = render(s, cl_context, cl_queue)
+            prim, _ = cast(s, cl_context, cl_queue)
+            occs[packet] = ShadowCast(s, cl_context, cl_queue).run()
+        # a CSG hit is its member's id: the members follow the 22 top-level objects (2 triangles, 20 CSG)
+        assert np.mean(prim >= 22) > 0.1, "the CSG objects fill much of the image"
+    assert np.array_equal(imgs[1], imgs[16]), f"{np.count_nonzero(np.any(imgs[1] != imgs[16], -1))} pixels differ"
+    assert np.mean(occs[1] == 1) > 0.05, "the objects block some shadow rays"
+    assert np.array_equal(occs[1], occs[16]), f"{np.count_nonzero(occs[1] != occs[16])} shadow answers differ"
