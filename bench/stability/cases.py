@@ -9,7 +9,7 @@ own OpenCL path) and counts failures against a trusted image:
   leak    pixels brighter by > TOL (light reaching a shadowed point)
   hole    pixels showing the background where the trusted image shows a surface
   speck   isolated black pixels (rtcl.tradeoff.speckles): acne dots, and NaN samples,
-          which the kernel writes as 0 (kernels/render.cl fix1)
+          which the kernel writes as 0 (kernels/render.cl fix_from_real)
 
 TOL = 0.01 of linear radiance (2.55 levels of 8 bits): a failure of the offset rule or of
 the intersection shows as a pixel that is completely in or out of shadow (or of the
