@@ -55,13 +55,22 @@
 #if RT_RUN % RT_PACKET
 #error "RT_PACKET must divide RT_RUN"
 #endif
-/* RT_PACKET_ANY (the generic program): the packet code is there and the
+/* RT_TRACE_PACKETS: the packet code is compiled in. Packets need a
+ * hierarchy, so a program without one (RT_ACCEL_NONE: the buckets) takes
+ * blocks of RT_PACKET pixels a work-item (its set-up and its row of
+ * counters paid once a block) and traces their lanes one by one.
+ * RT_PACKET_ANY (the generic program): the packet code is there and the
  * frame says whether this render traces packets (RT_FRAME_PACKETS); without,
  * a block's lanes are traced one by one, with the same result. */
-#if RT_PACKET > 1 && defined(RT_PACKET_ANY)
+#if RT_PACKET > 1 && !defined(RT_ACCEL_NONE)
+#define RT_TRACE_PACKETS 1
+#else
+#define RT_TRACE_PACKETS 0
+#endif
+#if RT_TRACE_PACKETS && defined(RT_PACKET_ANY)
 #define USE_PACKETS(F) (((F)->flags & RT_FRAME_PACKETS) != 0)
 #else
-#define USE_PACKETS(F) (RT_PACKET > 1)
+#define USE_PACKETS(F) (RT_TRACE_PACKETS != 0)
 #endif
 
 #include "rng.cl"
@@ -241,7 +250,7 @@ static RT_INLINE long4 moment_q(real3 c)
                    round_long(y.z * (real)(1 << RT_MOMENT_BITS)), 0);
 }
 
-#if RT_PACKET > 1
+#if RT_TRACE_PACKETS
 /* The shadow rays of a packet's camera hits, traced as packets: for each
  * light, the rays from the lanes' hits toward it (coherent: one light, hits
  * of neighbouring pixels) with any-hit traversal (packet_occluded). Each
@@ -324,7 +333,7 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
         real3 o[RT_PACKET], d[RT_PACKET];
         int live[RT_PACKET];
         block_camera_rays(frame, pix, px, py, s, s % nr, nr, rng, o, d, live); /* jitter sample s % nj of lens sample s / nj */
-#if RT_PACKET > 1
+#if RT_TRACE_PACKETS
         hit_t first[RT_PACKET];
         surface_t sfs[RT_PACKET];
         uint pre[RT_PACKET][2];
@@ -335,7 +344,7 @@ __kernel void rt_render(RT_SCENE_ARGS, int first_pixel, int npixels, int sample_
         for (int k = 0; k < RT_PACKET; k++) {
             if (pix[k] < 0) continue;
             S.loop_limit = &st[k].loop_limit;
-#if RT_PACKET > 1
+#if RT_TRACE_PACKETS
             real3 c = live[k] ? trace(&S, o[k], d[k], pk ? &first[k] : 0, pre_shadows ? &sfs[k] : 0,
                                       pre_shadows ? pre[k] : 0, &rng[k], &st[k])
                               : ld3c(frame->background);
@@ -406,7 +415,7 @@ __kernel void rt_cast(RT_SCENE_ARGS, int first_pixel, int npixels, int order_str
     for (int k = 0; k < RT_PACKET; k++) st[k] = (stats_t){0, 0, 0, 0, 0, 0, 0, 0};
     block_camera_rays(frame, pix, px, py, 0, 0, max(1, frame->jitter), rng, o, d, live);
     bool pk = USE_PACKETS(frame);
-#if RT_PACKET > 1
+#if RT_TRACE_PACKETS
     if (pk) packet_intersect(&S, live, o, d, h, st, out_n != 0);
 #endif
     for (int k = 0; k < nlanes; k++) {
@@ -493,7 +502,7 @@ __kernel void rt_shadow(RT_SCENE_ARGS, int first_pixel, int npixels, int order_s
         so[k] = (real3)(a.x, a.y, a.z), sd[k] = (real3)(b.x, b.y, b.z), smax[k] = a.w;
     }
     bool pk = USE_PACKETS(frame);
-#if RT_PACKET > 1
+#if RT_TRACE_PACKETS
     if (pk) packet_occluded(&S, ray, so, sd, smax, occ, st);
 #endif
     for (int k = 0; k < nlanes; k++) {

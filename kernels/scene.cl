@@ -215,6 +215,6 @@ static bool scene_occluded(const scene_t *S, real3 o, real3 d, real tmin, real t
     return hit.prim >= 0;
 }
 
-#if RT_PACKET > 1
+#if RT_TRACE_PACKETS
 #include "packet.cl" /* after scene_occluded: a sparse packet's rays go one by one */
 #endif

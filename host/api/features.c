@@ -136,7 +136,6 @@ int rt_kernel_config_buckets(int device_is_cpu, int double_precision, rt_kernel_
              {"plain", KF_BUCKET_PLAIN, RT_BUCKET_RAY_STACK},
              {"transparent", KF_BUCKET_TRANSPARENT, RT_BUCKET_RAY_STACK},
              {"shapes", KF_BUCKET_SHAPES, RT_BUCKET_RAY_STACK}};
-    (void)device_is_cpu; /* no hierarchy: one ray a work-item on any device */
     int n = 0;
     for (int i = 0; i < (int)(sizeof b / sizeof b[0]) && n < max && !double_precision; i++, n++) {
         rt_kernel_config *c = &out[n];
@@ -144,7 +143,10 @@ int rt_kernel_config_buckets(int device_is_cpu, int double_precision, rt_kernel_
         c->features = b[i].features;
         c->ray_stack = b[i].ray_stack;
         c->accel = RT_ACCEL_NONE;
-        c->packet = 1;
+        /* no hierarchy, so no packets; on a CPU blocks of pixels a work-item
+         * all the same, their lanes traced one by one (kernels/render.cl
+         * RT_TRACE_PACKETS): the work-item's set-up and counters once a block */
+        c->packet = device_is_cpu ? RT_PACKET_LANES : 1;
         if (name) name[n] = b[i].name;
     }
     return n;
@@ -157,8 +159,10 @@ int rt_kernel_config_covers(const rt_kernel_config *c, const rt_kernel_config *n
         return 0;
     if (c->accel >= 0 && c->accel != need->accel) return 0;
     if (need->accel != RT_ACCEL_NONE && c->node_stack < need->node_stack) return 0;
-    /* the generic program's packet code runs packets or single rays (RT_PACKET_ANY) */
-    int any = c->generic && c->packet > 1;
+    /* the generic program's packet code runs packets or single rays
+     * (RT_PACKET_ANY); a program without a hierarchy traces its blocks' rays
+     * one by one */
+    int any = (c->generic || c->accel == RT_ACCEL_NONE) && c->packet > 1;
     return c->packet == need->packet || (any && need->packet == 1);
 }
 
