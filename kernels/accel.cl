@@ -282,7 +282,8 @@ static void accel_traverse(const scene_t *S, real3 o, real3 d, real tmin, hit_t 
                     } else {
                         st->overflow++;
                         __global const rt_node *c = nodes + ids[j];
-                        if (accel_refs(S, c->first_prim, c->nprims, o, d, inv, tmin, tmax0, hit, any, tests, &mb)) return;
+                        if (accel_refs(S, c->first_prim, c->nprims, o, d, inv, tmin, tmax0, hit, any, tests, &mb))
+                            return;
                     }
                 }
             }
