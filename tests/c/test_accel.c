@@ -219,6 +219,23 @@ static void test_empty(void)
     }
 }
 
+/* Builds the tree on each of the thread counts and checks it is byte for
+ * byte ref. */
+static void check_same_tree(const rt_bounds *b, int n, const rt_bounds *s, rt_accel kind,
+                            const rt_accel_tree *ref, const int *counts, int ncounts)
+{
+    for (int c = 0; c < ncounts; c++) {
+        rt_accel_tree t;
+        rt_accel_set_threads(counts[c]);
+        CHECK(rt_accel_build(b, n, s, kind, 20, 4, &t) == 0);
+        CHECK(t.stack_depth == ref->stack_depth);
+        CHECK(t.nnodes == ref->nnodes && memcmp(t.nodes, ref->nodes, sizeof(rt_node) * (size_t)t.nnodes) == 0);
+        CHECK(t.nleaf_prims == ref->nleaf_prims &&
+              memcmp(t.leaf_prims, ref->leaf_prims, sizeof(int) * (size_t)t.nleaf_prims) == 0);
+        rt_accel_free(&t);
+    }
+}
+
 /* The builders run on threads (subtrees of the BVH, the nodes of an octree
  * level); the structure must be the same whatever the thread count. Large
  * enough that the BVH's parallel subtrees (1024 primitives and more at
@@ -235,16 +252,7 @@ static void test_threads(rt_accel kind)
     CHECK(rt_accel_build(b, N, &s, kind, 20, 4, &ref) == 0);
     CHECK(ref.nnodes > 1000);
     static const int counts[] = {2, 3, 8};
-    for (int c = 0; c < 3; c++) {
-        rt_accel_tree t;
-        rt_accel_set_threads(counts[c]);
-        CHECK(rt_accel_build(b, N, &s, kind, 20, 4, &t) == 0);
-        CHECK(t.nnodes == ref.nnodes && t.nleaf_prims == ref.nleaf_prims && t.stack_depth == ref.stack_depth);
-        CHECK(t.nnodes == ref.nnodes && memcmp(t.nodes, ref.nodes, sizeof(rt_node) * (size_t)t.nnodes) == 0);
-        CHECK(t.nleaf_prims == ref.nleaf_prims &&
-              memcmp(t.leaf_prims, ref.leaf_prims, sizeof(int) * (size_t)t.nleaf_prims) == 0);
-        rt_accel_free(&t);
-    }
+    check_same_tree(b, N, &s, kind, &ref, counts, 3);
     check_tree(&ref, N);
     rt_accel_set_threads(0);
     rt_accel_free(&ref);
@@ -272,15 +280,7 @@ static void test_bvh_chunked(void)
     rt_bvh_par_min = saved;
     CHECK(saved < N / 4); /* the root and its children are split in chunks */
     static const int counts[] = {1, 3};
-    for (int c = 0; c < 2; c++) {
-        rt_accel_tree t;
-        rt_accel_set_threads(counts[c]);
-        CHECK(rt_accel_build(b, N, &s, RT_ACCEL_BBOX, 20, 4, &t) == 0);
-        CHECK(t.nnodes == ref.nnodes && memcmp(t.nodes, ref.nodes, sizeof(rt_node) * (size_t)t.nnodes) == 0);
-        CHECK(t.nleaf_prims == ref.nleaf_prims &&
-              memcmp(t.leaf_prims, ref.leaf_prims, sizeof(int) * (size_t)t.nleaf_prims) == 0);
-        rt_accel_free(&t);
-    }
+    check_same_tree(b, N, &s, RT_ACCEL_BBOX, &ref, counts, 2);
     check_tree(&ref, N);
     rt_accel_set_threads(0);
     rt_accel_free(&ref);
