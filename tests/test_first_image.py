@@ -6,6 +6,7 @@ enough to repay it; the binary cache is bounded and survives damaged files.
 Every image comparison here is exact (bit for bit): the generic and the specialised
 programs run the same code on the same values (kernels/render.cl: no contraction, the
 summation functions read from the same postfix programs), so there is no tolerance."""
+import math
 import os
 import random
 import re
@@ -318,7 +319,9 @@ def test_a_specialised_build_is_priced_by_its_compile_cost(tmp_path):
     est = ESTIMATE.search(m.group(3))
     assert m.group(3).startswith("generic") and est, m.group(0)
     cost, weight, rate, n = float(est.group(1)), float(est.group(2)), float(est.group(3)), int(est.group(4))
-    assert n == 1 and abs(rate - rates[0]) <= 0.001 * rates[0], (est.group(0), rates)
+    # --stats prints the rate to 3 significant digits (%.3g): within half a unit of the last
+    half_unit = 0.5 * 10 ** (math.floor(math.log10(rates[0])) - 2)
+    assert n == 1 and abs(rate - rates[0]) <= half_unit * 1.0001, (est.group(0), rates)
     # 3 significant digits in --stats, build seconds to the millisecond (the kernel's creation after)
     assert abs(cost - took) <= 0.01 * took + 0.01, (cost, took)
     assert 1 <= weight < 1.5, weight  # spheres, recursion and -j: near the unit
